@@ -1,0 +1,1 @@
+"""Driver-side subcommands of the silvia CLI (emulator, scan)."""

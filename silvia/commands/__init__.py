@@ -1,0 +1,1 @@
+"""Subcommands of the silvia CLI, one module each."""
