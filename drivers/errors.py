@@ -7,6 +7,9 @@ DriverError (SilviaError)
  +-- ServoFaultError    a servo reports a hardware error (carries the error bits)
  +-- ServoLostError     a joint's servos stopped answering for longer than the loss window
  +-- ProtocolError      a packet that violates Protocol 2.0 framing (codec level)
+ +-- ServoRejectedError a servo answered but refused the instruction (range, access, ...)
+ +-- PairFightError     the two servos of a joint push against each other
+ +-- BusClosedError     an operation on a bus that is not open
 
 Argument validation raises ValueError; configuration files raise silvia.errors.ConfigError.
 Every message says which servo (id, and joint name where known), expected versus found, and what to
@@ -22,7 +25,10 @@ __all__ = [
     "CommTimeout",
     "DriverError",
     "DriverInitError",
+    "BusClosedError",
+    "PairFightError",
     "ProtocolError",
+    "ServoRejectedError",
     "ServoFaultError",
     "ServoLostError",
 ]
@@ -70,3 +76,26 @@ class ServoLostError(DriverError):
 
 class ProtocolError(DriverError):
     """Bytes that do not form a valid Protocol 2.0 packet."""
+
+
+class ServoRejectedError(DriverError):
+    """A servo answered with an error number (data range, access, ...): retrying will not help."""
+
+    def __init__(self, message: str, *, servo_id: int, error_code: int, joint: str | None = None):
+        self.servo_id = servo_id
+        self.error_code = error_code
+        self.joint = joint
+        super().__init__(message)
+
+
+class PairFightError(DriverError):
+    """The two servos of a joint disagree in position or push with opposite currents."""
+
+    def __init__(self, message: str, *, joint: str, servo_ids: tuple[int, int]):
+        self.joint = joint
+        self.servo_ids = servo_ids
+        super().__init__(message)
+
+
+class BusClosedError(DriverError):
+    """The bus is not open (never opened, or closed already)."""

@@ -1,0 +1,246 @@
+"""The Protocol 2.0 servo-bus backend on dynamixel-sdk (PortHandler + PacketHandler 2.0).
+
+What this module works around, so callers do not have to:
+
+* ``GroupSyncRead`` throws away every reply's error byte and stops at the first silent servo
+  without saying which. :meth:`DynamixelSdkBus._sync_read` therefore sends the request with the
+  packet handler's ``syncReadTx`` and reads each reply with ``readRx``, exactly as
+  ``GroupSyncRead.txRxPacket`` does, but keeps each servo's result and error byte. (Hardware Error
+  Status (70) is still read explicitly: the joint layer puts it in its indirect telemetry block.)
+* Sync writes go through ``syncWriteTxOnly`` (what ``GroupSyncWrite.txPacket`` calls) with one flat
+  parameter list: one broadcast packet, no reply, no per-cycle object building.
+* The SDK returns values unsigned and ``COMM_SUCCESS`` with a non-zero error byte; the base class
+  (:class:`drivers.bus.ServoBus`) signs values and checks the error byte.
+* Nothing in the SDK is thread-safe; the base class holds one lock around every transaction.
+* A missing reply costs the SDK's fixed timeout, about 34 ms (2 × its 16 ms latency constant + 2 ms).
+* The SDK's PortHandler opens 9600 .. 4 000 000 bps only: 4.5 Mbps (MX baud code 7) is refused.
+* The FTDI USB latency timer (sysfs) above 1 ms caps every cycle; :func:`check_latency_timer` warns.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import serial
+from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, PacketHandler, PortHandler
+
+from drivers.bus import ServoBus, TryFailed
+from drivers.errors import DriverInitError
+
+__all__ = [
+    "DEFAULT_ROBOT",
+    "DynamixelSdkBus",
+    "EmulatedDynamixelBus",
+    "SDK_BAUD_RATES",
+    "check_latency_timer",
+    "usb_latency_timer_ms",
+]
+
+logger = logging.getLogger(__name__)
+
+SDK_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
+                  1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
+SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
+PORT_HINT = ("find the adapter's port with `ls /dev/serial/by-id/` or `python -m serial.tools.list_ports`, "
+             "check that you may open it (group dialout), or start `silvia emulator` and use the port it prints")
+DEFAULT_ROBOT = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
+
+
+def check_baud(baud: int) -> int:
+    """The baud rate if the Python SDK can open it; DriverInitError saying what to use otherwise."""
+    if baud == 4_500_000:
+        raise DriverInitError(
+            "4.5 Mbps (MX baud code 7) cannot be opened by the Python dynamixel-sdk: its PortHandler "
+            "accepts only standard rates up to 4 000 000 bps; set the servos to 4 Mbps (code 6) or lower")
+    if baud not in SDK_BAUD_RATES:
+        raise DriverInitError(f"baud rate {baud} is not one the dynamixel-sdk can open; "
+                              f"choose one of {list(SDK_BAUD_RATES)}")
+    return baud
+
+
+def usb_latency_timer_ms(port: str, *, sysfs_root: str | os.PathLike[str] = SYSFS_USB_SERIAL) -> int | None:
+    """The FTDI latency timer [ms] of a USB serial port, or None (a pty, not a USB-serial device)."""
+    tty = Path(os.path.realpath(port)).name
+    knob = Path(sysfs_root) / tty / "latency_timer"
+    try:
+        return int(knob.read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def check_latency_timer(port: str, *, sysfs_root: str | os.PathLike[str] = SYSFS_USB_SERIAL) -> int | None:
+    """Warn when the USB latency timer is above 1 ms (it adds up to that much to every reply)."""
+    ms = usb_latency_timer_ms(port, sysfs_root=sysfs_root)
+    if ms is None:
+        logger.debug("no USB latency timer for %s (not a USB serial device); not checked", port)
+    elif ms > 1:
+        tty = Path(os.path.realpath(port)).name
+        logger.warning(
+            "USB latency timer of %s is %d ms: every status packet may wait that long in the adapter, "
+            "capping the control loop near 1/(%d ms); set it to 1 with "
+            "`echo 1 | sudo tee %s/%s/latency_timer` or the udev rule "
+            "ACTION==\"add\", SUBSYSTEM==\"usb-serial\", DRIVER==\"ftdi_sio\", ATTR{latency_timer}=\"1\"",
+            port, ms, ms, SYSFS_USB_SERIAL, tty)
+    return ms
+
+
+def _sdk_text(ph: Any, result: int) -> str:
+    return f"{ph.getTxRxResult(result)} (SDK result {result})"
+
+
+class DynamixelSdkBus(ServoBus):
+    """A real (or pty) Protocol 2.0 bus through dynamixel-sdk, e.g. a U2D2 on /dev/ttyUSB0."""
+
+    backend_name = "dynamixel"
+
+    def __init__(self, port: str, baud: int = 1_000_000, *, num_retry: int = 2,
+                 servo_names: Mapping[int, str] | None = None, status_return_level: int = 2,
+                 sysfs_root: str | os.PathLike[str] = SYSFS_USB_SERIAL) -> None:
+        super().__init__(num_retry=num_retry, servo_names=servo_names, status_return_level=status_return_level)
+        self.port_name = port
+        self.baud = check_baud(int(baud))
+        self.latency_timer_ms: int | None = None
+        self._sysfs_root = sysfs_root
+        self._port: Any = None
+        self._ph: Any = PacketHandler(2.0)
+
+    def describe_port(self) -> str:
+        return f"{self.port_name or '?'} at {self.baud} bps"
+
+    def _open(self) -> None:
+        if not self.port_name:
+            raise DriverInitError(f"no serial port given; {PORT_HINT}")
+        port = PortHandler(self.port_name)
+        try:
+            ok = port.setBaudRate(self.baud)      # opens the device (PortHandler.openPort does the same)
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise DriverInitError(f"cannot open serial port {self.port_name!r}: {e}; {PORT_HINT}") from e
+        if not ok:
+            raise DriverInitError(f"dynamixel-sdk refused to open {self.port_name!r} at {self.baud} bps; {PORT_HINT}")
+        try:
+            port.ser.set_low_latency_mode(True)   # ASYNC_LOW_LATENCY (1 ms on ftdi_sio); a pty refuses it
+        except (ValueError, OSError, AttributeError) as e:
+            logger.debug("low-latency mode not available on %s: %s", self.port_name, e)
+        self._port = port
+        self.latency_timer_ms = check_latency_timer(self.port_name, sysfs_root=self._sysfs_root)
+
+    def _close(self) -> None:
+        port, self._port = self._port, None
+        if port is not None and port.is_open:
+            port.closePort()
+
+    # -- hooks ------------------------------------------------------------------------------
+    def _fail(self, result: int) -> TryFailed:
+        return TryFailed(_sdk_text(self._ph, result), timeout=result == COMM_RX_TIMEOUT)
+
+    def _ping(self, servo_id: int) -> tuple[int, int]:
+        model, result, error = self._ph.ping(self._port, servo_id)
+        if result != COMM_SUCCESS:
+            raise self._fail(result)
+        return int(model), int(error)
+
+    def _broadcast_ping(self) -> dict[int, tuple[int, int]]:
+        found, result = self._ph.broadcastPing(self._port)
+        if result not in (COMM_SUCCESS, COMM_RX_TIMEOUT):
+            logger.warning("broadcast ping on %s: %s; %d servos parsed before it",
+                           self.describe_port(), _sdk_text(self._ph, result), len(found))
+        return {int(sid): (int(v[0]), int(v[1])) for sid, v in found.items()}
+
+    def _read(self, servo_id: int, address: int, length: int) -> tuple[bytes, int]:
+        data, result, error = self._ph.readTxRx(self._port, servo_id, address, length)
+        if result != COMM_SUCCESS:
+            raise self._fail(result)
+        return bytes(data), int(error)
+
+    def _write(self, servo_id: int, address: int, data: bytes, *, ack: bool) -> int:
+        if ack:
+            result, error = self._ph.writeTxRx(self._port, servo_id, address, len(data), list(data))
+        else:
+            result, error = self._ph.writeTxOnly(self._port, servo_id, address, len(data), list(data)), 0
+        if result != COMM_SUCCESS:
+            raise self._fail(result)
+        return int(error)
+
+    def _sync_write(self, address: int, size: int, data: Mapping[int, bytes]) -> None:
+        param: list[int] = []
+        for sid, d in data.items():
+            param.append(sid)
+            param.extend(d)
+        result = self._ph.syncWriteTxOnly(self._port, address, size, param, len(param))
+        if result != COMM_SUCCESS:
+            raise self._fail(result)
+
+    def _sync_read(self, address: int, length: int, ids: Sequence[int]
+                   ) -> tuple[dict[int, bytes], dict[int, int], tuple[int, TryFailed] | None]:
+        ids = list(ids)
+        result = self._ph.syncReadTx(self._port, address, length, ids, len(ids), False)
+        if result != COMM_SUCCESS:
+            self._port.is_using = False
+            raise self._fail(result)
+        got: dict[int, bytes] = {}
+        errors: dict[int, int] = {}
+        for sid in ids:
+            data, result, error = self._ph.readRx(self._port, sid, length)
+            if result != COMM_SUCCESS:
+                self._port.is_using = False
+                return got, errors, (sid, self._fail(result))
+            got[sid] = bytes(data)
+            if error:
+                errors[sid] = int(error)
+        return got, errors, None
+
+    def _reboot(self, servo_id: int) -> int:
+        result, error = self._ph.reboot(self._port, servo_id)
+        if result != COMM_SUCCESS:
+            raise self._fail(result)
+        return int(error)
+
+
+class EmulatedDynamixelBus(DynamixelSdkBus):
+    """The same SDK backend connected to an in-process :class:`drivers.emulator.BusEmulator`.
+
+    The emulator is started on open and stopped on close when this bus created it; pass
+    ``emulator=`` to share one you manage yourself. ``wire_baud`` turns on the emulator's wire
+    timing (replies take bytes·10/baud); None answers as fast as the host allows.
+    """
+
+    backend_name = "emulator"
+
+    def __init__(self, robot: str | os.PathLike[str] = DEFAULT_ROBOT, *, wire_baud: int | None = None,
+                 faults: Any = None, emulator: Any = None, num_retry: int = 2,
+                 servo_names: Mapping[int, str] | None = None, status_return_level: int = 2) -> None:
+        super().__init__(port="", baud=wire_baud or 1_000_000, num_retry=num_retry, servo_names=servo_names,
+                         status_return_level=status_return_level)
+        self.robot = str(robot)
+        self.wire_baud = wire_baud
+        self.faults = faults
+        self.emulator: Any = emulator
+        self._owns_emulator = emulator is None
+
+    def describe_port(self) -> str:
+        return f"emulator {self.port_name or '(not started)'}"
+
+    def _open(self) -> None:
+        if self._owns_emulator:
+            from drivers.emulator import emulator_for_robot   # lazy: only this backend needs it
+            self.emulator = emulator_for_robot(self.robot, baud=self.wire_baud, faults=self.faults)
+            self.port_name = self.emulator.start()
+        else:
+            self.port_name = self.emulator.port if getattr(self.emulator, "port", None) else self.emulator.start()
+        try:
+            super()._open()
+        except BaseException:
+            if self._owns_emulator:
+                self.emulator.stop()
+            raise
+
+    def _close(self) -> None:
+        try:
+            super()._close()
+        finally:
+            if self._owns_emulator and self.emulator is not None:
+                self.emulator.stop()
