@@ -1,0 +1,294 @@
+"""Fault injection for the bus emulator: a plan (data, loadable from YAML) and the live injector.
+
+Every random decision draws from one ``random.Random(seed)``, so a run with the same seed and the
+same traffic drops the same replies. Timed faults fire at *simulated* time (seconds since the
+emulator was created, see :attr:`BusEmulator.sim_time_s`).
+
+Faults file (``schema: silvia-emulator-faults/1``)::
+
+    schema: silvia-emulator-faults/1
+    seed: 7
+    drop_replies: {rate: 0.01, ids: [3, 4]}     # ids omitted: every servo
+    corrupt_crc: {rate: 0.005}
+    silence: [12]
+    stick_temperature: [{id: 5, celsius: 40}]
+    overheat: [{id: 7, at_s: 10.0}]
+    overload: [{id: 8, at_s: 12.0}]
+    voltage_sag: [{volts: 9.0, at_s: 20.0, ids: [1, 2], duration_s: 2.0}]
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import os
+import random
+import threading
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from drivers.dynamixel.tables import HW_ERR_OVERLOAD, Reg
+from silvia.yamlio import Validator, load_yaml_file
+
+__all__ = ["FAULTS_SCHEMA", "FaultInjector", "FaultPlan", "TimedFault", "VoltageSag", "load_fault_plan",
+           "parse_fault_plan"]
+
+logger = logging.getLogger(__name__)
+
+FAULTS_SCHEMA = "silvia-emulator-faults/1"
+
+
+@dataclass(frozen=True)
+class TimedFault:
+    """A fault on servo ``id`` at simulated time ``at_s`` [s]."""
+
+    id: int
+    at_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class VoltageSag:
+    """Supply voltage drops to ``volts`` at ``at_s`` [s] (for ``duration_s``, None: for good)."""
+
+    volts: float
+    at_s: float = 0.0
+    ids: tuple[int, ...] | None = None
+    duration_s: float | None = None
+
+
+@dataclass(frozen=True)
+class FaultPlan:
+    """Faults to inject from the start; every field defaults to "no fault"."""
+
+    seed: int = 0
+    drop_rate: float = 0.0
+    drop_ids: tuple[int, ...] | None = None
+    corrupt_rate: float = 0.0
+    corrupt_ids: tuple[int, ...] | None = None
+    silenced: tuple[int, ...] = ()
+    stuck_temperatures: Mapping[int, float] = field(default_factory=dict)
+    overheat: tuple[TimedFault, ...] = ()
+    overload: tuple[TimedFault, ...] = ()
+    voltage_sags: tuple[VoltageSag, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("drop_rate", "corrupt_rate"):
+            r = getattr(self, name)
+            if not 0.0 <= r <= 1.0:
+                raise ValueError(f"{name} must be within 0..1, got {r}")
+
+
+def _ids(v: Validator, key: str) -> tuple[int, ...] | None:
+    if not v.has(key):
+        return None
+    c = v.child(key)
+    seq = c.sequence()
+    out = []
+    for i in range(len(seq)):
+        e = c.child(i)
+        if isinstance(e.data, bool) or not isinstance(e.data, int) or not 0 <= e.data <= 252:
+            raise e.error(f"expected a servo id 0..252, got {e.data!r}")
+        out.append(int(e.data))
+    return tuple(out)
+
+
+def _servo_id(v: Validator) -> int:
+    return v.integer("id", minimum=0, maximum=252)
+
+
+def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> FaultPlan:
+    """Validate a parsed faults mapping; errors name the field (silvia.errors.ConfigError)."""
+    v = Validator(data, source=source)
+    v.reject_unknown(["schema", "seed", "drop_replies", "corrupt_crc", "silence", "stick_temperature",
+                      "overheat", "overload", "voltage_sag"])
+    seed = v.integer("seed", 0, minimum=0)
+    rates: dict[str, tuple[float, tuple[int, ...] | None]] = {}
+    for key in ("drop_replies", "corrupt_crc"):
+        if v.has(key):
+            c = v.child(key)
+            c.reject_unknown(["rate", "ids"])
+            rates[key] = (c.number("rate", minimum=0.0, maximum=1.0), _ids(c, "ids"))
+        else:
+            rates[key] = (0.0, None)
+    silenced = _ids(v, "silence") or ()
+    stuck: dict[int, float] = {}
+    if v.has("stick_temperature"):
+        c = v.child("stick_temperature")
+        for i in range(len(c.sequence())):
+            e = c.child(i)
+            e.reject_unknown(["id", "celsius"])
+            stuck[_servo_id(e)] = e.number("celsius", minimum=-40.0, maximum=200.0)
+    timed: dict[str, tuple[TimedFault, ...]] = {}
+    for key in ("overheat", "overload"):
+        items = []
+        if v.has(key):
+            c = v.child(key)
+            for i in range(len(c.sequence())):
+                e = c.child(i)
+                e.reject_unknown(["id", "at_s"])
+                items.append(TimedFault(_servo_id(e), e.number("at_s", 0.0, nonnegative=True)))
+        timed[key] = tuple(items)
+    sags = []
+    if v.has("voltage_sag"):
+        c = v.child("voltage_sag")
+        for i in range(len(c.sequence())):
+            e = c.child(i)
+            e.reject_unknown(["volts", "at_s", "ids", "duration_s"])
+            dur = e.number("duration_s", positive=True) if e.has("duration_s") else None
+            sags.append(VoltageSag(e.number("volts", minimum=0.0, maximum=30.0),
+                                   e.number("at_s", 0.0, nonnegative=True), _ids(e, "ids"), dur))
+    return FaultPlan(seed=seed, drop_rate=rates["drop_replies"][0], drop_ids=rates["drop_replies"][1],
+                     corrupt_rate=rates["corrupt_crc"][0], corrupt_ids=rates["corrupt_crc"][1],
+                     silenced=tuple(silenced), stuck_temperatures=stuck, overheat=timed["overheat"],
+                     overload=timed["overload"], voltage_sags=tuple(sags))
+
+
+def load_fault_plan(path: str | os.PathLike[str]) -> FaultPlan:
+    """Read and validate a faults YAML file (``schema: silvia-emulator-faults/1``)."""
+    data = load_yaml_file(path, expect_schema=FAULTS_SCHEMA)
+    return parse_fault_plan(data, source=str(path))
+
+
+class FaultInjector:
+    """The live fault switches of one emulator (``emu.faults``). Thread-safe through the bus lock.
+
+    Methods take effect immediately; the timed ones (``at_s``) fire when simulated time reaches
+    ``at_s`` (immediately if it has passed or is None).
+    """
+
+    def __init__(self, lock: threading.RLock, servo_lookup: Callable[[int], Any],
+                 all_ids: Callable[[], Iterable[int]], now: Callable[[], float], seed: int = 0):
+        self._lock = lock
+        self._servo = servo_lookup
+        self._all_ids = all_ids
+        self._now = now
+        self._rng = random.Random(seed)
+        self._drop: tuple[float, frozenset[int] | None] = (0.0, None)
+        self._corrupt: tuple[float, frozenset[int] | None] = (0.0, None)
+        self._drop_next: dict[int, int] = {}
+        self.silenced: set[int] = set()
+        self._events: list[tuple[float, int, str, Callable[[], None]]] = []
+        self._seq = 0
+        self.dropped = 0
+        self.corrupted = 0
+
+    # -- set-up from a plan ------------------------------------------------------------------
+    def apply_plan(self, plan: FaultPlan) -> None:
+        with self._lock:
+            self._rng.seed(plan.seed)
+            self.drop_replies(plan.drop_rate, plan.drop_ids)
+            self.corrupt_crc(plan.corrupt_rate, plan.corrupt_ids)
+            for i in plan.silenced:
+                self.silence(i)
+            for i, c in plan.stuck_temperatures.items():
+                self.stick_temperature(i, c)
+            for f in plan.overheat:
+                self.overheat(f.id, at_s=f.at_s)
+            for f in plan.overload:
+                self.overload(f.id, at_s=f.at_s)
+            for s in plan.voltage_sags:
+                self.voltage_sag(s.volts, at_s=s.at_s, ids=s.ids, duration_s=s.duration_s)
+
+    # -- reply faults ------------------------------------------------------------------------
+    def drop_replies(self, rate: float, ids: Iterable[int] | None = None) -> None:
+        """Drop each reply (of ``ids``, default every servo) with probability ``rate``."""
+        if not 0.0 <= rate <= 1.0:
+            raise ValueError(f"rate must be within 0..1, got {rate}")
+        with self._lock:
+            self._drop = (rate, None if ids is None else frozenset(ids))
+
+    def drop_next(self, servo_id: int, count: int = 1) -> None:
+        """Drop exactly the next ``count`` replies of one servo (deterministic, for tests)."""
+        with self._lock:
+            self._drop_next[servo_id] = self._drop_next.get(servo_id, 0) + count
+
+    def corrupt_crc(self, rate: float, ids: Iterable[int] | None = None) -> None:
+        """Send each reply (of ``ids``) with a wrong CRC with probability ``rate``."""
+        if not 0.0 <= rate <= 1.0:
+            raise ValueError(f"rate must be within 0..1, got {rate}")
+        with self._lock:
+            self._corrupt = (rate, None if ids is None else frozenset(ids))
+
+    def silence(self, servo_id: int) -> None:
+        """The servo stops answering and hears nothing (a broken cable or a dead board)."""
+        with self._lock:
+            self.silenced.add(servo_id)
+
+    def unsilence(self, servo_id: int) -> None:
+        with self._lock:
+            self.silenced.discard(servo_id)
+
+    def filter_reply(self, servo_id: int, packet: bytes) -> bytes | None:
+        """Apply drop/corrupt to one outgoing status packet (called by the bus, lock held)."""
+        n = self._drop_next.get(servo_id, 0)
+        if n:
+            self._drop_next[servo_id] = n - 1
+            self.dropped += 1
+            return None
+        rate, ids = self._drop
+        if rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate:
+            self.dropped += 1
+            return None
+        rate, ids = self._corrupt
+        if rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate:
+            self.corrupted += 1
+            return packet[:-2] + bytes((packet[-2] ^ 0xFF, packet[-1]))
+        return packet
+
+    # -- sensor and physical faults ----------------------------------------------------------
+    def stick_temperature(self, servo_id: int, celsius: float | None) -> None:
+        """The temperature sensor reads ``celsius`` whatever the truth (None: unstick). The
+        firmware's overheat protection sees the stuck value too."""
+        with self._lock:
+            self._servo(servo_id).stuck_temperature_c = None if celsius is None else float(celsius)
+
+    def overheat(self, servo_id: int, *, at_s: float | None = None) -> None:
+        """At ``at_s`` the servo's true temperature jumps 5 °C above its Temperature Limit."""
+        def fire() -> None:
+            s = self._servo(servo_id)
+            s.temperature_c = max(s.temperature_c, s.read(Reg.TEMPERATURE_LIMIT) + 5.0)
+        self._schedule(at_s, f"overheat servo {servo_id}", fire)
+
+    def overload(self, servo_id: int, *, at_s: float | None = None) -> None:
+        """At ``at_s`` the firmware detects an overload (as after sustained stall current)."""
+        def fire() -> None:
+            self._servo(servo_id).trip(HW_ERR_OVERLOAD)
+        self._schedule(at_s, f"overload servo {servo_id}", fire)
+
+    def voltage_sag(self, volts: float, *, at_s: float | None = None, ids: Iterable[int] | None = None,
+                    duration_s: float | None = None) -> None:
+        """At ``at_s`` the supply of ``ids`` (default all) drops to ``volts`` [V]; restored after
+        ``duration_s`` if given."""
+        targets = None if ids is None else tuple(ids)
+
+        def servos() -> list[Any]:
+            return [self._servo(i) for i in (targets if targets is not None else self._all_ids())]
+
+        def fire() -> None:
+            for s in servos():
+                s.supply_voltage_v = float(volts)
+
+        def restore() -> None:
+            for s in servos():
+                s.supply_voltage_v = s.params.supply_voltage_v
+
+        self._schedule(at_s, f"voltage sag to {volts} V", fire)
+        if duration_s is not None:
+            start = self._now() if at_s is None else at_s
+            self._schedule(start + duration_s, "voltage restored", restore)
+
+    def _schedule(self, at_s: float | None, what: str, fn: Callable[[], None]) -> None:
+        with self._lock:
+            t = self._now() if at_s is None else float(at_s)
+            heapq.heappush(self._events, (t, self._seq, what, fn))
+            self._seq += 1
+            if t <= self._now():
+                self.fire_due(self._now())
+
+    def fire_due(self, now_s: float) -> None:
+        """Run every scheduled fault whose time has come (called by the bus, lock held)."""
+        while self._events and self._events[0][0] <= now_s:
+            t, _, what, fn = heapq.heappop(self._events)
+            logger.info("fault injected at t=%.3f s: %s", t, what)
+            fn()

@@ -1,0 +1,83 @@
+"""Quasi-static shaft dynamics: one shaft, driven by one servo or by the two servos of a joint.
+
+Each servo i with torque on acts on the shaft angle ``phi`` through its position loop, a spring
+
+    tau_i = sat(k_i * (goal_i - theta_i)),  theta_i = s_i * phi + e_i,  |tau_i| <= tau_max_i
+
+(s_i its mounting sign, e_i its hidden zero-offset error, k_i proportional to the P gain) and a
+damping ``b_i = k_i * T_i`` that makes the loop settle with time constant T_i. The shaft moves as
+
+    B * dphi/dt = sum_i s_i * tau_i(phi) + tau_ext,    |dphi/dt| <= v_max
+
+integrated implicitly (linearised about phi with the unsaturated stiffnesses), so any step size is
+stable and the rest state is exactly the equilibrium sum_i s_i tau_i + tau_ext = 0. With every
+servo's torque off, the gearbox holds up to the sum of their back-drive frictions and beyond that
+is back-driven against a viscous resistance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from drivers.emulator.servo import EmulatedServo
+
+__all__ = ["Shaft"]
+
+
+@dataclass
+class Shaft:
+    """A physical output shaft [rad, joint frame] and the servos that drive it."""
+
+    name: str
+    servos: list[EmulatedServo]
+    angle_rad: float = 0.0
+    velocity_rad_s: float = 0.0
+    external_torque_nm: float = 0.0
+    tripped: list[tuple[int, int]] = field(default_factory=list)
+
+    def encoder_angle(self, servo: EmulatedServo, phi: float | None = None) -> float:
+        p = servo.params
+        return p.direction * (self.angle_rad if phi is None else phi) + p.zero_offset_error_rad
+
+    def step(self, dt: float, sim_time_s: float) -> None:
+        """Advance by ``dt`` seconds; trips (servo id, bits) are appended to :attr:`tripped`."""
+        if dt <= 0:
+            return
+        phi = self.angle_rad
+        active = [s for s in self.servos if s.torque_active()]
+        if active:
+            force = self.external_torque_nm
+            k_lin = 0.0
+            damping = 0.0
+            v_max = math.inf
+            for s in active:
+                tau, k, saturated = s.spring_torque(self.encoder_angle(s, phi))
+                force += s.params.direction * tau
+                if not saturated:
+                    k_lin += k
+                damping += s.damping()
+                v_max = min(v_max, s.speed_limit())
+            damping = max(damping, 1e-9)
+            dphi = dt * force / (damping + dt * k_lin)
+        else:
+            friction = sum(s.params.backdrive_friction_nm for s in self.servos)
+            damping = sum(s.params.backdrive_damping_nm_s_per_rad for s in self.servos)
+            v_max = max(s.params.no_load_speed_rad_s for s in self.servos)
+            excess = abs(self.external_torque_nm) - friction
+            dphi = 0.0 if excess <= 0 else math.copysign(dt * excess / damping, self.external_torque_nm)
+        limit = v_max * dt
+        dphi = max(-limit, min(limit, dphi))
+        self.angle_rad = phi + dphi
+        self.velocity_rad_s = dphi / dt
+        for s in self.servos:
+            d = s.params.direction
+            bits = s.after_step(self.encoder_angle(s), d * self.velocity_rad_s, dt, sim_time_s)
+            if bits:
+                self.tripped.append((s.params.id, bits))
+
+    def refresh(self, sim_time_s: float) -> None:
+        """Re-publish the present values without moving (after a write or a fault)."""
+        for s in self.servos:
+            s.encoder_rad = self.encoder_angle(s)
+            s.refresh_present(sim_time_s)
