@@ -2,6 +2,7 @@
 
 DriverError (SilviaError)
  +-- DriverInitError    bring-up failed: port cannot open, servos missing or wrong model/firmware
+ |    +-- BringUpError  the list of every missing or wrong servo (``problems``)
  +-- CommError          no reply, bad CRC, garbled packet after the retries ran out
  |    +-- CommTimeout   (also a TimeoutError) no status packet within the timeout
  +-- ServoFaultError    a servo reports a hardware error (carries the error bits)
@@ -25,6 +26,7 @@ __all__ = [
     "CommTimeout",
     "DriverError",
     "DriverInitError",
+    "BringUpError",
     "BusClosedError",
     "PairFightError",
     "ProtocolError",
@@ -40,6 +42,15 @@ class DriverError(SilviaError):
 
 class DriverInitError(DriverError):
     """The bus or its servos could not be brought up."""
+
+
+class BringUpError(DriverInitError):
+    """Bring-up refused; ``problems`` has one line per missing or wrong servo."""
+
+    def __init__(self, message: str, *, problems: list[str], servo_ids: list[int]):
+        self.problems = problems
+        self.servo_ids = servo_ids
+        super().__init__(message)
 
 
 class CommError(DriverError):

@@ -52,7 +52,8 @@ _SERVOS_KEYS = (
     "position_gains", "monitor", "joints",
 )
 _JOINT_KEYS = ("servos", "direction", "zero_offset_rad")
-_MONITOR_KEYS = ("num_retry", "loss_window_s", "pair_disagreement_rad", "fight_current_a")
+_MONITOR_KEYS = ("num_retry", "loss_window_s", "pair_disagreement_rad", "fight_current_a",
+                 "temperature_spread_c")
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,7 @@ class MonitorSettings:
     loss_window_s: float = 0.25              # s without a good reply before a joint is lost
     pair_disagreement_rad: float = 0.05      # rad; larger |q_a − q_b| is a fault
     fight_current_a: float = 1.0             # A; both currents above it with opposite sign = fighting
+    temperature_spread_c: float = 10.0       # °C; a larger spread within a pair = a suspect sensor
 
 
 @dataclass(frozen=True)
@@ -275,6 +277,7 @@ def _parse_monitor(v: Validator) -> MonitorSettings:
         loss_window_s=m.number("loss_window_s", d.loss_window_s, positive=True),
         pair_disagreement_rad=m.number("pair_disagreement_rad", d.pair_disagreement_rad, positive=True),
         fight_current_a=m.number("fight_current_a", d.fight_current_a, positive=True),
+        temperature_spread_c=m.number("temperature_spread_c", d.temperature_spread_c, positive=True),
     )
 
 
