@@ -45,19 +45,22 @@ class Shaft:
         if dt <= 0:
             return
         phi = self.angle_rad
-        active = [s for s in self.servos if s.torque_active()]
-        if active:
+        controls = [s.control() for s in self.servos]
+        if any(c.active for c in controls):
             force = self.external_torque_nm
             k_lin = 0.0
             damping = 0.0
             v_max = math.inf
-            for s in active:
-                tau, k, saturated = s.spring_torque(self.encoder_angle(s, phi))
-                force += s.params.direction * tau
+            for s, c in zip(self.servos, controls):
+                if not c.active:
+                    continue
+                p = s.params
+                tau, saturated = s.spring_torque(c, p.direction * phi + p.zero_offset_error_rad)
+                force += p.direction * tau
                 if not saturated:
-                    k_lin += k
-                damping += s.damping()
-                v_max = min(v_max, s.speed_limit())
+                    k_lin += c.k
+                damping += c.damping
+                v_max = min(v_max, c.speed_limit)
             damping = max(damping, 1e-9)
             dphi = dt * force / (damping + dt * k_lin)
         else:
@@ -68,11 +71,12 @@ class Shaft:
             dphi = 0.0 if excess <= 0 else math.copysign(dt * excess / damping, self.external_torque_nm)
         limit = v_max * dt
         dphi = max(-limit, min(limit, dphi))
-        self.angle_rad = phi + dphi
+        self.angle_rad = phi = phi + dphi
         self.velocity_rad_s = dphi / dt
-        for s in self.servos:
+        for s, c in zip(self.servos, controls):
             d = s.params.direction
-            bits = s.after_step(self.encoder_angle(s), d * self.velocity_rad_s, dt, sim_time_s)
+            bits = s.after_step(c, d * phi + s.params.zero_offset_error_rad, d * self.velocity_rad_s,
+                                dt, sim_time_s)
             if bits:
                 self.tripped.append((s.params.id, bits))
 

@@ -12,7 +12,8 @@ from drivers.emulator.bus import BAUD_TO_CODE, BusEmulator
 from drivers.emulator.faults import FaultPlan, load_fault_plan
 from drivers.emulator.params import ServoParams
 from silvia.errors import ConfigError
-from silvia.yamlio import Validator, load_yaml_file
+from drivers.servo_map import parse_servo_map, robot_joint_names
+from silvia.yamlio import load_yaml_file
 
 __all__ = ["emulator_for_robot", "resolve_robot_path", "servo_params_from_map"]
 
@@ -31,40 +32,27 @@ def resolve_robot_path(robot: str | os.PathLike[str]) -> Path:
     raise ConfigError(f"unknown robot {str(robot)!r}: not a file and not one of {known}")
 
 
-def servo_params_from_map(data: dict[str, Any], *, source: str | None = None,
+def servo_params_from_map(data: Mapping[str, Any], *, source: str | None = None,
                           defaults: ServoParams | None = None) -> tuple[list[ServoParams], int]:
-    """(one ServoParams per servo of the map, the map's baud rate). Each joint becomes one shaft
-    named after the joint; the servo's hidden zero-offset error is set so that the map's
-    ``zero_offset_rad`` is exactly right (zero_offset_error = direction * zero_offset_rad)."""
-    v = Validator(data, source=source).child("servos")
-    baud = v.integer("baud_rate", 1_000_000, minimum=9_600, maximum=4_500_000)
-    kt = v.number("torque_constant_nm_per_a", 1.615, positive=True)
-    joints = v.child("joints")
-    out: list[ServoParams] = []
-    seen: dict[int, str] = {}
+    """(one ServoParams per servo of the robot's servo map, the map's baud rate).
+
+    The map is parsed by :func:`drivers.servo_map.parse_servo_map` (errors name the field). Each
+    joint becomes one shaft named after the joint, with each servo's direction as its mounting
+    sign; the hidden zero-offset error is set so that the map's ``zero_offset_rad`` is exactly
+    right (zero_offset_error = direction * zero_offset_rad).
+    """
+    if "servos" not in data:
+        raise ConfigError("no 'servos:' section (the servo map) in the robot description",
+                          source=source, field="servos")
+    smap = parse_servo_map(data["servos"], source=source,
+                           expected_joints=robot_joint_names(data, source=source))
     base = defaults or ServoParams(id=1)
-    for name, j in joints.items():
-        ids_v = j.child("servos")
-        ids_v.sequence(min_length=1)
-        n = len(ids_v.data)
-        dirs = j.vector("direction", n, default=[1.0] * n)
-        zeros = j.vector("zero_offset_rad", n, default=[0.0] * n)
-        for k in range(n):
-            e = ids_v.child(k)
-            if isinstance(e.data, bool) or not isinstance(e.data, int) or not 0 <= e.data <= 252:
-                raise e.error(f"expected a servo id 0..252, got {e.data!r}")
-            sid = int(e.data)
-            if sid in seen:
-                raise e.error(f"servo id {sid} is already used by joint {seen[sid]}")
-            seen[sid] = name
-            d = dirs[k]
-            if d not in (1.0, -1.0):
-                raise j.child("direction").child(k).error(f"must be 1 or -1, got {d:g}")
-            out.append(replace(base, id=sid, direction=int(d), shaft=name,
-                               zero_offset_error_rad=int(d) * zeros[k], torque_constant_nm_per_a=kt))
-    if not out:
-        raise joints.error("no joints in the servo map")
-    return out, baud
+    out: list[ServoParams] = []
+    for j in smap.joints:
+        for sid, d, z in zip(j.servo_ids, j.directions, j.zero_offsets_rad):
+            out.append(replace(base, id=sid, direction=int(d), shaft=j.name, zero_offset_error_rad=d * z,
+                               torque_constant_nm_per_a=smap.torque_constant_nm_per_a))
+    return out, smap.bus.baud_rate
 
 
 def emulator_for_robot(robot: str | os.PathLike[str] = "silvia", baud: int | None = None,

@@ -2,8 +2,8 @@
 
 The control table is the state: a READ copies bytes out of :attr:`EmulatedServo.table`, a WRITE is
 checked (access, length, range) and copied in, and the physics writes the Present items back after
-every step. The shaft it drives (:mod:`drivers.emulator.physics`) calls :meth:`spring_torque` and
-:meth:`after_step`.
+every step. The shaft it drives (:mod:`drivers.emulator.physics`) takes one :meth:`control`
+snapshot per servo and step, then calls :meth:`spring_torque` and :meth:`after_step`.
 
 Position convention (e-Manual, reference section 1.3): Present Position = actual position (with
 Drive Mode bit0 reversal reflected about the centre 2048, i.e. negated modulo one turn) + Homing
@@ -14,6 +14,7 @@ one turn (0..4095) at power-on, REBOOT and torque enable in Position Control mod
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 from drivers.dynamixel.protocol import ErrorNumber
@@ -41,7 +42,7 @@ from drivers.emulator.table import (
     indirect_address_of,
 )
 
-__all__ = ["EmulatedServo", "StagedWrite"]
+__all__ = ["Control", "EmulatedServo", "StagedWrite"]
 
 _RAD_PER_PULSE = 2.0 * math.pi / PULSES_PER_REV
 _POSITION_MODES = (3, 4, 5)
@@ -306,108 +307,103 @@ class EmulatedServo:
         self.turn_offset = (p // PULSES_PER_REV) * PULSES_PER_REV
 
     # -- physics ---------------------------------------------------------------------------------
+    def control(self) -> "Control":
+        """The position loop as configured now (one snapshot of the control table per step)."""
+        (drive_mode, mode, homing, moving_thr, temp_limit, max_v, min_v, pwm_limit, current_limit,
+         vel_limit, shutdown, torque, d_gain, i_gain, p_gain, goal_current, profile_vel,
+         goal_pos) = _CFG.unpack_from(self.table, _CFG_START)
+        p = self.params
+        c = Control()
+        c.active = torque == 1 and mode in _POSITION_MODES
+        c.reverse = -1 if drive_mode & 0x01 else 1
+        c.homing = homing
+        scale = max(self.supply_voltage_v, 0.0) / p.nominal_voltage_v
+        c.stall_nm = p.stall_torque_nm * scale
+        c.stall_a = p.stall_current_a * scale
+        c.k = p.stiffness_nm_per_rad * p_gain / p.reference_p_gain
+        kp = p_gain / 128.0
+        period = p.control_period_s
+        c.ki = i_gain / 65536.0 / period / kp if kp > 0 else 0.0
+        kd = d_gain / 16.0 * period / kp if kp > 0 else 0.0
+        c.damping = c.k * (p.response_time_s + kd)
+        kt = p.torque_constant_nm_per_a
+        lim = min(c.stall_nm * min(1.0, pwm_limit / 885.0), current_limit * CURRENT_UNIT_A * kt)
+        if mode == 5:
+            lim = min(lim, abs(goal_current) * CURRENT_UNIT_A * kt)
+        c.torque_limit = max(lim, 0.0)
+        v = min(p.no_load_speed_rad_s * scale, vel_limit * _VEL_UNIT_RAD_S)
+        if profile_vel > 0 and not drive_mode & 0x04:
+            v = min(v, profile_vel * _VEL_UNIT_RAD_S)
+        c.speed_limit = max(v, 0.0)
+        c.goal_position = goal_pos
+        goal = goal_pos - homing
+        c.goal_rad = (c.reverse * (goal - 2048) + self.turn_offset) * _RAD_PER_PULSE
+        c.temperature_limit = temp_limit
+        c.voltage_limits = (min_v, max_v)
+        c.moving_threshold = moving_thr
+        c.shutdown = shutdown
+        return c
+
     def torque_active(self) -> bool:
-        return self.torque_enabled and self.read(Reg.OPERATING_MODE) in _POSITION_MODES
+        return self.control().active
 
     def stiffness(self) -> float:
         """Position-loop stiffness [N·m/rad] at the current Position P Gain."""
-        p = self.params
-        return p.stiffness_nm_per_rad * self.read(Reg.POSITION_P_GAIN) / p.reference_p_gain
-
-    def _voltage_scale(self) -> float:
-        return max(self.supply_voltage_v, 0.0) / self.params.nominal_voltage_v
-
-    def torque_limit(self) -> float:
-        """Largest output torque [N·m]: stall torque at the supply voltage, capped by PWM Limit,
-        Current Limit and (current-based position mode) Goal Current."""
-        p = self.params
-        t = p.stall_torque_nm * self._voltage_scale() * min(1.0, self.read(Reg.PWM_LIMIT) / 885.0)
-        t = min(t, self.read(Reg.CURRENT_LIMIT) * CURRENT_UNIT_A * p.torque_constant_nm_per_a)
-        if self.read(Reg.OPERATING_MODE) == 5:
-            t = min(t, abs(self.read(Reg.GOAL_CURRENT)) * CURRENT_UNIT_A * p.torque_constant_nm_per_a)
-        return max(t, 0.0)
-
-    def speed_limit(self) -> float:
-        """Largest speed [rad/s]: no-load speed at the supply voltage, Velocity Limit, Profile Velocity."""
-        v = self.params.no_load_speed_rad_s * self._voltage_scale()
-        v = min(v, self.read(Reg.VELOCITY_LIMIT) * VELOCITY_UNIT_RPM * RPM_TO_RAD_S)
-        pv = self.read(Reg.PROFILE_VELOCITY)
-        if pv > 0 and not self.table[Reg.DRIVE_MODE.address] & 0x04:
-            v = min(v, pv * VELOCITY_UNIT_RPM * RPM_TO_RAD_S)
-        return max(v, 0.0)
+        return self.control().k
 
     def goal_encoder_rad(self) -> float:
         """Goal Position converted to the encoder angle it asks for [rad from centre]."""
-        goal = self.read(Reg.GOAL_POSITION) - self.read(Reg.HOMING_OFFSET)
-        pulses = 2048 + self.reverse * (goal - 2048) + self.turn_offset
-        return (pulses - 2048) * _RAD_PER_PULSE
+        return self.control().goal_rad
 
-    def _gain_terms(self) -> tuple[float, float]:
-        """(integral rate [1/s], derivative time [s]) of the position loop relative to its P term."""
-        kp = self.read(Reg.POSITION_P_GAIN) / 128.0
-        if kp <= 0:
-            return 0.0, 0.0
-        period = self.params.control_period_s
-        ki = self.read(Reg.POSITION_I_GAIN) / 65536.0 / period / kp
-        kd = self.read(Reg.POSITION_D_GAIN) / 16.0 * period / kp
-        return ki, kd
+    def spring_torque(self, c: "Control", encoder_rad: float) -> tuple[float, bool]:
+        """(torque [N·m, servo frame], saturated) the position loop produces at an angle."""
+        raw = c.k * (c.goal_rad - encoder_rad + c.ki * self.integrator)
+        lim = c.torque_limit
+        if raw >= lim:
+            return lim, True
+        if raw <= -lim:
+            return -lim, True
+        return raw, False
 
-    def spring_torque(self, encoder_rad: float) -> tuple[float, float, bool]:
-        """(torque [N·m, servo frame], stiffness, saturated) the position loop produces at an angle."""
-        k = self.stiffness()
-        ki, _ = self._gain_terms()
-        err = self.goal_encoder_rad() - encoder_rad
-        raw = k * (err + ki * self.integrator)
-        lim = self.torque_limit()
-        if abs(raw) >= lim:
-            return math.copysign(lim, raw), k, True
-        return raw, k, False
-
-    def damping(self) -> float:
-        """Resistance of the closed loop to motion [N·m·s/rad] (sets the settling time)."""
-        _, kd = self._gain_terms()
-        return self.stiffness() * (self.params.response_time_s + kd)
-
-    def after_step(self, encoder_rad: float, velocity_rad_s: float, dt: float, sim_time_s: float) -> int:
+    def after_step(self, c: "Control", encoder_rad: float, velocity_rad_s: float, dt: float,
+                   sim_time_s: float) -> int:
         """Take the new shaft state, update current, heat and the firmware's protections.
 
         Returns the hardware-error bits that tripped in this step (0 if none).
         """
         self.encoder_rad = encoder_rad
         self.velocity_rad_s = velocity_rad_s
-        if self.torque_active():
-            tau, k, sat = self.spring_torque(encoder_rad)
-            ki, _ = self._gain_terms()
-            if ki > 0 and not sat:
-                self.integrator += (self.goal_encoder_rad() - encoder_rad) * dt
-                lim = self.torque_limit()
-                cap = lim / (k * ki) if k * ki > 0 else 0.0
+        p = self.params
+        if c.active:
+            tau, sat = self.spring_torque(c, encoder_rad)
+            if c.ki > 0 and not sat:
+                self.integrator += (c.goal_rad - encoder_rad) * dt
+                cap = c.torque_limit / (c.k * c.ki) if c.k > 0 else 0.0
                 self.integrator = max(-cap, min(cap, self.integrator))
         else:
             tau = 0.0
-        p = self.params
         self.torque_nm = tau
-        self.current_a = tau / p.torque_constant_nm_per_a
+        self.current_a = current = tau / p.torque_constant_nm_per_a
         # First-order thermal model, integrated exactly over dt.
-        power = self.current_a ** 2 * p.winding_resistance_ohm + max(self.supply_voltage_v, 0.0) * p.standby_current_a
+        power = current * current * p.winding_resistance_ohm + max(self.supply_voltage_v, 0.0) * p.standby_current_a
         t_ss = p.ambient_c + p.thermal_resistance_c_per_w * power
         self.temperature_c = t_ss + (self.temperature_c - t_ss) * math.exp(-dt / p.thermal_time_constant_s)
         # Overload: sustained current near stall.
-        stall_a = p.stall_current_a * self._voltage_scale()
-        if self.torque_active() and abs(self.current_a) >= p.overload_current_fraction * stall_a > 0:
+        if c.active and abs(current) >= p.overload_current_fraction * c.stall_a > 0:
             self.overload_s += dt
         else:
             self.overload_s = max(0.0, self.overload_s - dt)
         tripped = 0
-        if self.sensed_temperature_c() > self.read(Reg.TEMPERATURE_LIMIT):
+        if self.sensed_temperature_c() > c.temperature_limit:
             tripped |= HW_ERR_OVERHEATING
         if self.overload_s >= p.overload_time_s:
             tripped |= HW_ERR_OVERLOAD
         v10 = self.supply_voltage_v * 10.0
-        if not self.read(Reg.MIN_VOLTAGE_LIMIT) <= v10 <= self.read(Reg.MAX_VOLTAGE_LIMIT):
+        if not c.voltage_limits[0] <= v10 <= c.voltage_limits[1]:
             tripped |= HW_ERR_INPUT_VOLTAGE
+        tripped &= ~self.hardware_error
         self.trip(tripped)
-        self.refresh_present(sim_time_s)
+        self._publish(c, sim_time_s)
         return tripped
 
     def trip(self, bits: int) -> None:
@@ -433,26 +429,62 @@ class EmulatedServo:
         self.poke(Reg.PRESENT_POSITION, self.present_position_count())
 
     def refresh_present(self, sim_time_s: float) -> None:
-        r = self.reverse
-        p = self.params
-        self.refresh_present_position()
-        cur = round(r * self.current_a / CURRENT_UNIT_A)
-        self.poke(Reg.PRESENT_CURRENT, max(-2047, min(2047, cur)))
-        vel_count = round(r * self.velocity_rad_s / (VELOCITY_UNIT_RPM * RPM_TO_RAD_S))
-        self.poke(Reg.PRESENT_VELOCITY, vel_count)
-        stall = p.stall_torque_nm * self._voltage_scale()
-        pwm = round(r * self.torque_nm / stall * 885) if stall > 0 else 0
-        self.poke(Reg.PRESENT_PWM, max(-885, min(885, pwm)))
-        self.poke(Reg.PRESENT_INPUT_VOLTAGE, max(0, round(self.supply_voltage_v * 10)))
-        self.poke(Reg.PRESENT_TEMPERATURE, max(0, min(255, round(self.sensed_temperature_c()))))
-        moving = 1 if abs(vel_count) > self.read(Reg.MOVING_THRESHOLD) else 0
-        self.table[Reg.MOVING.address] = moving
-        goal = self.read(Reg.GOAL_POSITION)
-        in_pos = 1 if abs(goal - self.read(Reg.PRESENT_POSITION)) <= 20 else 0
-        self.table[Reg.MOVING_STATUS.address] = in_pos | (0x02 if moving else 0)
-        self.poke(Reg.POSITION_TRAJECTORY, goal)
-        self.poke(Reg.VELOCITY_TRAJECTORY, 0)
-        self.poke(Reg.REALTIME_TICK, int(sim_time_s * 1000) % 32768)
+        """Re-publish every Present item from the hidden state."""
+        self._publish(self.control(), sim_time_s)
+
+    def _publish(self, c: "Control", sim_time_s: float) -> None:
+        r = c.reverse
+        position = 2048 + r * (_pulses(self.encoder_rad) - self.turn_offset - 2048) + c.homing
+        cur = max(-2047, min(2047, round(r * self.current_a / CURRENT_UNIT_A)))
+        vel = round(r * self.velocity_rad_s / _VEL_UNIT_RAD_S)
+        pwm = max(-885, min(885, round(r * self.torque_nm / c.stall_nm * 885))) if c.stall_nm > 0 else 0
+        moving = 1 if abs(vel) > c.moving_threshold else 0
+        in_pos = 1 if abs(c.goal_position - position) <= 20 else 0
+        _PRESENT.pack_into(
+            self.table, _PRESENT_START,
+            int(sim_time_s * 1000) % 32768, moving, in_pos | (0x02 if moving else 0), pwm, cur, vel,
+            position, 0, c.goal_position, max(0, min(65535, round(self.supply_voltage_v * 10))),
+            max(0, min(255, round(self.sensed_temperature_c()))))
+
+
+class Control:
+    """Snapshot of one servo's position loop for one physics step (SI units)."""
+
+    __slots__ = ("active", "reverse", "homing", "stall_nm", "stall_a", "k", "ki", "damping",
+                 "torque_limit", "speed_limit", "goal_position", "goal_rad", "temperature_limit",
+                 "voltage_limits", "moving_threshold", "shutdown")
+
+
+def _build_struct(fields: list[tuple[int, str]]) -> tuple[int, struct.Struct]:
+    start = fields[0][0]
+    fmt = "<"
+    cur = start
+    for addr, code in fields:
+        if addr < cur:
+            raise AssertionError(f"overlapping fields at {addr}")
+        fmt += "x" * (addr - cur) + code
+        cur = addr + struct.calcsize("<" + code)
+    return start, struct.Struct(fmt)
+
+
+_CFG_START, _CFG = _build_struct([
+    (Reg.DRIVE_MODE.address, "B"), (Reg.OPERATING_MODE.address, "B"), (Reg.HOMING_OFFSET.address, "i"),
+    (Reg.MOVING_THRESHOLD.address, "I"), (Reg.TEMPERATURE_LIMIT.address, "B"),
+    (Reg.MAX_VOLTAGE_LIMIT.address, "H"), (Reg.MIN_VOLTAGE_LIMIT.address, "H"),
+    (Reg.PWM_LIMIT.address, "H"), (Reg.CURRENT_LIMIT.address, "H"), (Reg.VELOCITY_LIMIT.address, "I"),
+    (Reg.SHUTDOWN.address, "B"), (Reg.TORQUE_ENABLE.address, "B"), (Reg.POSITION_D_GAIN.address, "H"),
+    (Reg.POSITION_I_GAIN.address, "H"), (Reg.POSITION_P_GAIN.address, "H"),
+    (Reg.GOAL_CURRENT.address, "h"), (Reg.PROFILE_VELOCITY.address, "I"), (Reg.GOAL_POSITION.address, "i"),
+])
+#: Realtime Tick .. Present Temperature (120..146), written in one go after every step.
+_PRESENT_START, _PRESENT = _build_struct([
+    (Reg.REALTIME_TICK.address, "H"), (Reg.MOVING.address, "B"), (Reg.MOVING_STATUS.address, "B"),
+    (Reg.PRESENT_PWM.address, "h"), (Reg.PRESENT_CURRENT.address, "h"), (Reg.PRESENT_VELOCITY.address, "i"),
+    (Reg.PRESENT_POSITION.address, "i"), (Reg.VELOCITY_TRAJECTORY.address, "i"),
+    (Reg.POSITION_TRAJECTORY.address, "i"), (Reg.PRESENT_INPUT_VOLTAGE.address, "H"),
+    (Reg.PRESENT_TEMPERATURE.address, "B"),
+])
+_VEL_UNIT_RAD_S = VELOCITY_UNIT_RPM * RPM_TO_RAD_S
 
 
 def _pulses(encoder_rad: float) -> int:
