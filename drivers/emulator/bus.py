@@ -224,6 +224,7 @@ class BusEmulator:
             raise RuntimeError("emulator already started")
         master, slave = os.openpty()
         tty.setraw(slave)
+        os.set_blocking(master, False)
         self._master, self._slave = master, slave
         self._wake_r, self._wake_w = os.pipe()
         self.port = os.ttyname(slave)
@@ -290,16 +291,23 @@ class BusEmulator:
                 continue
             try:
                 chunk = os.read(master, 4096)
+            except BlockingIOError:
+                continue
             except OSError as e:
                 if e.errno == errno.EIO:
                     time.sleep(0.01)
                     continue
-                raise
+                logger.error("emulated bus %s: reading the pty failed: %s", self.port, e)
+                return
             t_in = time.perf_counter()
             self.stats.bytes_in += len(chunk)
             for item in self._decoder.feed(chunk):
-                with self._lock:
-                    replies = self._dispatch(item)
+                try:
+                    with self._lock:
+                        replies = self._dispatch(item)
+                except Exception:  # a bug must not silently kill the bus: log it, go on serving
+                    logger.exception("emulated bus %s: request %r failed", self.port, item)
+                    continue
                 wire = item.wire_length if isinstance(item, Packet) else len(item.data)
                 self._transmit(replies, t_in, wire)
             self.stats.crc_errors = self._decoder.crc_errors
@@ -338,6 +346,9 @@ class BusEmulator:
             try:
                 n = os.write(master, view)
             except BlockingIOError:
+                # The client is not reading (pty buffer full): wait, unless we are stopping.
+                if self._stop.is_set():
+                    return
                 select.select([], [master], [], 0.1)
                 continue
             except OSError:
@@ -353,10 +364,11 @@ class BusEmulator:
         level = s.status_return_level
         return level >= 2 or (level == 1 and instruction in _READS)
 
-    def _reply(self, s: EmulatedServo, error: int, params: bytes = b"") -> list[tuple[bytes, float]]:
+    def _reply(self, s: EmulatedServo, error: int, params: bytes = b"", *,
+               reply_id: int | None = None) -> list[tuple[bytes, float]]:
         if s.hardware_error:
             error |= ALERT_BIT
-        pkt = encode_status(s.id, error, params)
+        pkt = encode_status(s.id if reply_id is None else reply_id, error, params)
         pkt = self.faults.filter_reply(s.params.id, pkt)
         if pkt is None:
             return []
@@ -408,9 +420,10 @@ class BusEmulator:
             if len(p) < 3:
                 return self._reply(s, ErrorNumber.DATA_LENGTH) if answer else []
             addr = p[0] | (p[1] << 8)
+            old_id = s.id   # a write of the ID is acknowledged under the ID it was sent to
             err = s.write_bytes(addr, bytes(p[2:]))
             self._after_write(s)
-            return self._reply(s, err) if answer else []
+            return self._reply(s, err, reply_id=old_id) if answer else []
         if inst == Instruction.REG_WRITE:
             if len(p) < 3:
                 return self._reply(s, ErrorNumber.DATA_LENGTH) if answer else []

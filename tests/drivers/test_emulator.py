@@ -379,3 +379,29 @@ def test_wire_timing_delays_replies_by_at_least_the_wire_time():
     # 10-byte request + 14-byte reply at 10 bits/byte, plus Return Delay Time 250 x 2 us.
     wire = 24 * 10 / 57_600 + 500e-6
     assert min(rtts) >= wire * 0.95
+
+
+# -- less common instructions and port handling --------------------------------------------------
+
+def test_factory_reset_keeps_id_and_baud_with_option_2(bus):
+    ph, port = bus.ph, bus.port
+    assert ph.write1ByteTxRx(port, 21, Reg.RETURN_DELAY_TIME.address, 0) == (COMM_SUCCESS, 0)
+    assert ph.factoryReset(port, 21, 0x02) == (COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 21, Reg.RETURN_DELAY_TIME.address) == (250, COMM_SUCCESS, 0)
+    assert ph.read1ByteTxRx(port, 21, Reg.BAUD_RATE.address)[0] == 3
+
+
+def test_changing_the_id_moves_the_servo_on_the_bus(bus):
+    ph, port = bus.ph, bus.port
+    assert ph.write1ByteTxRx(port, 22, Reg.ID.address, 100) == (COMM_SUCCESS, 0)
+    assert ph.ping(port, 100) == (MX106_MODEL_NUMBER, COMM_SUCCESS, 0)
+    assert bus.emu.servo(22).id == 100
+
+
+def test_reopening_the_port_at_another_rate_keeps_the_bus(bus):
+    # PortHandler.setBaudRate closes and reopens the device; the emulator keeps serving.
+    assert bus.port.setBaudRate(4_000_000)
+    assert bus.ph.ping(bus.port, 1)[1] == COMM_SUCCESS
+    bus.port.closePort()
+    assert bus.port.openPort()
+    assert bus.ph.ping(bus.port, 2)[1] == COMM_SUCCESS
