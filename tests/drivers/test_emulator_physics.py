@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -219,10 +220,9 @@ def test_robot_emulator_builds_paired_shafts_from_the_servo_map():
 
 
 def test_bad_robot_file_names_the_field(tmp_path):
-    text = (emulator_robot_text := (
-        __import__("pathlib").Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
-    ).read_text()).replace("LF_knee: {servos: [5, 6]", "LF_knee: {servos: [5, 300]")
-    assert text != emulator_robot_text
+    original = (Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml").read_text()
+    text = original.replace("LF_knee: {servos: [5, 6]", "LF_knee: {servos: [5, 300]")
+    assert text != original
     bad = tmp_path / "bad.yaml"
     bad.write_text(text)
     with pytest.raises(ConfigError, match=r"servos\.joints\.LF_knee\.servos"):
