@@ -1,0 +1,86 @@
+"""Initial guesses for the transition NLP.
+
+Start 0 interpolates every foot linearly from its initial to its goal position (no sequence is
+assumed). Every other start draws, from a seeded generator, the round in which each leg makes its
+move, and places the feet accordingly; joint angles come from inverse kinematics. Forces start at
+an even share of the weight on the surface each foot touches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.problem import TransitionProblem
+from silvia.errors import KinematicsError
+from silvia.scenario import PlannerSettings
+
+__all__ = ["initial_guess"]
+
+
+def _foot_surface(problem: TransitionProblem, p: np.ndarray, tol: float = 1e-3) -> int | None:
+    for s, surf in enumerate(problem.surfaces):
+        if abs(float(surf.distance(p))) < tol and surf.contains(p, tol=tol):
+            return s
+    return None
+
+
+def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
+                  move_round: np.ndarray | None = None) -> np.ndarray:
+    """A primal starting point for start number ``start`` (0 = deterministic interpolation).
+
+    ``move_round`` (N,) forces the round (1..M) in which each leg moves, instead of drawing it.
+    """
+    sc = problem.scenario
+    M, N = problem.M, problem.N
+    rng = np.random.default_rng([settings.seed, start])
+    p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
+    pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
+    c0 = np.array(sc.initial_com)
+    r0 = np.array(sc.initial_rpy)
+
+    if start == 0 and move_round is None:
+        frac = np.tile((np.arange(M + 1) / M)[:, None], (1, N))  # (M+1, N)
+    else:
+        if move_round is None:
+            move_round = rng.integers(1, M + 1, size=N)
+        frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
+    p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
+
+    # body: follow the feet's mean horizontal position, keep the initial height
+    shift = p.mean(axis=1) - p0.mean(axis=0)
+    com = c0[None] + np.column_stack([shift[:, 0], shift[:, 1], np.zeros(M + 1)])
+    rpy = np.tile(r0, (M + 1, 1))
+    if start > 0 and move_round is None:
+        com[1:] += rng.normal(0.0, 0.02, size=(M, 3))
+        rpy[1:] += rng.normal(0.0, 0.03, size=(M, 3))
+        p[1:] += rng.normal(0.0, 0.005, size=(M, N, 3)) * (frac[1:, :, None] * (1 - frac[1:, :, None]) > 0)
+
+    x = np.zeros(problem.var.n)
+    ix = problem.var.index
+    x[ix["com"]] = com[1:]
+    x[ix["rpy"]] = rpy[1:]
+    x[ix["p"]] = p[1:]
+    if "q" in ix:
+        for j in range(M + 1):
+            for i, leg in enumerate(problem.legs):
+                kin = problem.kin[leg]
+                try:
+                    q = problem.kin.ik_world(leg, com[j], rpy[j], p[j, i])
+                except KinematicsError:
+                    q = 0.5 * (kin.lower + kin.upper)
+                x[ix["q"][j, i, : problem.nq[i]]] = q
+
+    # forces: an even share of the weight, normal to the surface a foot rests on
+    F = np.zeros((M + 1, N, problem.S, 3))
+    for j in range(M + 1):
+        on = [(i, _foot_surface(problem, p[j, i])) for i in range(N)]
+        if j > 0:
+            moving = np.linalg.norm(p[j] - p[j - 1], axis=1) > 1e-6
+            on = [(i, s) for i, s in on if not moving[i]]
+        on = [(i, s) for i, s in on if s is not None]
+        if j == 0:
+            on = [(i, [x.name for x in problem.surfaces].index(sc.initial_feet[leg].surface)) for i, leg in enumerate(problem.legs)]
+        for i, s in on:
+            F[j, i, s, 2] = 1.0 / max(len(on), 1)
+    x[ix["F"]] = F
+    return x

@@ -1,0 +1,427 @@
+"""Build the transition NLP once; solve it many times with different data.
+
+Decision variables (forces scaled by m·g, everything else SI):
+
+=========  ===================  ===========================================================
+name       shape                meaning
+=========  ===================  ===========================================================
+com        (M, 3)               centre of mass of rounds 1..M, world [m]
+rpy        (M, 3)               body roll, pitch, yaw of rounds 1..M [rad]
+p          (M, N, 3)            toe positions of rounds 1..M, world [m]
+q          (M+1, N, n)          joint angles of rounds 0..M [rad] (exact kinematics only)
+F          (M+1, N, S, 3)       contact force of leg i on surface s in the surface's contact
+                                frame (t1, t2, n), in units of m·g, rounds 0..M
+=========  ===================  ===========================================================
+
+Round 0 is the given initial stance (com, rpy, p are parameters; its forces and joint angles are
+planned so that the plan file is statically valid from its first line).
+
+Parameters (change without rebuilding): the relaxation sigma, mu/S_mu per surface, the initial
+stance, the goal and the cost weights. Limits that enter only as constraint bounds (torque,
+force bound, step sizes, reach radius) are passed as lbg/ubg, also without rebuilding.
+
+Constraints, by family (see :attr:`TransitionProblem.groups`):
+equilibrium (forces and moments about the COM), kinematics (p = FK(c, rpy, q)) or reach_sphere,
+non_penetration (d >= 0 on unbounded surfaces), complementarity (F_n·d <= sigma),
+contact_region (F_n·edge <= sigma on bounded surfaces), friction (|F_t| <= (mu/S_mu) F_n, as an inscribed 8-sided pyramid),
+torque (|J(q)^T f| <= tau_max/S_tau) or force_bound (|f|_inf <= tau_max/(S_tau·max||J^T||)),
+no_slip (F_n·|dp| <= sigma), step_body, step_rotation, step_foot, switchability
+(F_n[j-1]·F_n[j] <= sigma for j >= 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from silvia.kinematics import RobotKinematics, rpy_to_matrix
+from silvia.scenario import PlannerSettings, Scenario
+
+__all__ = ["ConstraintGroup", "ProblemStructure", "TransitionProblem", "build_problem"]
+
+# Smoothing constants: large enough to keep the Hessian's curvature moderate (1/eps).
+_EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
+_EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move gains about this)
+_CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
+_BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
+
+
+@dataclass(frozen=True)
+class ProblemStructure:
+    """What changes the NLP's shape (a new build); everything else is data."""
+
+    rounds: int
+    switchability: bool
+    torque_model: str
+    reach_model: str
+    foot_step_cost: str
+
+    @property
+    def kinematics(self) -> bool:
+        """Joint angles are variables: exact reach, or the full torque model (which needs J(q))."""
+        return self.reach_model == "full" or self.torque_model == "full"
+
+    @classmethod
+    def from_settings(cls, s: PlannerSettings) -> "ProblemStructure":
+        return cls(s.rounds, s.switchability, s.torque_model, s.reach_model, s.foot_step_cost)
+
+
+@dataclass
+class ConstraintGroup:
+    """One family of constraints: rows [start, stop) of g, with what each row is about."""
+
+    name: str
+    family: str
+    start: int
+    stop: int
+    rows: list[tuple[int, str, str]] = field(default_factory=list)  # (round, leg or "", detail)
+
+
+class _Alloc:
+    def __init__(self) -> None:
+        self.n = 0
+        self.index: dict[str, np.ndarray] = {}
+
+    def add(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        idx = np.arange(self.n, self.n + size).reshape(shape)
+        self.n += size
+        self.index[name] = idx
+        return idx
+
+
+class TransitionProblem:
+    """The NLP for one scenario's robot, surfaces and structure; solvable with new data."""
+
+    def __init__(self, scenario: Scenario, structure: ProblemStructure):
+        self.scenario = scenario
+        self.structure = structure
+        robot = scenario.robot
+        self.robot = robot
+        self.kin = RobotKinematics(robot)
+        self.legs = list(robot.leg_names)
+        self.surfaces = list(scenario.surfaces)
+        M, N, S = structure.rounds, len(self.legs), len(self.surfaces)
+        self.M, self.N, self.S = M, N, S
+        self.nq = [len(robot.leg(n).joints) for n in self.legs]
+        nq = max(self.nq)
+
+        var = _Alloc()
+        self.var = var
+        var.add("com", (M, 3))
+        var.add("rpy", (M, 3))
+        var.add("p", (M, N, 3))
+        if structure.kinematics:
+            var.add("q", (M + 1, N, nq))
+        var.add("F", (M + 1, N, S, 3))
+        x = ca.SX.sym("x", var.n)
+        self.x = x
+
+        par = _Alloc()
+        self.par = par
+        par.add("sigma", (1,))
+        par.add("mu_eff", (S,))
+        par.add("com0", (3,))
+        par.add("rpy0", (3,))
+        par.add("p0", (N, 3))
+        par.add("goal", (N, 3))
+        par.add("w", (5,))
+        par.add("rho", (1,))
+        P = ca.SX.sym("P", par.n)
+        self.P = P
+
+        def X(name: str, *ix: int) -> Any:
+            idx = var.index[name][ix]
+            return x[idx.ravel().tolist()] if idx.ndim else x[int(idx)]
+
+        def Par(name: str, *ix: int) -> Any:
+            idx = par.index[name][ix] if ix else par.index[name]
+            return P[idx.ravel().tolist()] if np.ndim(idx) else P[int(idx)]
+
+        sigma = Par("sigma", 0)
+        com = [Par("com0")] + [X("com", j) for j in range(M)]
+        rpy = [Par("rpy0")] + [X("rpy", j) for j in range(M)]
+        p = [[Par("p0", i) for i in range(N)]] + [[X("p", j, i) for i in range(N)] for j in range(M)]
+        rot = [rpy_to_matrix(r) for r in rpy]
+        surf_R = [ca.DM(s.rotation) for s in self.surfaces]
+        normals = [ca.DM(s.normal) for s in self.surfaces]
+        origins = [ca.DM(s.origin) for s in self.surfaces]
+        com_b = ca.DM(robot.com)
+
+        F = [[[X("F", j, i, s) for s in range(S)] for i in range(N)] for j in range(M + 1)]
+        Fn = [[[F[j][i][s][2] for s in range(S)] for i in range(N)] for j in range(M + 1)]
+        Fn_tot = [[ca.sum1(ca.vertcat(*Fn[j][i])) for i in range(N)] for j in range(M + 1)]
+        f_world = [[sum((ca.mtimes(surf_R[s], F[j][i][s]) for s in range(S)), ca.DM.zeros(3)) for i in range(N)]
+                   for j in range(M + 1)]
+        q = ([[X("q", j, i)[: self.nq[i]] for i in range(N)] for j in range(M + 1)] if structure.kinematics else None)
+        self._sym = dict(com=com, rpy=rpy, p=p, F=F, f_world=f_world, q=q)
+
+        g: list[Any] = []
+        penalty: list[Any] = []  # complementarity products (all >= 0 when feasible), for the penalty
+        self.groups: list[ConstraintGroup] = []
+        self._bound_kind: list[str] = []  # per row: which numeric bound applies (see bounds())
+
+        def add(name: str, family: str, exprs: list[tuple[Any, int, str, str, str]]) -> None:
+            grp = ConstraintGroup(name, family, len(self._bound_kind), 0)
+            for expr, j, leg, detail, kind in exprs:
+                g.append(expr)
+                grp.rows.append((j, leg, detail))
+                self._bound_kind.append(kind)
+            grp.stop = len(self._bound_kind)
+            if grp.rows:
+                self.groups.append(grp)
+
+        # static equilibrium, rounds 0..M (forces in m·g, moments in m·g·m)
+        eq_f, eq_m = [], []
+        for j in range(M + 1):
+            ftot = sum((f_world[j][i] for i in range(N)), ca.DM.zeros(3)) + ca.DM([0.0, 0.0, -1.0])
+            mtot = sum((ca.cross(p[j][i] - com[j], f_world[j][i]) for i in range(N)), ca.DM.zeros(3))
+            for k in range(3):
+                eq_f.append((ftot[k], j, "", "xyz"[k], "zero"))
+                eq_m.append((mtot[k], j, "", "xyz"[k], "zero"))
+        add("equilibrium_force", "equilibrium", eq_f)
+        add("equilibrium_moment", "equilibrium", eq_m)
+
+        # reachability
+        if structure.kinematics:
+            rows = []
+            for j in range(M + 1):
+                for i, leg in enumerate(self.legs):
+                    toe_b = self.kin[leg].fk(q[j][i])  # type: ignore[index]
+                    err = p[j][i] - (com[j] + ca.mtimes(rot[j], toe_b - com_b))
+                    rows += [(err[k], j, leg, "xyz"[k], "zero") for k in range(3)]
+            add("kinematics", "reach", rows)
+        if structure.reach_model == "sphere":
+            rows = []
+            for j in range(1, M + 1):
+                for i, leg in enumerate(self.legs):
+                    hip = ca.DM(robot.leg(leg).mount_xyz)
+                    v = p[j][i] - com[j] - ca.mtimes(rot[j], hip - com_b)
+                    rows.append((ca.sumsqr(v), j, leg, "|toe - hip|^2", "reach_sq"))
+            add("reach_sphere", "reach", rows)
+
+        # contact: non-penetration, complementarity, bounded regions
+        dist = [[[ca.dot(normals[s], p[j][i] - origins[s]) for s in range(S)] for i in range(N)] for j in range(M + 1)]
+        self._sym["dist"] = dist
+        nonpen, comp, region = [], [], []
+        for j in range(1, M + 1):
+            for i, leg in enumerate(self.legs):
+                for s, surf in enumerate(self.surfaces):
+                    if surf.bounds is None:
+                        nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg"))
+                    comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
+                    penalty.append(Fn[j][i][s] * dist[j][i][s])
+                    hp = surf.edge_halfplanes()
+                    if hp is not None:
+                        A, b = hp
+                        for k in range(A.shape[0]):
+                            edge = ca.dot(ca.DM(A[k]), p[j][i]) - float(b[k])
+                            region.append((Fn[j][i][s] * edge - sigma, j, leg, f"{surf.name} edge {k}", "nonpos"))
+        add("non_penetration", "contact", nonpen)
+        add("complementarity", "contact", comp)
+        add("contact_region", "contact", region)
+
+        # friction cones, rounds 0..M
+        rows = []
+        for j in range(M + 1):
+            for i, leg in enumerate(self.legs):
+                for s, surf in enumerate(self.surfaces):
+                    Fc = F[j][i][s]
+                    mu = Par("mu_eff", s)
+                    # Inscribed 8-sided pyramid: u_k·F_t <= mu cos(pi/8) F_n, vertices on the
+                    # tangent axes. Linear, so unloaded feet (F = 0) do not make the multipliers
+                    # blow up as the quadratic cone |F_t|^2 <= mu^2 F_n^2 does (its gradient
+                    # vanishes there). Conservative by at most 7.6 % between the axes.
+                    for k in range(_CONE_FACETS):
+                        th = (k + 0.5) * 2 * np.pi / _CONE_FACETS
+                        expr = np.cos(th) * Fc[0] + np.sin(th) * Fc[1] - mu * np.cos(np.pi / _CONE_FACETS) * Fc[2]
+                        rows.append((expr, j, leg, f"{surf.name} facet {k}", "nonpos"))
+        add("friction", "friction", rows)
+
+        # motor torque, rounds 0..M, in N·m (bound model: world force components in N)
+        mg = robot.weight
+        rows = []
+        for j in range(M + 1):
+            for i, leg in enumerate(self.legs):
+                if structure.torque_model == "full":
+                    jac = self.kin[leg].jacobian(q[j][i])  # type: ignore[index]
+                    tau = ca.mtimes(jac.T, ca.mtimes(rot[j].T, f_world[j][i])) * mg
+                    names = robot.leg(leg).joint_names
+                    rows += [(tau[k], j, leg, names[k], "torque") for k in range(self.nq[i])]
+                else:
+                    rows += [(f_world[j][i][k] * mg, j, leg, "f" + "xyz"[k], "force_bound") for k in range(3)]
+        add("torque" if structure.torque_model == "full" else "force_bound", "torque", rows)
+
+        # no slip: a loaded foot stays where it was in the previous round
+        rows = []
+        for j in range(1, M + 1):
+            for i, leg in enumerate(self.legs):
+                dp = p[j][i] - p[j - 1][i]
+                penalty.append(Fn_tot[j][i] * (ca.sqrt(ca.sumsqr(dp) + _EPS_STEP ** 2) - _EPS_STEP))
+                for k in range(3):
+                    rows.append((Fn_tot[j][i] * dp[k] - sigma, j, leg, "+d" + "xyz"[k], "nonpos"))
+                    rows.append((-Fn_tot[j][i] * dp[k] - sigma, j, leg, "-d" + "xyz"[k], "nonpos"))
+        add("no_slip", "no_slip", rows)
+
+        # step limits
+        body, rotn, foot = [], [], []
+        for j in range(1, M + 1):
+            dc = com[j] - com[j - 1]
+            dr = rpy[j] - rpy[j - 1]
+            body += [(dc[k], j, "", "xyz"[k], f"step_body{k}") for k in range(3)]
+            rotn += [(dr[k], j, "", "rpy"[k], f"step_rot{k}") for k in range(3)]
+            foot += [(ca.sumsqr(p[j][i] - p[j - 1][i]), j, leg, "|dp|^2", "step_foot") for i, leg in enumerate(self.legs)]
+        add("step_body", "step", body)
+        add("step_rotation", "step", rotn)
+        add("step_foot", "step", foot)
+
+        if structure.switchability:
+            rows = []
+            for j in range(2, M + 1):
+                for i, leg in enumerate(self.legs):
+                    rows.append((Fn_tot[j - 1][i] * Fn_tot[j][i] - sigma, j, leg, "F_n[j-1]·F_n[j]", "nonpos"))
+                    penalty.append(Fn_tot[j - 1][i] * Fn_tot[j][i])
+            add("switchability", "switchability", rows)
+
+        self.g = ca.vertcat(*g)
+
+        # cost
+        w = [Par("w", k) for k in range(5)]
+        goal = [Par("goal", i) for i in range(N)]
+        terminal = sum(ca.sumsqr(p[M][i] - goal[i]) for i in range(N))
+        body_cost = sum(ca.sumsqr(com[j] - com[j - 1]) for j in range(1, M + 1))
+        rot_cost = sum(ca.sumsqr(rpy[j] - rpy[j - 1]) for j in range(1, M + 1))
+        if structure.foot_step_cost == "norm":
+            foot_cost = sum(ca.sqrt(ca.sumsqr(p[j][i] - p[j - 1][i]) + _EPS_STEP ** 2) - _EPS_STEP
+                            for j in range(1, M + 1) for i in range(N))
+        else:
+            foot_cost = sum(ca.sumsqr(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
+        force_cost = sum(F[j][i][s][2] + ca.sqrt(F[j][i][s][0] ** 2 + F[j][i][s][1] ** 2 + _EPS_ABS ** 2) - _EPS_ABS
+                         for j in range(M + 1) for i in range(N) for s in range(S))
+        self.cost_terms = dict(terminal=terminal, body_step=body_cost, rotation_step=rot_cost,
+                               foot_step=foot_cost, force_l1=force_cost)
+        self.complementarity_products = ca.vertcat(*penalty)
+        self.complementarity_residual = sum(penalty)
+        self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
+                  + Par("rho", 0) * self.complementarity_residual)
+        self._solver: Any = None
+        self._eval: Any = None
+
+    # -- data -------------------------------------------------------------------------------------
+    def parameters(self, settings: PlannerSettings, sigma: float, rho: float = 0.0) -> np.ndarray:
+        sc = self.scenario
+        P = np.zeros(self.par.n)
+        ix = self.par.index
+        P[ix["sigma"]] = sigma
+        P[ix["mu_eff"]] = [s.mu / settings.s_mu for s in self.surfaces]
+        P[ix["com0"]] = sc.initial_com
+        P[ix["rpy0"]] = sc.initial_rpy
+        P[ix["p0"]] = [sc.initial_feet[leg].p for leg in self.legs]
+        P[ix["goal"]] = [sc.goal_feet[leg].p for leg in self.legs]
+        w = settings.weights
+        P[ix["w"]] = [w.terminal, w.body_step, w.rotation_step, w.foot_step, w.force_l1]
+        P[ix["rho"]] = rho
+        return P
+
+    def max_jt(self, settings: PlannerSettings) -> float:
+        return settings.max_jt_inf if settings.max_jt_inf is not None else self.robot.max_jt_inf
+
+    def bounds(self, settings: PlannerSettings, *, relax: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
+        """(lbx, ubx, lbg, ubg) for these settings. ``relax`` names families to loosen (diagnosis)."""
+        ix = self.var.index
+        lbx = np.full(self.var.n, -np.inf)
+        ubx = np.full(self.var.n, np.inf)
+        lbx[ix["com"]] = -5.0
+        ubx[ix["com"]] = 5.0
+        lbx[ix["rpy"]] = -np.pi / 2
+        ubx[ix["rpy"]] = np.pi / 2
+        lbx[ix["p"]] = -5.0
+        ubx[ix["p"]] = 5.0
+        if "q" in ix:
+            for i, leg in enumerate(self.legs):
+                lo, hi = self.robot.leg(leg).lower, self.robot.leg(leg).upper
+                if "reach" in relax:
+                    lo, hi = lo - np.pi, hi + np.pi
+                n = self.nq[i]
+                lbx[ix["q"][:, i, :n]] = lo
+                ubx[ix["q"][:, i, :n]] = hi
+                lbx[ix["q"][:, i, n:]] = 0.0
+                ubx[ix["q"][:, i, n:]] = 0.0
+        Fi = ix["F"]
+        lbx[Fi] = -_BIG_FORCE
+        ubx[Fi] = _BIG_FORCE
+        lbx[Fi[..., 2]] = 0.0
+        # round 0: force only on the surface each foot stands on
+        for i, leg in enumerate(self.legs):
+            for s, surf in enumerate(self.surfaces):
+                if self.scenario.initial_feet[leg].surface != surf.name:
+                    lbx[Fi[0, i, s]] = 0.0
+                    ubx[Fi[0, i, s]] = 0.0
+        big = 1e6
+        tau_lim = self.robot.tau_max / settings.s_tau * (big if "torque" in relax else 1.0)
+        f_lim = self.robot.tau_max / (settings.s_tau * self.max_jt(settings)) * (big if "torque" in relax else 1.0)
+        reach_sq = (settings.reach_radius * (10.0 if "reach" in relax else 1.0)) ** 2
+        sl = settings.step_limits
+        lo_of = {"zero": 0.0, "nonpos": -np.inf, "nonneg": 0.0, "torque": -tau_lim, "force_bound": -f_lim,
+                 "reach_sq": -np.inf, "step_foot": -np.inf}
+        hi_of = {"zero": 0.0, "nonpos": 0.0, "nonneg": np.inf, "torque": tau_lim, "force_bound": f_lim,
+                 "reach_sq": reach_sq, "step_foot": sl.foot ** 2}
+        for k in range(3):
+            lo_of[f"step_body{k}"], hi_of[f"step_body{k}"] = -sl.body[k], sl.body[k]
+            lo_of[f"step_rot{k}"], hi_of[f"step_rot{k}"] = -sl.rotation[k], sl.rotation[k]
+        lbg = np.array([lo_of[k] for k in self._bound_kind])
+        ubg = np.array([hi_of[k] for k in self._bound_kind])
+        if "friction" in relax:
+            grp = self.group("friction")
+            ubg[grp.start:grp.stop] = np.inf
+        return lbx, ubx, lbg, ubg
+
+    def group(self, name: str) -> ConstraintGroup:
+        for grp in self.groups:
+            if grp.name == name:
+                return grp
+        raise KeyError(name)
+
+    # -- solver -------------------------------------------------------------------------------------
+    def solver(self, ipopt_options: dict[str, Any] | None = None) -> Any:
+        """The IPOPT solver, built once per problem (and per process)."""
+        if self._solver is None:
+            opts = {
+                "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": 1500, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
+                "ipopt.bound_relax_factor": 0.0, "ipopt.mu_strategy": "adaptive",
+                "ipopt.linear_solver": "mumps", "expand": True,
+            }
+            opts.update(ipopt_options or {})
+            nlp = {"x": self.x, "p": self.P, "f": self.f, "g": self.g}
+            self._solver = ca.nlpsol("transition", "ipopt", nlp, opts)
+        return self._solver
+
+    def evaluate(self, x: np.ndarray, P: np.ndarray) -> dict[str, Any]:
+        """Cost terms and constraint values at a point (for reports)."""
+        if self._eval is None:
+            terms = list(self.cost_terms.values())
+            self._eval = ca.Function("eval", [self.x, self.P], [self.g, self.f] + terms)
+        out = self._eval(x, P)
+        res = {"g": np.asarray(out[0]).ravel(), "cost": float(out[1])}
+        for name, val in zip(self.cost_terms, out[2:]):
+            res[name] = float(val)
+        return res
+
+    def max_complementarity(self, x: np.ndarray, P: np.ndarray) -> float:
+        """Largest complementarity product (F/(m g) times distance or travel in m) at x."""
+        if getattr(self, "_comp_fun", None) is None:
+            self._comp_fun = ca.Function("comp", [self.x, self.P], [self.complementarity_products])
+        return float(np.max(np.abs(np.asarray(self._comp_fun(x, P)))))
+
+    def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Variables by name, in their documented shapes."""
+        return {name: np.asarray(x)[idx] for name, idx in self.var.index.items()}
+
+
+def build_problem(scenario: Scenario, structure: ProblemStructure | None = None) -> TransitionProblem:
+    """Build (but do not solve) the NLP; inspect ``.groups``, ``.var.index`` and ``.bounds()``."""
+    return TransitionProblem(scenario, structure or ProblemStructure.from_settings(scenario.planner))

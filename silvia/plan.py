@@ -1,0 +1,225 @@
+"""Plan files: ``format: silvia-plan/1``, self-contained YAML.
+
+A plan carries everything needed to check it without the planner: the robot description and the
+scenario copied in (with sha256 of their source files), the parameters, the sequence, solver
+statistics and the rounds. Round 0 is the initial stance. Per round: ``com`` (world), ``rpy``
+(R = Rz(yaw)·Ry(pitch)·Rx(roll); body origin = com - R·com_b) and per leg ``p`` (toe, world, m),
+``f`` (contact force on the toe, world, N), ``surface`` (name or null), ``state`` (stance|swing),
+``q`` (joint angles, rad).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from silvia.errors import ConfigError
+from silvia.robot import Robot, robot_from_dict
+from silvia.scenario import Surface
+from silvia.yamlio import Validator, atomic_write_text, dump_yaml, load_yaml_file
+
+__all__ = ["LegRound", "Plan", "PlanParameters", "Round", "load_plan", "plan_to_dict", "write_plan"]
+
+PLAN_FORMAT = "silvia-plan/1"
+
+
+@dataclass(frozen=True)
+class LegRound:
+    p: np.ndarray  # (3,) m, world
+    f: np.ndarray  # (3,) N, world
+    surface: str | None
+    state: str  # "stance" | "swing"
+    q: np.ndarray  # (n,) rad
+
+
+@dataclass(frozen=True)
+class Round:
+    index: int
+    com: np.ndarray  # (3,) m
+    rpy: np.ndarray  # (3,) rad
+    legs: dict[str, LegRound]
+
+
+@dataclass(frozen=True)
+class PlanParameters:
+    s_mu: float
+    s_tau: float
+    tau_max: float  # N·m per joint
+    switchability: bool
+    torque_model: str
+    reach_model: str
+    max_jt_inf: float  # m, the constant the bound model used
+    rounds: int
+    step_limits: dict[str, Any]  # body [m]x3, rotation [rad]x3, foot [m]
+    goal_tolerance: float  # m
+    force_threshold: float  # fraction of m g
+    move_threshold: float  # m
+
+
+@dataclass
+class Plan:
+    robot: Robot
+    surfaces: tuple[Surface, ...]
+    goal: dict[str, np.ndarray]  # leg -> goal toe position, m
+    goal_surfaces: dict[str, str | None]
+    parameters: PlanParameters
+    sequence: str
+    lifted: list[list[str]]
+    rounds: list[Round]
+    solver: dict[str, Any] = field(default_factory=dict)
+    scenario_data: dict[str, Any] = field(default_factory=dict)
+    scenario_source: dict[str, Any] = field(default_factory=dict)
+    robot_source: dict[str, Any] = field(default_factory=dict)
+    created: str = ""
+    source: str | None = None
+
+    def surface(self, name: str) -> Surface:
+        for s in self.surfaces:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+
+def _floats(a: Any, nd: int = 9) -> list[float]:
+    return [round(float(x), nd) for x in np.asarray(a, dtype=float).ravel()]
+
+
+def _surface_dict(s: Surface) -> dict[str, Any]:
+    d: dict[str, Any] = {"name": s.name, "origin": _floats(s.origin), "normal": _floats(s.normal), "mu": float(s.mu)}
+    if s.bounds is not None:
+        d["bounds"] = [_floats(v) for v in s.bounds]
+    return d
+
+
+def plan_to_dict(plan: Plan) -> dict[str, Any]:
+    pr = plan.parameters
+    return {
+        "format": PLAN_FORMAT,
+        "created": plan.created,
+        "robot": {**plan.robot_source, "description": plan.robot.data},
+        "scenario": {
+            **plan.scenario_source,
+            "surfaces": [_surface_dict(s) for s in plan.surfaces],
+            "goal": {leg: {"p": _floats(p), "surface": plan.goal_surfaces.get(leg)} for leg, p in plan.goal.items()},
+            "description": plan.scenario_data,
+        },
+        "parameters": {
+            "s_mu": pr.s_mu, "s_tau": pr.s_tau, "tau_max": pr.tau_max, "switchability": pr.switchability,
+            "torque_model": pr.torque_model, "reach_model": pr.reach_model, "max_jt_inf": pr.max_jt_inf,
+            "rounds": pr.rounds, "mass": plan.robot.mass, "gravity": plan.robot.gravity,
+            "step_limits": pr.step_limits, "goal_tolerance": pr.goal_tolerance,
+            "force_threshold": pr.force_threshold, "move_threshold": pr.move_threshold,
+        },
+        "sequence": plan.sequence,
+        "lifted": plan.lifted,
+        "solver": plan.solver,
+        "rounds": [
+            {
+                "round": r.index,
+                "com": _floats(r.com),
+                "rpy": _floats(r.rpy),
+                "legs": {
+                    leg: {"p": _floats(lr.p), "f": _floats(lr.f, 6), "surface": lr.surface, "state": lr.state,
+                          "q": _floats(lr.q)}
+                    for leg, lr in r.legs.items()
+                },
+            }
+            for r in plan.rounds
+        ],
+    }
+
+
+def write_plan(plan: Plan, path: str | Path) -> Path:
+    """Write atomically (temporary file, then rename): never a half-written plan."""
+    return atomic_write_text(path, "# SiLVIA transition plan. Check it with: silvia verify THIS_FILE\n" + dump_yaml(plan_to_dict(plan)))
+
+
+def _finite_vec(v: Validator, key: str, n: int | None) -> np.ndarray:
+    return np.array(v.vector(key, n), dtype=float)
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Read and validate a plan file; every error names the field (``rounds[2].legs.LF.f``)."""
+    p = Path(path)
+    data = load_yaml_file(p, expect_schema=PLAN_FORMAT)
+    v = Validator(data, source=str(p))
+    rv = v.child("robot")
+    robot = robot_from_dict(rv.raw("description"), source=f"{p} (robot.description)")
+    sv = v.child("scenario")
+    surfaces = []
+    names: set[str] = set()
+    surf_v = sv.child("surfaces")
+    for k in range(len(surf_v.sequence(min_length=1))):
+        s = surf_v.child(k)
+        name = s.string("name")
+        if name in names:
+            raise s.error(f"surface name {name!r} is used twice", "name")
+        names.add(name)
+        b = None
+        if s.has("bounds"):
+            bv = s.child("bounds")
+            b = tuple(tuple(bv.child(i).as_vector(3)) for i in range(len(bv.sequence(min_length=3))))
+        surfaces.append(Surface(name, tuple(s.vector("origin", 3)), tuple(s.unit_vector("normal")),  # type: ignore[arg-type]
+                                s.number("mu", positive=True), b))  # type: ignore[arg-type]
+    goal_v = sv.child("goal")
+    goal, goal_s = {}, {}
+    for leg in robot.leg_names:
+        gl = goal_v.child(leg)
+        goal[leg] = _finite_vec(gl, "p", 3)
+        goal_s[leg] = gl.mapping().get("surface")
+    pv = v.child("parameters")
+    sl = pv.child("step_limits")
+    params = PlanParameters(
+        s_mu=pv.number("s_mu", positive=True), s_tau=pv.number("s_tau", positive=True),
+        tau_max=pv.number("tau_max", positive=True), switchability=pv.boolean("switchability"),
+        torque_model=pv.string("torque_model", choices=["full", "bound"]),
+        reach_model=pv.string("reach_model", choices=["full", "sphere"]),
+        max_jt_inf=pv.number("max_jt_inf", positive=True), rounds=pv.integer("rounds", minimum=1),
+        step_limits={"body": list(sl.vector("body", 3, positive=True)),
+                     "rotation": list(sl.vector("rotation", 3, positive=True)),
+                     "foot": sl.number("foot", positive=True)},
+        goal_tolerance=pv.number("goal_tolerance", positive=True),
+        force_threshold=pv.number("force_threshold", positive=True),
+        move_threshold=pv.number("move_threshold", positive=True),
+    )
+    for key, expect in (("mass", robot.mass), ("gravity", robot.gravity)):
+        got = pv.number(key, positive=True)
+        if not math.isclose(got, expect, rel_tol=1e-9):
+            raise pv.error(f"{key} {got:g} disagrees with the robot description's {expect:g}", key)
+    rounds_v = v.child("rounds")
+    rounds = []
+    for j in range(len(rounds_v.sequence(min_length=1))):
+        r = rounds_v.child(j)
+        idx = r.integer("round")
+        if idx != j:
+            raise r.error(f"rounds must be numbered 0, 1, 2, ... in order; entry {j} says round {idx}", "round")
+        legs_v = r.child("legs")
+        legs_v.reject_unknown(list(robot.leg_names))
+        legs = {}
+        for leg in robot.leg_names:
+            lv = legs_v.child(leg)
+            lv.reject_unknown(["p", "f", "surface", "state", "q"])
+            surf = lv.mapping().get("surface")
+            if surf is not None and surf not in names:
+                raise lv.error(f"unknown surface {surf!r}; the plan's surfaces are {sorted(names)}", "surface")
+            state = lv.string("state", choices=["stance", "swing"])
+            if state == "stance" and surf is None:
+                raise lv.error("a stance foot must name the surface it stands on", "surface")
+            nq = len(robot.leg(leg).joints)
+            legs[leg] = LegRound(_finite_vec(lv, "p", 3), _finite_vec(lv, "f", 3), surf, state, _finite_vec(lv, "q", nq))
+        rounds.append(Round(idx, _finite_vec(r, "com", 3), _finite_vec(r, "rpy", 3), legs))
+    if len(rounds) != params.rounds + 1:
+        raise rounds_v.error(f"expected {params.rounds + 1} rounds (0..{params.rounds}), got {len(rounds)}")
+    lifted_raw = v.raw("lifted", [])
+    return Plan(
+        robot=robot, surfaces=tuple(surfaces), goal=goal, goal_surfaces=goal_s, parameters=params,
+        sequence=v.string("sequence"), lifted=[list(x) for x in lifted_raw], rounds=rounds,
+        solver=dict(v.raw("solver", {})), scenario_data=dict(sv.raw("description", {})),
+        scenario_source={k: sv.mapping().get(k) for k in ("name", "source", "sha256")},
+        robot_source={k: rv.mapping().get(k) for k in ("source", "sha256")},
+        created=str(v.raw("created", "")), source=str(p),
+    )

@@ -1,0 +1,340 @@
+"""Scenario description: contact surfaces, initial stance, goal and planner settings.
+
+``silvia-scenario/1`` YAML. A user copies a bundled scenario (``silvia/scenarios/``) and edits it
+to describe their own site; every field is validated and errors name it.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from silvia.errors import ConfigError
+from silvia.robot import Robot, load_robot
+from silvia.yamlio import Validator, file_sha256, load_yaml_file
+
+__all__ = [
+    "ComplementaritySchedule",
+    "FootState",
+    "PlannerSettings",
+    "Scenario",
+    "StepLimits",
+    "Surface",
+    "Weights",
+    "bundled_scenarios",
+    "load_scenario",
+    "scenario_from_dict",
+]
+
+SCENARIO_SCHEMA = "silvia-scenario/1"
+_SCENARIOS_DIR = Path(__file__).parent / "scenarios"
+TorqueModel = Literal["full", "bound"]
+ReachModel = Literal["full", "sphere"]
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A planar contact patch. ``normal`` points out of the material (into free space).
+
+    Contact frame: z = normal, x = ``t1``, y = ``t2`` (right-handed, derived from the normal).
+    ``bounds`` (optional) are the world-frame vertices of a convex polygon in the plane; a foot may
+    load the surface only inside it. Unbounded surfaces are half-spaces no toe may enter.
+    """
+
+    name: str
+    origin: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    mu: float
+    bounds: tuple[tuple[float, float, float], ...] | None = None
+
+    @property
+    def tangents(self) -> tuple[np.ndarray, np.ndarray]:
+        n = np.asarray(self.normal)
+        ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        t1 = np.cross(n, ref)
+        t1 /= np.linalg.norm(t1)
+        return t1, np.cross(n, t1)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Columns t1, t2, n: maps contact-frame vectors to the world frame."""
+        t1, t2 = self.tangents
+        return np.column_stack([t1, t2, np.asarray(self.normal)])
+
+    def distance(self, p: np.ndarray) -> np.ndarray:
+        """Signed distance of world point(s) p (..., 3) from the plane, positive in free space."""
+        return (np.asarray(p) - np.asarray(self.origin)) @ np.asarray(self.normal)
+
+    def edge_halfplanes(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(A, b) with A (k, 3), b (k,): a point p of the plane is inside iff A·p <= b."""
+        if self.bounds is None:
+            return None
+        v = np.asarray(self.bounds)
+        n = np.asarray(self.normal)
+        centre = v.mean(axis=0)
+        rows, rhs = [], []
+        for a, b in zip(v, np.roll(v, -1, axis=0)):
+            out = np.cross(b - a, n)
+            out /= np.linalg.norm(out)
+            if out @ (centre - a) > 0:
+                out = -out
+            rows.append(out)
+            rhs.append(out @ a)
+        return np.array(rows), np.array(rhs)
+
+    def contains(self, p: np.ndarray, tol: float = 0.0) -> bool:
+        hp = self.edge_halfplanes()
+        return True if hp is None else bool(np.all(hp[0] @ np.asarray(p) <= hp[1] + tol))
+
+
+@dataclass(frozen=True)
+class FootState:
+    p: tuple[float, float, float]  # world toe position, m
+    surface: str | None  # surface the toe rests on, or None (in the air)
+
+
+@dataclass(frozen=True)
+class StepLimits:
+    body: tuple[float, float, float]  # m per round, per axis
+    rotation: tuple[float, float, float]  # rad per round, per axis
+    foot: float  # m per round, Euclidean
+
+
+@dataclass(frozen=True)
+class Weights:
+    terminal: float  # per m^2 of final foot error
+    body_step: float  # per m^2
+    rotation_step: float  # per rad^2
+    foot_step: float  # per m (norm cost) or m^2 (squared cost)
+    force_l1: float  # per unit of force / (m g)
+
+
+@dataclass(frozen=True)
+class ComplementaritySchedule:
+    """How complementarity is driven to zero, stage by stage, warm-starting each stage.
+
+    ``penalty``: rho·sum(F·d) in the cost, rho from ``start`` up to ``end`` (factor > 1), after a
+    first stage without complementarity (rho = 0). ``scholtes``: F·d <= sigma, sigma from ``start``
+    down to ``end`` (factor < 1). Either way the solver is built once; the value is a parameter.
+    """
+
+    method: Literal["penalty", "scholtes"]
+    start: float
+    end: float
+    factor: float
+    tolerance: float  # largest complementarity product (F/(m g) · d in m) accepted at the end
+
+    def stages(self) -> list[tuple[float, float]]:
+        """(sigma, rho) per stage."""
+        vals, v = [], self.start
+        grow = self.factor > 1
+        while (v < self.end * (1 - 1e-9)) if grow else (v > self.end * (1 + 1e-9)):
+            vals.append(v)
+            v *= self.factor
+        vals.append(self.end)
+        if self.method == "penalty":
+            return [(1.0, 0.0)] + [(1.0, rho) for rho in vals]
+        return [(sig, 0.0) for sig in vals]
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    rounds: int
+    s_mu: float
+    s_tau: float
+    switchability: bool
+    torque_model: TorqueModel
+    reach_model: ReachModel
+    reach_radius: float  # m, sphere model
+    max_jt_inf: float | None  # m, overrides the robot's constant for the bound model
+    step_limits: StepLimits
+    weights: Weights
+    foot_step_cost: Literal["norm", "squared"]
+    starts: int
+    seed: int
+    complementarity: "ComplementaritySchedule"
+    goal_tolerance: float  # m, verifier: final toe within this of the goal
+    force_threshold: float  # fraction of m g: a foot carrying less is unloaded
+    move_threshold: float  # m: a foot moving more than this in a round counts as lifted
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    robot: Robot
+    surfaces: tuple[Surface, ...]
+    initial_com: tuple[float, float, float]
+    initial_rpy: tuple[float, float, float]
+    initial_feet: dict[str, FootState]
+    goal_feet: dict[str, FootState]
+    planner: PlannerSettings
+    data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
+    source: str | None = None
+    sha256: str | None = None
+
+    def surface(self, name: str) -> Surface:
+        for s in self.surfaces:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def with_settings(self, **changes: Any) -> "Scenario":
+        """A copy with planner settings changed (command-line overrides)."""
+        return replace(self, planner=replace(self.planner, **changes))
+
+
+def bundled_scenarios() -> list[str]:
+    return sorted(p.stem for p in _SCENARIOS_DIR.glob("*.yaml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a bundled scenario by name (``parallel-wall``) or a scenario YAML by path."""
+    p = Path(name_or_path)
+    if not p.is_file():
+        if p.suffix or "/" in str(name_or_path):
+            raise ConfigError(f"scenario file not found: {p}", source=str(p))
+        candidate = _SCENARIOS_DIR / f"{name_or_path}.yaml"
+        if not candidate.exists():
+            raise ConfigError(
+                f"unknown scenario {str(name_or_path)!r}; bundled scenarios: {bundled_scenarios()}, "
+                "or give the path to a scenario YAML file"
+            )
+        p = candidate
+    data = load_yaml_file(p, expect_schema=SCENARIO_SCHEMA)
+    robot_ref = Validator(data, source=str(p)).string("robot")
+    robot_path = Path(robot_ref)
+    if not robot_path.is_absolute() and (p.parent / robot_path).is_file():
+        robot_path = p.parent / robot_path
+    robot = load_robot(robot_path if robot_path.is_file() else robot_ref)
+    return scenario_from_dict(data, robot, source=str(p), sha256=file_sha256(p))
+
+
+_PLANNER_KEYS = [
+    "rounds", "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "reach_radius",
+    "max_jt_inf", "step_limits", "weights", "foot_step_cost", "starts", "seed", "complementarity",
+    "goal_tolerance", "force_threshold", "move_threshold",
+]
+
+
+def planner_settings_from(v: Validator) -> PlannerSettings:
+    v.reject_unknown(_PLANNER_KEYS)
+    sl = v.child("step_limits")
+    sl.reject_unknown(["body", "rotation", "foot"])
+    w = v.child("weights")
+    w.reject_unknown(["terminal", "body_step", "rotation_step", "foot_step", "force_l1"])
+    comp = v.child("complementarity")
+    body = sl.vector("body", 3, positive=True)
+    rot = sl.vector("rotation", 3, positive=True)
+    settings = PlannerSettings(
+        rounds=v.integer("rounds", minimum=1, maximum=20),
+        s_mu=v.number("s_mu", positive=True),
+        s_tau=v.number("s_tau", positive=True),
+        switchability=v.boolean("switchability"),
+        torque_model=v.string("torque_model", choices=["full", "bound"]),  # type: ignore[arg-type]
+        reach_model=v.string("reach_model", choices=["full", "sphere"]),  # type: ignore[arg-type]
+        reach_radius=v.number("reach_radius", positive=True),
+        max_jt_inf=v.number("max_jt_inf", positive=True) if v.has("max_jt_inf") else None,
+        step_limits=StepLimits((body[0], body[1], body[2]), (rot[0], rot[1], rot[2]), sl.number("foot", positive=True)),
+        weights=Weights(
+            terminal=w.number("terminal", positive=True),
+            body_step=w.number("body_step", nonnegative=True),
+            rotation_step=w.number("rotation_step", nonnegative=True),
+            foot_step=w.number("foot_step", nonnegative=True),
+            force_l1=w.number("force_l1", nonnegative=True),
+        ),
+        foot_step_cost=v.string("foot_step_cost", choices=["norm", "squared"]),  # type: ignore[arg-type]
+        starts=v.integer("starts", minimum=1, maximum=256),
+        seed=v.integer("seed", minimum=0),
+        complementarity=_schedule_from(comp),
+        goal_tolerance=v.number("goal_tolerance", positive=True),
+        force_threshold=v.number("force_threshold", positive=True, maximum=0.5),
+        move_threshold=v.number("move_threshold", positive=True),
+    )
+    return settings
+
+
+def _schedule_from(v: Validator) -> ComplementaritySchedule:
+    v.reject_unknown(["method", "start", "end", "factor", "tolerance"])
+    method = v.string("method", choices=["penalty", "scholtes"])
+    start, end = v.number("start", positive=True), v.number("end", positive=True)
+    factor = v.number("factor", positive=True)
+    if method == "penalty" and not (factor > 1 and end >= start):
+        raise v.error("penalty schedule grows: needs factor > 1 and end >= start "
+                      f"(got start {start:g}, end {end:g}, factor {factor:g})")
+    if method == "scholtes" and not (factor < 1 and end <= start):
+        raise v.error("scholtes schedule shrinks: needs factor < 1 and end <= start "
+                      f"(got start {start:g}, end {end:g}, factor {factor:g})")
+    return ComplementaritySchedule(method, start, end, factor, v.number("tolerance", positive=True))  # type: ignore[arg-type]
+
+
+def _foot_states(v: Validator, robot: Robot, surfaces: dict[str, Surface], *, tol: float = 1e-4) -> dict[str, FootState]:
+    feet = {}
+    v.reject_unknown(list(robot.leg_names))
+    for leg in robot.leg_names:
+        fv = v.child(leg)
+        fv.reject_unknown(["p", "surface"])
+        p = fv.vector("p", 3)
+        sname = fv.mapping().get("surface")
+        if sname is not None:
+            if sname not in surfaces:
+                raise fv.error(f"unknown surface {sname!r}; surfaces are {list(surfaces)}", "surface")
+            d = float(surfaces[sname].distance(np.asarray(p)))
+            if abs(d) > tol:
+                raise fv.error(f"toe is {d * 1000:.2f} mm from surface {sname!r}; a foot on a surface must lie on it", "p")
+            if not surfaces[sname].contains(np.asarray(p), tol=tol):
+                raise fv.error(f"toe lies outside the bounds of surface {sname!r}", "p")
+        feet[leg] = FootState((p[0], p[1], p[2]), sname)
+    return feet
+
+
+def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None = None,
+                       sha256: str | None = None) -> Scenario:
+    v = Validator(data, source=source)
+    v.reject_unknown(["schema", "name", "description", "robot", "surfaces", "initial", "goal", "planner"])
+    surfaces: dict[str, Surface] = {}
+    sv = v.child("surfaces")
+    for k in range(len(sv.sequence(min_length=1))):
+        s = sv.child(k)
+        s.reject_unknown(["name", "origin", "normal", "mu", "bounds"])
+        name = s.string("name")
+        if name in surfaces:
+            raise s.error(f"surface name {name!r} is used twice", "name")
+        origin = s.vector("origin", 3)
+        normal = s.unit_vector("normal")
+        bounds = None
+        if s.has("bounds"):
+            bv = s.child("bounds")
+            verts = [bv.child(i).as_vector(3) for i in range(len(bv.sequence(min_length=3)))]
+            for i, vert in enumerate(verts):
+                if abs(float(np.dot(np.subtract(vert, origin), normal))) > 1e-3:
+                    raise bv.child(i).error("vertex does not lie in the surface plane (more than 1 mm off)")
+            bounds = tuple((x[0], x[1], x[2]) for x in verts)
+        surf = Surface(name, (origin[0], origin[1], origin[2]), normal, s.number("mu", positive=True), bounds)
+        if bounds is not None:
+            a, b = surf.edge_halfplanes()  # type: ignore[misc]
+            if np.any(a @ np.asarray(bounds).T > b[:, None] + 1e-9):
+                raise s.child("bounds").error("polygon must be convex, vertices in order around it")
+        surfaces[name] = surf
+    init = v.child("initial")
+    init.reject_unknown(["com", "rpy", "feet"])
+    com = init.vector("com", 3)
+    rpy = init.vector("rpy", 3, default=(0.0, 0.0, 0.0))
+    initial_feet = _foot_states(init.child("feet"), robot, surfaces)
+    for leg, fs in initial_feet.items():
+        if fs.surface is None:
+            raise init.child("feet").child(leg).error("every foot must stand on a surface in the initial stance", "surface")
+    goal = v.child("goal")
+    goal.reject_unknown(["feet"])
+    goal_feet = _foot_states(goal.child("feet"), robot, surfaces)
+    settings = planner_settings_from(v.child("planner"))
+    return Scenario(
+        name=v.string("name"), description=str(v.raw("description", "")), robot=robot,
+        surfaces=tuple(surfaces.values()), initial_com=(com[0], com[1], com[2]),
+        initial_rpy=(rpy[0], rpy[1], rpy[2]), initial_feet=initial_feet, goal_feet=goal_feet,
+        planner=settings, data=copy.deepcopy(data), source=source, sha256=sha256,
+    )

@@ -1,0 +1,165 @@
+"""Check a plan with exact physics and nothing from the solver that made it.
+
+Every check uses only the plan file: the robot description and surfaces copied into it, exact
+forward kinematics and Jacobians (:mod:`silvia.kinematics`) and the exact circular friction cone.
+Violations are collected, never short-circuited: the report lists every one, with the round, the
+leg, what is wrong and by how much.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from silvia.errors import KinematicsError
+from silvia.kinematics import RobotKinematics
+from silvia.plan import Plan
+
+__all__ = ["Tolerances", "Violation", "verify_plan"]
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Numerical tolerances of the checks (not physical constants).
+
+    The equilibrium residuals allow what the planner calls "no load" (``force_threshold`` of the
+    plan, times m·g) on every leg; positions are checked to 0.1 mm.
+    """
+
+    position_m: float = 1e-4
+    friction_n: float = 1e-3
+    torque_nm: float = 1e-3
+    joint_rad: float = 1e-6
+    swing_force_n: float = 1e-9
+    step: float = 1e-6
+
+
+@dataclass(frozen=True)
+class Violation:
+    round: int
+    leg: str | None
+    check: str
+    detail: str
+    amount: float  # by how much the limit is exceeded, in the check's unit
+
+    def __str__(self) -> str:
+        who = f" {self.leg}" if self.leg else ""
+        return f"round {self.round}{who}: {self.check}: {self.detail}"
+
+
+def verify_plan(plan: Plan, tol: Tolerances = Tolerances()) -> list[Violation]:
+    """Every violation of the plan's physics; an empty list means the plan holds."""
+    robot = plan.robot
+    kin = RobotKinematics(robot)
+    prm = plan.parameters
+    mg = robot.mass * robot.gravity
+    eq_force_tol = prm.force_threshold * mg * len(robot.legs)
+    eq_moment_tol = eq_force_tol * 1.0  # N·m: the same force at 1 m
+    tau_lim = prm.tau_max / prm.s_tau
+    out: list[Violation] = []
+
+    def bad(j: int, leg: str | None, check: str, detail: str, amount: float) -> None:
+        out.append(Violation(j, leg, check, detail, float(amount)))
+
+    gravity = np.array([0.0, 0.0, -mg])
+    for r in plan.rounds:
+        j = r.index
+        # equilibrium about the centre of mass
+        ftot = gravity + sum(lr.f for lr in r.legs.values())
+        mtot = sum(np.cross(lr.p - r.com, lr.f) for lr in r.legs.values())
+        if np.linalg.norm(ftot) > eq_force_tol:
+            bad(j, None, "equilibrium", f"force residual {np.linalg.norm(ftot):.4g} N (tolerance {eq_force_tol:.3g} N)",
+                np.linalg.norm(ftot) - eq_force_tol)
+        if np.linalg.norm(mtot) > eq_moment_tol:
+            bad(j, None, "equilibrium", f"moment residual {np.linalg.norm(mtot):.4g} N·m about the COM "
+                f"(tolerance {eq_moment_tol:.3g} N·m)", np.linalg.norm(mtot) - eq_moment_tol)
+        for leg, lr in r.legs.items():
+            lk = kin[leg]
+            # reach: the plan's joint angles reproduce the toe, within the joint limits
+            if not np.all(np.isfinite(lr.q)):
+                try:
+                    q = kin.ik_world(leg, r.com, r.rpy, lr.p)
+                except KinematicsError as e:
+                    bad(j, leg, "reach", str(e), np.nan)
+                    q = None
+            else:
+                q = lr.q
+                toe = kin.fk_world(leg, r.com, r.rpy, q)
+                err = float(np.linalg.norm(toe - lr.p))
+                if err > tol.position_m:
+                    bad(j, leg, "kinematics", f"FK(q) is {err * 1000:.3f} mm from the toe position p", err)
+                lo = lk.lower - q
+                hi = q - lk.upper
+                for k, name in enumerate(robot.leg(leg).joint_names):
+                    over = max(lo[k], hi[k])
+                    if over > tol.joint_rad:
+                        bad(j, leg, "joint limit", f"{name} = {np.degrees(q[k]):.2f} deg is {np.degrees(over):.3f} deg "
+                            f"outside [{np.degrees(lk.lower[k]):.1f}, {np.degrees(lk.upper[k]):.1f}] deg", over)
+            # no foot inside any (unbounded) surface
+            for s in plan.surfaces:
+                if s.bounds is None:
+                    d = float(s.distance(lr.p))
+                    if d < -tol.position_m:
+                        bad(j, leg, "penetration", f"toe is {-d * 1000:.2f} mm inside {s.name}", -d)
+            if lr.state == "stance":
+                s = plan.surface(lr.surface)  # type: ignore[arg-type]
+                d = float(s.distance(lr.p))
+                if abs(d) > tol.position_m:
+                    bad(j, leg, "contact", f"stance toe is {d * 1000:.3f} mm off its surface {s.name}", abs(d))
+                if not s.contains(lr.p, tol=tol.position_m):
+                    bad(j, leg, "contact", f"stance toe lies outside the bounds of {s.name}", np.nan)
+                fc = s.rotation.T @ lr.f  # contact frame (t1, t2, n)
+                fn, ft = fc[2], float(np.hypot(fc[0], fc[1]))
+                if fn < -tol.friction_n:
+                    bad(j, leg, "friction", f"pulls on {s.name}: normal force {fn:.3f} N", -fn)
+                limit = s.mu / prm.s_mu * max(fn, 0.0)
+                if ft > limit + tol.friction_n:
+                    bad(j, leg, "friction", f"tangential {ft:.3f} N exceeds (mu/S_mu)·f_n = {limit:.3f} N on {s.name}",
+                        ft - limit)
+                if q is not None:
+                    tau = kin.jacobian_world(leg, r.rpy, q).T @ lr.f
+                    for k, name in enumerate(robot.leg(leg).joint_names):
+                        if abs(tau[k]) > tau_lim + tol.torque_nm:
+                            bad(j, leg, "torque", f"{name} needs {tau[k]:+.3f} N·m, limit tau_max/S_tau = {tau_lim:.3f} N·m",
+                                abs(tau[k]) - tau_lim)
+            else:
+                if np.linalg.norm(lr.f) > tol.swing_force_n:
+                    bad(j, leg, "swing force", f"swing foot carries {np.linalg.norm(lr.f):.4g} N", np.linalg.norm(lr.f))
+
+    # between rounds: no slip, step limits, switchability
+    sl = prm.step_limits
+    for prev, r in zip(plan.rounds, plan.rounds[1:]):
+        j = r.index
+        dc = np.abs(r.com - prev.com)
+        dr = np.abs(r.rpy - prev.rpy)
+        for k in range(3):
+            if dc[k] > sl["body"][k] + tol.step:
+                bad(j, None, "step limit", f"body moves {dc[k]:.4f} m in {'xyz'[k]} (limit {sl['body'][k]} m)", dc[k] - sl["body"][k])
+            if dr[k] > sl["rotation"][k] + tol.step:
+                bad(j, None, "step limit", f"body turns {dr[k]:.4f} rad in {'rpy'[k]} (limit {sl['rotation'][k]} rad)",
+                    dr[k] - sl["rotation"][k])
+        for leg, lr in r.legs.items():
+            dp = float(np.linalg.norm(lr.p - prev.legs[leg].p))
+            if dp > sl["foot"] + tol.step:
+                bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {sl['foot']} m)", dp - sl["foot"])
+            if lr.state == "stance" and dp > tol.position_m:
+                bad(j, leg, "slip", f"loaded toe moved {dp * 1000:.3f} mm since round {j - 1}", dp)
+            if prm.switchability and j >= 2 and lr.state == "stance" and prev.legs[leg].state == "stance":
+                bad(j, leg, "switchability", f"loaded in rounds {j - 1} and {j} with switchability on", np.nan)
+
+    # round 0 is the scenario's initial stance; the last round reaches the goal
+    last = plan.rounds[-1]
+    for leg, goal in plan.goal.items():
+        e = float(np.linalg.norm(last.legs[leg].p - goal))
+        if e > prm.goal_tolerance:
+            bad(last.index, leg, "goal", f"toe ends {e * 1000:.1f} mm from its goal (tolerance {prm.goal_tolerance * 1000:.1f} mm)",
+                e - prm.goal_tolerance)
+    return out
+
+
+def violations_as_dicts(violations: list[Violation]) -> list[dict[str, object]]:
+    return [asdict(v) for v in violations]
+
+
+__all__ += ["violations_as_dicts"]
