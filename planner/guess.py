@@ -1,8 +1,10 @@
 """Initial guesses for the transition NLP.
 
 Start 0 interpolates every foot linearly from its initial to its goal position (no sequence is
-assumed). Every other start draws, from a seeded generator, the round in which each leg makes its
-move, and places the feet accordingly; joint angles come from inverse kinematics. Forces start at
+assumed). The other starts are stratified over sequence types: start k takes the k-th composition
+of the N legs into M rounds (how many legs move in each round: for M = 2 that is 1-5, 2-4, 3-3,
+4-2, 5-1, cycling), and a seeded generator picks which legs. So the starts spread over every kind
+of sequence instead of favouring one. Joint angles come from inverse kinematics; forces start at
 an even share of the weight on the surface each foot touches.
 """
 
@@ -24,6 +26,26 @@ def _foot_surface(problem: TransitionProblem, p: np.ndarray, tol: float = 1e-3) 
     return None
 
 
+def compositions(n: int, m: int) -> list[tuple[int, ...]]:
+    """Every way to write n as an ordered sum of m parts >= 1 (all parts >= 0 when n < m)."""
+    low = 1 if n >= m else 0
+    if m == 1:
+        return [(n,)] if n >= low else []
+    return [(k,) + rest for k in range(low, n - low * (m - 1) + 1) for rest in compositions(n - k, m - 1)]
+
+
+def _stratified_move_rounds(n: int, m: int, start: int, rng: np.random.Generator) -> np.ndarray:
+    comps = compositions(n, m)
+    counts = comps[(start - 1) % len(comps)]
+    order = rng.permutation(n)
+    move_round = np.empty(n, dtype=int)
+    pos = 0
+    for rnd, c in enumerate(counts, start=1):
+        move_round[order[pos:pos + c]] = rnd
+        pos += c
+    return move_round
+
+
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
                   move_round: np.ndarray | None = None) -> np.ndarray:
     """A primal starting point for start number ``start`` (0 = deterministic interpolation).
@@ -42,7 +64,7 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
         frac = np.tile((np.arange(M + 1) / M)[:, None], (1, N))  # (M+1, N)
     else:
         if move_round is None:
-            move_round = rng.integers(1, M + 1, size=N)
+            move_round = _stratified_move_rounds(N, M, start, rng)
         frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
     p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
 
@@ -83,4 +105,6 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
         for i, s in on:
             F[j, i, s, 2] = 1.0 / max(len(on), 1)
     x[ix["F"]] = F
+    if "support" in ix:
+        x[ix["support"]] = (F[1:, :, :, 2].sum(axis=2) > 0).astype(float)
     return x

@@ -23,10 +23,11 @@ force bound, step sizes, reach radius) are passed as lbg/ubg, also without rebui
 Constraints, by family (see :attr:`TransitionProblem.groups`):
 equilibrium (forces and moments about the COM), kinematics (p = FK(c, rpy, q)) or reach_sphere,
 non_penetration (d >= 0 on unbounded surfaces), complementarity (F_n·d <= sigma),
-contact_region (F_n·edge <= sigma on bounded surfaces), friction (|F_t| <= (mu/S_mu) F_n, as an inscribed 8-sided pyramid),
+contact_region (F_n·edge <= 0 on bounded surfaces), friction (|F_t| <= (mu/S_mu) F_n, as an inscribed 8-sided pyramid),
 torque (|J(q)^T f| <= tau_max/S_tau) or force_bound (|f|_inf <= tau_max/(S_tau·max||J^T||)),
 no_slip (F_n·|dp| <= sigma), step_body, step_rotation, step_foot, switchability
-(F_n[j-1]·F_n[j] <= sigma for j >= 2).
+(F_n[j-1]·F_n[j] <= sigma for j >= 2), and optionally support (at least K legs carrying at least
+f_min each in every round j >= 1).
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ class ProblemStructure:
     torque_model: str
     reach_model: str
     foot_step_cost: str
+    min_support: bool = False  # at least K legs carry load in every round (K is data)
 
     @property
     def kinematics(self) -> bool:
@@ -66,7 +68,8 @@ class ProblemStructure:
 
     @classmethod
     def from_settings(cls, s: PlannerSettings) -> "ProblemStructure":
-        return cls(s.rounds, s.switchability, s.torque_model, s.reach_model, s.foot_step_cost)
+        return cls(s.rounds, s.switchability, s.torque_model, s.reach_model, s.foot_step_cost,
+                   s.min_support_legs > 0)
 
 
 @dataclass
@@ -117,6 +120,8 @@ class TransitionProblem:
         if structure.kinematics:
             var.add("q", (M + 1, N, nq))
         var.add("F", (M + 1, N, S, 3))
+        if structure.min_support:
+            var.add("support", (M, N))  # b in [0, 1]: how much leg i counts as support in round j
         x = ca.SX.sym("x", var.n)
         self.x = x
 
@@ -130,6 +135,7 @@ class TransitionProblem:
         par.add("goal", (N, 3))
         par.add("w", (5,))
         par.add("rho", (1,))
+        par.add("support_force", (1,))
         P = ca.SX.sym("P", par.n)
         self.P = P
 
@@ -219,7 +225,8 @@ class TransitionProblem:
                         A, b = hp
                         for k in range(A.shape[0]):
                             edge = ca.dot(ca.DM(A[k]), p[j][i]) - float(b[k])
-                            region.append((Fn[j][i][s] * edge - sigma, j, leg, f"{surf.name} edge {k}", "nonpos"))
+                            # no load outside the polygon (not a complementarity: F_n·edge <= 0)
+                            region.append((Fn[j][i][s] * edge, j, leg, f"{surf.name} edge {k}", "nonpos"))
         add("non_penetration", "contact", nonpen)
         add("complementarity", "contact", comp)
         add("contact_region", "contact", region)
@@ -229,6 +236,8 @@ class TransitionProblem:
         for j in range(M + 1):
             for i, leg in enumerate(self.legs):
                 for s, surf in enumerate(self.surfaces):
+                    if j == 0 and scenario.initial_feet[leg].surface != surf.name:
+                        continue  # fixed to zero by its bounds
                     Fc = F[j][i][s]
                     mu = Par("mu_eff", s)
                     # Inscribed 8-sided pyramid: u_k·F_t <= mu cos(pi/8) F_n, vertices on the
@@ -286,6 +295,18 @@ class TransitionProblem:
                     penalty.append(Fn_tot[j - 1][i] * Fn_tot[j][i])
             add("switchability", "switchability", rows)
 
+        if structure.min_support:
+            # sum_i b_ji >= K with F_n,ji >= f_min·b_ji: a leg counts fully once it carries f_min
+            # (of m g). Linear, so no new complementarity; it excludes two-support rounds.
+            rows, count = [], []
+            for j in range(1, M + 1):
+                b = [X("support", j - 1, i) for i in range(N)]
+                for i, leg in enumerate(self.legs):
+                    rows.append((Fn_tot[j][i] - Par("support_force", 0) * b[i], j, leg, "F_n - f_min·b", "nonneg"))
+                count.append((sum(b), j, "", "sum of support", "min_support"))
+            add("support_force", "support", rows)
+            add("support_count", "support", count)
+
         self.g = ca.vertcat(*g)
 
         # cost
@@ -324,6 +345,7 @@ class TransitionProblem:
         w = settings.weights
         P[ix["w"]] = [w.terminal, w.body_step, w.rotation_step, w.foot_step, w.force_l1]
         P[ix["rho"]] = rho
+        P[ix["support_force"]] = settings.min_support_force
         return P
 
     def max_jt(self, settings: PlannerSettings) -> float:
@@ -354,6 +376,9 @@ class TransitionProblem:
         lbx[Fi] = -_BIG_FORCE
         ubx[Fi] = _BIG_FORCE
         lbx[Fi[..., 2]] = 0.0
+        if "support" in ix:
+            lbx[ix["support"]] = 0.0
+            ubx[ix["support"]] = 1.0
         # round 0: force only on the surface each foot stands on
         for i, leg in enumerate(self.legs):
             for s, surf in enumerate(self.surfaces):
@@ -365,9 +390,9 @@ class TransitionProblem:
         f_lim = self.robot.tau_max / (settings.s_tau * self.max_jt(settings)) * (big if "torque" in relax else 1.0)
         reach_sq = (settings.reach_radius * (10.0 if "reach" in relax else 1.0)) ** 2
         sl = settings.step_limits
-        lo_of = {"zero": 0.0, "nonpos": -np.inf, "nonneg": 0.0, "torque": -tau_lim, "force_bound": -f_lim,
+        lo_of = {"min_support": float(settings.min_support_legs), "zero": 0.0, "nonpos": -np.inf, "nonneg": 0.0, "torque": -tau_lim, "force_bound": -f_lim,
                  "reach_sq": -np.inf, "step_foot": -np.inf}
-        hi_of = {"zero": 0.0, "nonpos": 0.0, "nonneg": np.inf, "torque": tau_lim, "force_bound": f_lim,
+        hi_of = {"min_support": np.inf, "zero": 0.0, "nonpos": 0.0, "nonneg": np.inf, "torque": tau_lim, "force_bound": f_lim,
                  "reach_sq": reach_sq, "step_foot": sl.foot ** 2}
         for k in range(3):
             lo_of[f"step_body{k}"], hi_of[f"step_body{k}"] = -sl.body[k], sl.body[k]

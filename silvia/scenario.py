@@ -157,6 +157,8 @@ class PlannerSettings:
     starts: int
     seed: int
     complementarity: "ComplementaritySchedule"
+    min_support_legs: int  # 0: off (the paper); K: every round j >= 1 keeps K legs loaded
+    min_support_force: float  # fraction of m g a leg must carry to count as support
     goal_tolerance: float  # m, verifier: final toe within this of the goal
     force_threshold: float  # fraction of m g: a foot carrying less is unloaded
     move_threshold: float  # m: a foot moving more than this in a round counts as lifted
@@ -217,7 +219,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 _PLANNER_KEYS = [
     "rounds", "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "reach_radius",
     "max_jt_inf", "step_limits", "weights", "foot_step_cost", "starts", "seed", "complementarity",
-    "goal_tolerance", "force_threshold", "move_threshold",
+    "goal_tolerance", "force_threshold", "move_threshold", "min_support",
 ]
 
 
@@ -228,6 +230,8 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
     w = v.child("weights")
     w.reject_unknown(["terminal", "body_step", "rotation_step", "foot_step", "force_l1"])
     comp = v.child("complementarity")
+    ms = v.child("min_support")
+    ms.reject_unknown(["legs", "force"])
     body = sl.vector("body", 3, positive=True)
     rot = sl.vector("rotation", 3, positive=True)
     settings = PlannerSettings(
@@ -251,6 +255,8 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         starts=v.integer("starts", minimum=1, maximum=256),
         seed=v.integer("seed", minimum=0),
         complementarity=_schedule_from(comp),
+        min_support_legs=ms.integer("legs", minimum=0),
+        min_support_force=ms.number("force", positive=True, maximum=1.0),
         goal_tolerance=v.number("goal_tolerance", positive=True),
         force_threshold=v.number("force_threshold", positive=True, maximum=0.5),
         move_threshold=v.number("move_threshold", positive=True),

@@ -63,6 +63,9 @@ planner:
     end: 1000.0                  # ... of the last stage (scholtes: e.g. 1.0e-8)
     factor: 10.0                 # per stage (scholtes: e.g. 0.1)
     tolerance: 1.0e-6            # largest product F/(m g)·d [m] accepted at the end
+  min_support:                   # optional guard against two-support rounds (off in the paper)
+    legs: 0                      # K: every round keeps at least K loaded legs (0 = off)
+    force: 0.05                  # of m g: the least load that counts a leg as support
   goal_tolerance: 0.005          # m: the final toe must be this close to the goal
   force_threshold: 0.001         # of m g: a foot carrying less than this is unloaded
   move_threshold: 0.005          # m: a foot moving more than this in a round was lifted

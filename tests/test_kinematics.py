@@ -1,0 +1,94 @@
+"""Forward/inverse kinematics and Jacobians of the robot description."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from silvia.errors import KinematicsError
+from silvia.kinematics import RobotKinematics, rpy_to_matrix
+from silvia.robot import load_robot
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return RobotKinematics(load_robot("silvia"))
+
+
+def _random_q(lk, rng, n):
+    margin = 0.05 * (lk.upper - lk.lower)
+    return rng.uniform(lk.lower + margin, lk.upper - margin, size=(n, lk.n))
+
+
+@pytest.mark.parametrize("leg", ["LF", "LM", "LR", "RF", "RM", "RR"])
+def test_fk_ik_round_trip(kin, leg):
+    lk = kin[leg]
+    rng = np.random.default_rng(7)
+    for q in _random_q(lk, rng, 20):
+        toe = lk.fk(q)
+        q_ik = lk.ik(toe, seeds=[q + rng.normal(0, 0.3, lk.n)])
+        assert lk.within_limits(q_ik)
+        np.testing.assert_allclose(lk.fk(q_ik), toe, atol=1e-6)
+
+
+@pytest.mark.parametrize("leg", ["LF", "RM", "RR"])
+def test_jacobian_matches_finite_differences(kin, leg):
+    lk = kin[leg]
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for q in _random_q(lk, rng, 10):
+        num = np.column_stack([(lk.fk(q + h * e) - lk.fk(q - h * e)) / (2 * h) for e in np.eye(lk.n)])
+        np.testing.assert_allclose(lk.jacobian(q), num, atol=1e-7)
+
+
+def test_numpy_is_batched_and_agrees_with_casadi(kin):
+    lk = kin["LF"]
+    qs = _random_q(lk, np.random.default_rng(1), 8)
+    batch = lk.fk(qs)
+    assert batch.shape == (8, 3) and lk.jacobian(qs).shape == (8, 3, 3)
+    qsym = ca.SX.sym("q", 3)
+    f = ca.Function("f", [qsym], [lk.fk(qsym), lk.jacobian(qsym)])
+    for q, p in zip(qs, batch):
+        p_ca, j_ca = f(q)
+        np.testing.assert_allclose(np.asarray(p_ca).ravel(), p, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(j_ca), lk.jacobian(q), atol=1e-12)
+
+
+def test_rpy_convention_is_z_y_x():
+    r, p, y = 0.3, -0.2, 0.7
+    rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    np.testing.assert_allclose(rpy_to_matrix(np.array([r, p, y])), rz @ ry @ rx, atol=1e-12)
+
+
+def test_world_fk_and_ik_invert_each_other(kin):
+    com, rpy = np.array([0.05, -0.02, 0.22]), np.array([0.05, -0.03, 0.1])
+    q = np.array([0.2, 0.3, -1.2])
+    p = kin.fk_world("RF", com, rpy, q)
+    q2 = kin.ik_world("RF", com, rpy, p, seeds=[q])
+    np.testing.assert_allclose(kin.fk_world("RF", com, rpy, q2), p, atol=1e-6)
+    # the world Jacobian is the body Jacobian rotated into the world
+    h = 1e-6
+    num = np.column_stack([(kin.fk_world("RF", com, rpy, q + h * e) - kin.fk_world("RF", com, rpy, q - h * e)) / (2 * h)
+                           for e in np.eye(3)])
+    np.testing.assert_allclose(kin.jacobian_world("RF", rpy, q), num, atol=1e-7)
+
+
+def test_out_of_reach_target_raises_with_distance(kin):
+    with pytest.raises(KinematicsError, match=r"leg LF: target .* out of reach .* mm away"):
+        kin["LF"].ik([2.0, 2.0, 0.0])
+
+
+def test_joint_limits_are_respected_by_ik(kin):
+    lk = kin["LM"]
+    # a point only reachable with the knee bent the forbidden way: mirror a valid pose's knee
+    q = np.array([0.0, 0.2, -1.0])
+    q_bad = np.array([0.0, 0.2, 1.5])  # knee above its +30 deg limit
+    target = lk.fk(q_bad)
+    try:
+        q_ik = lk.ik(target)
+    except KinematicsError:
+        return
+    assert lk.within_limits(q_ik)
+    np.testing.assert_allclose(lk.fk(q_ik), target, atol=1e-6)
+    assert not np.allclose(q_ik, q)
