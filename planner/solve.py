@@ -84,15 +84,21 @@ class PlanResult:
 
 
 def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
-                relax: frozenset[str] = frozenset(), x0: np.ndarray | None = None) -> StartResult:
-    """Run the complementarity homotopy from one initial guess."""
+                relax: frozenset[str] = frozenset(), x0: np.ndarray | None = None,
+                bounds: tuple[np.ndarray, ...] | None = None,
+                stages: list[tuple[float, float]] | None = None) -> StartResult:
+    """Run the complementarity homotopy from one initial guess.
+
+    ``bounds`` and ``stages`` replace the settings' bounds and (sigma, rho) schedule (used by
+    :mod:`planner.fixed`).
+    """
     t0 = time.perf_counter()
     solver = problem.solver()
-    lbx, ubx, lbg, ubg = problem.bounds(settings, relax=relax)
+    lbx, ubx, lbg, ubg = bounds if bounds is not None else problem.bounds(settings, relax=relax)
     x = initial_guess(problem, settings, start) if x0 is None else x0
     x = np.clip(x, lbx, ubx)
     iters, status = 0, "not run"
-    for sigma, rho in settings.complementarity.stages():
+    for sigma, rho in stages if stages is not None else settings.complementarity.stages():
         P = problem.parameters(settings, sigma, rho)
         sol = solver(x0=x, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
