@@ -414,9 +414,14 @@ class ServoBus(ABC):
         """Fire-and-forget sync write of one item (e.g. Goal Position) for many servos, ONE packet."""
         if reg.access is not Access.RW:
             raise ValueError(f"{reg.name} is read-only")
-        payload = {sid: encode_value(v, reg.size, signed=reg.signed, name=f"{reg.name} of {self.describe(sid)}")
-                   for sid, v in values.items()}
-        self.sync_write_raw(reg.address, reg.size, payload)
+        size, signed = reg.size, reg.signed
+        payload = {}
+        for sid, v in values.items():
+            try:
+                payload[sid] = encode_value(v, size, signed=signed)
+            except ValueError as e:
+                raise ValueError(f"{reg.name} of {self.describe(sid)}: {e}") from None
+        self.sync_write_raw(reg.address, size, payload)
 
     def sync_read(self, address: int, length: int, ids: Sequence[int], *,
                   num_retry: int | None = None) -> SyncReadResult:
