@@ -415,7 +415,42 @@ class JointBus:
                 self.bus.write(sid, Reg.GOAL_POSITION, raw, num_retry=n)
                 self._goal_raw[sid] = raw
                 self.bus.write(sid, Reg.TORQUE_ENABLE, 1, num_retry=n)
+                if not self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n):
+                    # the firmware acknowledges the write but keeps torque off while an error is latched
+                    bits = self.bus.read(sid, Reg.HARDWARE_ERROR_STATUS, num_retry=n)
+                    raise ServoFaultError(
+                        f"{self.map.describe_servo(sid)}: torque stayed off after Torque Enable = 1; hardware "
+                        f"error {hardware_error_text(bits)}; remove the cause and call reboot_joint({name!r})",
+                        servo_id=sid, error_bits=bits, joint=name)
         logger.info("torque enabled on %s", names)
+
+    def reboot_joint(self, name: str) -> None:
+        """REBOOT both servos of a joint to clear a latched hardware error (explicit only).
+
+        After a reboot the firmware has torque OFF and its RAM at defaults, so this re-applies the
+        map's settings and the indirect telemetry block, and sets each goal to its present
+        position. Torque stays off: call :meth:`enable_torque` when the cause is gone.
+        """
+        self._require_up()
+        j = self._known(name)
+        n = self.map.monitor.num_retry
+        logger.warning("rebooting both servos of %s (torque goes off)", name)
+        for sid in j.servo_ids:
+            self.bus.reboot(sid, num_retry=n)
+        changed: list[str] = []
+        srl = self.map.bus.status_return_level
+        for k, sid in enumerate(j.servo_ids):
+            model = self.bus.ping(sid, num_retry=n).model_number
+            fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
+            problems = self._configure(ServoInfo(sid, name, model, fw, False), changed)
+            if problems:
+                raise BringUpError(self._problem_text(problems), problems=problems, servo_ids=[sid])
+            raw = self.bus.read(sid, Reg.PRESENT_POSITION, num_retry=n)
+            self.bus.write(sid, Reg.GOAL_POSITION, raw, num_retry=n)
+            self._goal_raw[sid] = raw
+            if self.bus.read(sid, Reg.STATUS_RETURN_LEVEL, num_retry=n) != srl:
+                self.bus.write(sid, Reg.STATUS_RETURN_LEVEL, srl, num_retry=n)
+        logger.info("rebooted %s: %s", name, "; ".join(changed) or "settings unchanged")
 
     def disable_torque(self, joints: Iterable[str] | None = None) -> None:
         """Switch torque OFF. Explicit only: a braced robot falls when its legs go limp."""

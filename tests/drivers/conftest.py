@@ -52,3 +52,63 @@ def no_leaks(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
 @pytest.fixture
 def robot_yaml() -> Path:
     return ROBOT_YAML
+
+
+class FakeClock:
+    """A settable clock [s] for loss-window tests (the joint layer takes ``clock=``)."""
+
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture
+def servo_map():
+    from drivers.servo_map import load_servo_map
+
+    return load_servo_map(ROBOT_YAML)
+
+
+@pytest.fixture
+def make_emulator():
+    """``make_emulator(**kw)`` -> a started emulator (deterministic clock), stopped after the test."""
+    from drivers.emulator import emulator_for_robot
+
+    started = []
+
+    def make(**kw):
+        kw.setdefault("realtime", False)
+        emu = emulator_for_robot(ROBOT_YAML, **kw)
+        emu.start()
+        started.append(emu)
+        return emu
+
+    yield make
+    for emu in started:
+        emu.stop()
+
+
+@pytest.fixture
+def emu(make_emulator):
+    return make_emulator()
+
+
+@pytest.fixture
+def sdk_bus(emu):
+    """dynamixel-sdk connected to the emulator's pty, exactly as to a U2D2."""
+    from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+
+    with DynamixelSdkBus(emu.port, 1_000_000, num_retry=1) as bus:
+        yield bus
+
+
+@pytest.fixture
+def joints(sdk_bus, servo_map):
+    """The 18 joints, brought up (torque still off)."""
+    from drivers.joints import JointBus
+
+    j = JointBus(sdk_bus, servo_map)
+    j.bring_up()
+    return j
