@@ -65,6 +65,11 @@ class FakeClock:
 
 
 @pytest.fixture
+def fake_clock() -> FakeClock:
+    return FakeClock(10.0)
+
+
+@pytest.fixture
 def servo_map():
     from drivers.servo_map import load_servo_map
 
