@@ -74,11 +74,14 @@ legs:
       - {name: RR_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
     toe: [0.26, 0.0, 0.0]
 
-# Servo map: what the driver layer needs. Each joint is driven by two MX-106(2.0) servos
-# on one Protocol 2.0 bus. Joint angle from a servo's raw position (pulses, 4096/rev):
+# Servo map: what the driver layer needs (parsed by drivers/servo_map.py; docs/drivers.md).
+# Each joint is driven by two MX-106(2.0) servos on one Protocol 2.0 bus. Joint angle from a
+# servo's raw position (pulses, 4096/rev):
 #   q = direction · (raw - 2048) · 2π/4096 - zero_offset_rad
-# direction -1 marks the mirrored servo of the pair. zero_offset_rad comes from calibration
-# (pair offsets); the driver refuses to enable torque on a pair whose two servos disagree.
+# direction -1 marks the mirrored servo of the pair; velocity and current are multiplied by it
+# too, so the joint torque is torque_constant · (d0·I0 + d1·I1), positive towards +q.
+# zero_offset_rad comes from calibration (pair offsets); the driver refuses to enable torque on
+# a pair whose two servos disagree by more than monitor.pair_disagreement_rad.
 servos:
   model_number: 321                # MX-106(2.0)
   min_firmware: 39                 # Protocol 2.0 on MX needs firmware 39 or later
@@ -90,6 +93,12 @@ servos:
   temperature_limit_c: 75          # firmware shutdown threshold, °C
   torque_constant_nm_per_a: 1.615  # per servo, N·m/A (e-Manual, 12 V); calibration refines it
   position_gains: {p: 850, i: 0, d: 0}   # control-table units (K = P/128 ...)
+  monitor:                         # how the joint layer judges the bus and the pairs
+    num_retry: 2                   # extra tries per transaction (each silent try costs ~34 ms)
+    loss_window_s: 0.25            # s without a good reply before a joint is reported lost
+    pair_disagreement_rad: 0.05    # |q0 - q1| above this: zero offsets wrong (torque refused)
+    fight_current_a: 1.0           # both currents above this with opposite sign: fighting
+    temperature_spread_c: 10.0     # pair temperatures further apart: a suspect (stuck) sensor
   joints:
     LF_hip_yaw: {servos: [1, 2], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
     LF_hip_pitch: {servos: [3, 4], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
