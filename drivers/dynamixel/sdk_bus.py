@@ -88,6 +88,26 @@ def check_latency_timer(port: str, *, sysfs_root: str | os.PathLike[str] = SYSFS
     return ms
 
 
+class _PortHandler(PortHandler):
+    """The SDK's PortHandler, with a write that returns once the kernel has taken the bytes.
+
+    pyserial's blocking ``write`` does ``os.write`` and then ``select()`` s until the tty reports
+    writable again, which on a pty costs a context switch (~0.5 ms) per packet. The fd is
+    already non-blocking, so a complete ``os.write`` is done; only a partial write falls back to
+    pyserial's blocking path for the rest.
+    """
+
+    def writePort(self, packet: Any) -> int:  # noqa: N802 - the SDK's name
+        data = bytes(packet)
+        try:
+            n = os.write(self.ser.fileno(), data)
+        except BlockingIOError:
+            n = 0
+        if n == len(data):
+            return n
+        return n + int(self.ser.write(data[n:]))
+
+
 def _sdk_text(ph: Any, result: int) -> str:
     return f"{ph.getTxRxResult(result)} (SDK result {result})"
 
@@ -114,7 +134,7 @@ class DynamixelSdkBus(ServoBus):
     def _open(self) -> None:
         if not self.port_name:
             raise DriverInitError(f"no serial port given; {PORT_HINT}")
-        port = PortHandler(self.port_name)
+        port = _PortHandler(self.port_name)
         try:
             ok = port.setBaudRate(self.baud)      # opens the device (PortHandler.openPort does the same)
         except (serial.SerialException, OSError, ValueError) as e:
