@@ -297,12 +297,12 @@ class ServoBus(ABC):
                     self._record_failure(servo_id, e)
                     logger.debug("%s %s: try %d of %d failed: %s", what, self.describe(servo_id), k + 1, tries, e.text)
                     continue
+                self._record_ok(servo_id, error)      # it answered: the link is fine
                 if error & 0x7F:
-                    self._stat(servo_id).ok += 1      # it answered: the link is fine
                     raise self._rejected(what, servo_id, error, reg)
-                self._record_ok(servo_id, error)
                 return result
-        assert last is not None
+        if last is None:  # pragma: no cover - range(1 + n) runs at least once
+            raise CommError(f"{what} {self.describe(servo_id)}: no try was made", servo_id=servo_id)
         cls = CommTimeout if last.timeout else CommError
         raise cls(f"{what} {self.describe(servo_id)} failed after {tries} tries: {last.text}; "
                   f"check that servo's cable and power, or run `silvia scan` to see which servos answer",
@@ -471,9 +471,10 @@ class ServoBus(ABC):
 
     def set_torque(self, servo_ids: Iterable[int], enabled: bool, *, num_retry: int | None = None) -> None:
         """Acknowledged Torque Enable write to each servo. ``False`` is the ONLY way torque goes off."""
-        for sid in servo_ids:
-            if not enabled:
-                logger.warning("torque OFF requested explicitly for %s", self.describe(sid))
+        ids = list(servo_ids)
+        if not enabled:
+            logger.warning("torque OFF requested explicitly for servo ids %s", ids)
+        for sid in ids:
             self.write(sid, Reg.TORQUE_ENABLE, 1 if enabled else 0, num_retry=num_retry)
 
     def reboot(self, servo_id: int, *, num_retry: int | None = None) -> None:

@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
-from drivers.bus import ServoBus, SyncReadResult, encode_value
+from drivers.bus import ServoBus, ServoCommStats, SyncReadResult, encode_value
 from drivers.dynamixel.tables import (
     CURRENT_UNIT_A,
     HW_ERROR_NAMES,
@@ -497,7 +497,7 @@ class JointBus:
         result = self._sync_read_telemetry()
         return self._frame(self._read_time, result.failed)
 
-    def comm_stats(self) -> dict[int, object]:
+    def comm_stats(self) -> dict[int, ServoCommStats]:
         """The bus's per-servo counters (ok, failures, timeouts, ...) for the map's servos."""
         stats = self.bus.comm_stats()
         return {sid: stats[sid] for sid in self._ids if sid in stats}

@@ -87,3 +87,13 @@ def test_latency_timer_above_one_ms_warns_with_the_fix(tmp_path: Path, caplog: p
     assert caplog.text == ""
     # a pty has no latency timer: skipped quietly
     assert check_latency_timer("/dev/pts/0", sysfs_root=tmp_path / "sys") is None
+
+
+@pytest.mark.parametrize("module", ["drivers.bus", "drivers.dynamixel.sdk_bus", "drivers.servo_map", "drivers.joints",
+                                    "drivers.can_safety", "drivers.commands.scan_cmd", "drivers.errors"])
+def test_every_public_name_resolves(module: str) -> None:
+    import importlib
+
+    mod = importlib.import_module(module)
+    missing = [name for name in mod.__all__ if not hasattr(mod, name)]
+    assert not missing
