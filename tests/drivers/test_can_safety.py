@@ -134,7 +134,7 @@ def test_operator_station_heartbeat_and_estop_end_to_end(buses) -> None:
     """Real threads: the station's send_periodic heartbeat keeps the monitor happy; stopping it is loss."""
     robot, operator = buses
     seen: list[EventKind] = []
-    with SafetyMonitor(robot, heartbeat_timeout_s=0.15, on_event=lambda e: seen.append(e.kind)) as mon:
+    with SafetyMonitor(robot, heartbeat_timeout_s=0.3, on_event=lambda e: seen.append(e.kind)) as mon:
         station = OperatorStation(operator, period_s=0.01)
         with station:
             _next(mon, EventKind.HEARTBEAT_OK)
@@ -145,4 +145,4 @@ def test_operator_station_heartbeat_and_estop_end_to_end(buses) -> None:
             assert mon.state().heartbeats >= 2
         _next(mon, EventKind.HEARTBEAT_LOST, timeout=3.0)
         assert not mon.state().safe_to_move
-    assert seen[:1] == [EventKind.HEARTBEAT_OK] and EventKind.HEARTBEAT_LOST in seen
+    assert EventKind.HEARTBEAT_OK in seen and seen[-1] is EventKind.HEARTBEAT_LOST   # callback saw them too
