@@ -158,3 +158,21 @@ def test_telemetry_is_one_sync_read_per_cycle(joints, emu) -> None:
     frame = joints.read_telemetry()
     assert emu.stats.requests - before == 1
     assert len(frame.joints) == 18 and not frame.problems()
+
+
+def test_real_hardware_bring_up_and_telemetry(servo_map) -> None:
+    """The same path on a real bus: SILVIA_HIL_PORT=/dev/ttyUSB0 (robot safely supported; torque untouched)."""
+    import os
+
+    from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+
+    port = os.environ.get("SILVIA_HIL_PORT")
+    if not port:
+        pytest.skip("set SILVIA_HIL_PORT to the U2D2's port to run against real servos")
+    with DynamixelSdkBus(port, servo_map.bus.baud_rate) as bus:
+        j = JointBus(bus, servo_map)
+        report = j.bring_up()
+        assert len(report.servos) == len(servo_map.servo_ids)
+        frame = j.read_telemetry()
+        assert not frame.failed
+        assert all(8.0 < t.voltage_v < 16.5 and 0.0 < t.temperature_c < 90.0 for t in frame.joints.values())
