@@ -176,3 +176,16 @@ def test_real_hardware_bring_up_and_telemetry(servo_map) -> None:
         frame = j.read_telemetry()
         assert not frame.failed
         assert all(8.0 < t.voltage_v < 16.5 and 0.0 < t.temperature_c < 90.0 for t in frame.joints.values())
+
+
+def test_status_return_level_1_makes_writes_unacknowledged_but_checked(sdk_bus, emu, servo_map) -> None:
+    """With SRL 1 the servos answer only reads: writes go out without waiting ~34 ms for a reply."""
+    from dataclasses import replace
+
+    srl1 = replace(servo_map, bus=replace(servo_map.bus, status_return_level=1))
+    j = JointBus(sdk_bus, srl1)
+    j.bring_up()
+    assert emu.servo(5).read(Reg.STATUS_RETURN_LEVEL) == 1 and sdk_bus.status_return_level == 1
+    j.enable_torque(["LF_knee"])                          # read-backs confirm what was not acknowledged
+    assert emu.servo(5).torque_enabled and emu.servo(6).torque_enabled
+    assert sdk_bus.error_count(5) == 0
