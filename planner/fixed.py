@@ -10,7 +10,7 @@ than hoping a free multi-start run lands on X.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -19,7 +19,7 @@ from planner.problem import TransitionProblem
 from planner.solve import StartResult, solve_start
 from silvia.scenario import PlannerSettings
 
-__all__ = ["move_rounds", "solve_fixed_sequence"]
+__all__ = ["fixed_sequence_bounds", "move_rounds", "solve_fixed_sequence"]
 
 
 def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> np.ndarray:
@@ -39,12 +39,11 @@ def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> 
     return out
 
 
-def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
-                         lifted: Sequence[Sequence[str]], *, overrides: Mapping[str, float] | None = None) -> StartResult:
-    """Solve with the sequence ``lifted`` imposed through variable bounds."""
-    mr = move_rounds(problem, lifted)
+def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, *,
+                          relax: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
+    """(lbx, ubx, lbg, ubg) that impose the sequence given as move rounds ``mr`` (N,)."""
     sc = problem.scenario
-    lbx, ubx, lbg, ubg = problem.bounds(settings)
+    lbx, ubx, lbg, ubg = problem.bounds(settings, relax=relax)
     ix = problem.var.index
     names = [s.name for s in problem.surfaces]
     for i, leg in enumerate(problem.legs):
@@ -58,5 +57,16 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
                 if name != allowed:
                     lbx[ix["F"][j, i, s]] = 0.0
                     ubx[ix["F"][j, i, s]] = 0.0
-    x0 = np.clip(initial_guess(problem, settings, 1, mr), lbx, ubx)
-    return solve_start(problem, settings, 1, x0=x0, bounds=(lbx, ubx, lbg, ubg), stages=[(1.0, 0.0)])
+    return lbx, ubx, lbg, ubg
+
+
+def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
+                         lifted: Sequence[Sequence[str]]) -> StartResult:
+    """Solve with the sequence ``lifted`` (legs moving in each round) imposed through bounds."""
+    if settings.switchability and problem.M >= 3:
+        raise ValueError("fixed-sequence checks load every standing leg, which switchability forbids for M >= 3; "
+                         "turn switchability off for this check")
+    mr = move_rounds(problem, lifted)
+    bounds = fixed_sequence_bounds(problem, settings, mr)
+    x0 = np.clip(initial_guess(problem, settings, 1, mr), bounds[0], bounds[1])
+    return solve_start(problem, settings, 1, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)

@@ -4,11 +4,13 @@ Start 0 interpolates every foot linearly from its initial to its goal position (
 assumed). The other starts are stratified over sequence types: start k takes the k-th composition
 of the N legs into M rounds (how many legs move in each round: for M = 2 that is 1-5, 2-4, 3-3,
 4-2, 5-1, cycling), and a seeded generator picks which legs. So the starts spread over every kind
-of sequence instead of favouring one. Joint angles come from inverse kinematics; forces start at
+of sequence instead of favouring one; starts of the same type take distinct legs. Joint angles come from inverse kinematics; forces start at
 an even share of the weight on the surface each foot touches.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 
@@ -16,7 +18,7 @@ from planner.problem import TransitionProblem
 from silvia.errors import KinematicsError
 from silvia.scenario import PlannerSettings
 
-__all__ = ["initial_guess"]
+__all__ = ["compositions", "initial_guess", "start_move_rounds"]
 
 
 def _foot_surface(problem: TransitionProblem, p: np.ndarray, tol: float = 1e-3) -> int | None:
@@ -34,16 +36,23 @@ def compositions(n: int, m: int) -> list[tuple[int, ...]]:
     return [(k,) + rest for k in range(low, n - low * (m - 1) + 1) for rest in compositions(n - k, m - 1)]
 
 
-def _stratified_move_rounds(n: int, m: int, start: int, rng: np.random.Generator) -> np.ndarray:
+def _stratified_move_rounds(n: int, m: int, start: int, seed: int) -> np.ndarray:
+    """Start k >= 1: composition (k-1) mod C of the C compositions; within a composition, starts
+    take distinct leg assignments, in an order shuffled by the seed."""
     comps = compositions(n, m)
     counts = comps[(start - 1) % len(comps)]
-    order = rng.permutation(n)
-    move_round = np.empty(n, dtype=int)
-    pos = 0
-    for rnd, c in enumerate(counts, start=1):
-        move_round[order[pos:pos + c]] = rnd
-        pos += c
-    return move_round
+    repeat = (start - 1) // len(comps)
+    labels = np.repeat(np.arange(1, m + 1), counts)
+    assignments = sorted(set(itertools.permutations(labels)))
+    order = np.random.default_rng([seed, *counts]).permutation(len(assignments))
+    return np.array(assignments[order[repeat % len(assignments)]], dtype=int)
+
+
+def start_move_rounds(problem: TransitionProblem, settings: PlannerSettings, start: int) -> np.ndarray | None:
+    """The sequence a start guesses (round in which each leg moves), or None for start 0."""
+    if start == 0:
+        return None
+    return _stratified_move_rounds(problem.N, problem.M, start, settings.seed)
 
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
@@ -64,7 +73,7 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
         frac = np.tile((np.arange(M + 1) / M)[:, None], (1, N))  # (M+1, N)
     else:
         if move_round is None:
-            move_round = _stratified_move_rounds(N, M, start, rng)
+            move_round = _stratified_move_rounds(N, M, start, settings.seed)
         frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
     p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
 

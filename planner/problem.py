@@ -216,8 +216,9 @@ class TransitionProblem:
         for j in range(1, M + 1):
             for i, leg in enumerate(self.legs):
                 for s, surf in enumerate(self.surfaces):
-                    if surf.bounds is None:
-                        nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg"))
+                    # unbounded surfaces are half-spaces no toe may enter; every row doubles as
+                    # the "on this surface" equality when a polish fixes the contact mode
+                    nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg" if surf.bounds is None else "free"))
                     comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
                     penalty.append(Fn[j][i][s] * dist[j][i][s])
                     hp = surf.edge_halfplanes()
@@ -274,6 +275,12 @@ class TransitionProblem:
                     rows.append((Fn_tot[j][i] * dp[k] - sigma, j, leg, "+d" + "xyz"[k], "nonpos"))
                     rows.append((-Fn_tot[j][i] * dp[k] - sigma, j, leg, "-d" + "xyz"[k], "nonpos"))
         add("no_slip", "no_slip", rows)
+        travel = []
+        for j in range(1, M + 1):
+            for i, leg in enumerate(self.legs):
+                dp = p[j][i] - p[j - 1][i]
+                travel += [(dp[k], j, leg, "d" + "xyz"[k], "free") for k in range(3)]
+        add("travel", "no_slip", travel)  # free rows; a polish pins them to 0 for loaded feet
 
         # step limits
         body, rotn, foot = [], [], []
@@ -372,6 +379,10 @@ class TransitionProblem:
                 ubx[ix["q"][:, i, :n]] = hi
                 lbx[ix["q"][:, i, n:]] = 0.0
                 ubx[ix["q"][:, i, n:]] = 0.0
+        if settings.goal_constraint:  # the last round's toes are the goal (the paper's terminal cost, exact)
+            goal = np.array([self.scenario.goal_feet[leg].p for leg in self.legs])
+            lbx[ix["p"][-1]] = goal
+            ubx[ix["p"][-1]] = goal
         Fi = ix["F"]
         lbx[Fi] = -_BIG_FORCE
         ubx[Fi] = _BIG_FORCE
@@ -390,9 +401,9 @@ class TransitionProblem:
         f_lim = self.robot.tau_max / (settings.s_tau * self.max_jt(settings)) * (big if "torque" in relax else 1.0)
         reach_sq = (settings.reach_radius * (10.0 if "reach" in relax else 1.0)) ** 2
         sl = settings.step_limits
-        lo_of = {"min_support": float(settings.min_support_legs), "zero": 0.0, "nonpos": -np.inf, "nonneg": 0.0, "torque": -tau_lim, "force_bound": -f_lim,
+        lo_of = {"free": -np.inf, "min_support": float(settings.min_support_legs), "zero": 0.0, "nonpos": -np.inf, "nonneg": 0.0, "torque": -tau_lim, "force_bound": -f_lim,
                  "reach_sq": -np.inf, "step_foot": -np.inf}
-        hi_of = {"min_support": np.inf, "zero": 0.0, "nonpos": 0.0, "nonneg": np.inf, "torque": tau_lim, "force_bound": f_lim,
+        hi_of = {"free": np.inf, "min_support": np.inf, "zero": 0.0, "nonpos": 0.0, "nonneg": np.inf, "torque": tau_lim, "force_bound": f_lim,
                  "reach_sq": reach_sq, "step_foot": sl.foot ** 2}
         for k in range(3):
             lo_of[f"step_body{k}"], hi_of[f"step_body{k}"] = -sl.body[k], sl.body[k]
@@ -402,6 +413,28 @@ class TransitionProblem:
         if "friction" in relax:
             grp = self.group("friction")
             ubg[grp.start:grp.stop] = np.inf
+        return lbx, ubx, lbg, ubg
+
+    def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Bounds that fix the contact mode ``loaded`` (M+1, N, S) bool: no force where it is False;
+        where True the toe lies on that surface and (rounds >= 1) has not moved since the last round.
+        With the mode fixed every complementarity product is zero by construction."""
+        lbx, ubx, lbg, ubg = self.bounds(settings)
+        F = self.var.index["F"]
+        lbx[F[~loaded]] = 0.0
+        ubx[F[~loaded]] = 0.0
+        dist, travel = self.group("non_penetration"), self.group("travel")
+        for grp in (dist, travel):
+            for r, (j, leg, detail) in enumerate(grp.rows):
+                i = self.legs.index(leg)
+                if grp is dist:
+                    s = [x.name for x in self.surfaces].index(detail)
+                    on = loaded[j, i, s]
+                else:
+                    on = loaded[j, i].any()
+                if on:
+                    lbg[grp.start + r] = 0.0
+                    ubg[grp.start + r] = 0.0
         return lbx, ubx, lbg, ubg
 
     def group(self, name: str) -> ConstraintGroup:
@@ -416,7 +449,7 @@ class TransitionProblem:
         if self._solver is None:
             opts = {
                 "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.max_iter": 1500, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
+                "ipopt.max_iter": 500, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
                 "ipopt.bound_relax_factor": 0.0, "ipopt.mu_strategy": "adaptive",
                 "ipopt.linear_solver": "mumps", "expand": True,
             }
@@ -441,6 +474,12 @@ class TransitionProblem:
         if getattr(self, "_comp_fun", None) is None:
             self._comp_fun = ca.Function("comp", [self.x, self.P], [self.complementarity_products])
         return float(np.max(np.abs(np.asarray(self._comp_fun(x, P)))))
+
+    def goal_error(self, x: np.ndarray) -> float:
+        """Largest distance of a final toe from its goal [m]."""
+        p_final = np.asarray(x)[self.var.index["p"][-1]]
+        goal = np.array([self.scenario.goal_feet[leg].p for leg in self.legs])
+        return float(np.max(np.linalg.norm(p_final - goal, axis=1)))
 
     def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Variables by name, in their documented shapes."""

@@ -1,6 +1,8 @@
 """Solve the transition NLP: relaxation homotopy per start, several starts, distinct minima.
 
-Per start: a first stage without complementarity (the warm start), then the complementarity
+Per start: the start's guessed sequence is first solved with its contacts fixed (planner.fixed);
+if that is feasible, its solution is the starting point and the homotopy begins at a penalty that
+keeps it complementary. Otherwise: a first stage without complementarity (the warm start), then the complementarity
 schedule of the settings (by default a penalty rho·sum(F·d) with rho growing tenfold per stage;
 optionally the Scholtes relaxation F·d <= sigma), each stage warm-started from the previous primal
 solution. The solver is built once; rho and sigma are parameters. A start counts as converged only
@@ -22,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.guess import initial_guess
+from planner.guess import initial_guess, start_move_rounds
 from planner.problem import ProblemStructure, TransitionProblem, build_problem
 from planner.sequence import ContactSequence, contact_sequence
 from silvia.errors import KinematicsError
@@ -86,8 +88,8 @@ class PlanResult:
 def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
                 relax: frozenset[str] = frozenset(), x0: np.ndarray | None = None,
                 bounds: tuple[np.ndarray, ...] | None = None,
-                stages: list[tuple[float, float]] | None = None) -> StartResult:
-    """Run the complementarity homotopy from one initial guess.
+                stages: list[tuple[float, float]] | None = None, polish: bool = True) -> StartResult:
+    """Run the complementarity homotopy from one initial guess, then polish its contact mode.
 
     ``bounds`` and ``stages`` replace the settings' bounds and (sigma, rho) schedule (used by
     :mod:`planner.fixed`).
@@ -95,9 +97,13 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
     t0 = time.perf_counter()
     solver = problem.solver()
     lbx, ubx, lbg, ubg = bounds if bounds is not None else problem.bounds(settings, relax=relax)
-    x = initial_guess(problem, settings, start) if x0 is None else x0
-    x = np.clip(x, lbx, ubx)
     iters, status = 0, "not run"
+    if x0 is None:
+        x0, pre_iters, informed = _sequence_informed_guess(problem, settings, start, relax)
+        iters += pre_iters
+        if informed and stages is None:
+            stages = _after_presolve(settings)
+    x = np.clip(x0, lbx, ubx)
     for sigma, rho in stages if stages is not None else settings.complementarity.stages():
         P = problem.parameters(settings, sigma, rho)
         sol = solver(x0=x, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -108,11 +114,70 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
             log.debug("start %d: stage sigma=%g rho=%g ended with %s", start, sigma, rho, status)
             return StartResult(start, False, status, iters, time.perf_counter() - t0, None, sigma)
         x = np.asarray(sol["x"]).ravel()
+        if rho > 0 and problem.max_complementarity(x, P) <= settings.complementarity.tolerance:
+            break  # complementary already: larger penalties would only cost iterations
     worst = problem.max_complementarity(x, P)
     if worst > settings.complementarity.tolerance:
         return StartResult(start, False, f"complementarity not reached ({worst:.2e})", iters,
                            time.perf_counter() - t0, None)
+    if polish:
+        x, n, status = _polish(problem, settings, x, relax)
+        iters += n
+        if x is None:
+            return StartResult(start, False, f"polish failed: {status}", iters, time.perf_counter() - t0, None)
+    miss = problem.goal_error(x)
+    if miss > settings.goal_tolerance:
+        return StartResult(start, False, f"goal not reached ({miss * 1000:.1f} mm off)", iters,
+                           time.perf_counter() - t0, None)
     return StartResult(start, True, status, iters, time.perf_counter() - t0, x)
+
+
+def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
+                             relax: frozenset[str]) -> tuple[np.ndarray, int, bool]:
+    """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
+    about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
+    from planner.fixed import fixed_sequence_bounds
+
+    mr = start_move_rounds(problem, settings, start)
+    if mr is None:
+        return initial_guess(problem, settings, start), 0, False
+    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
+    x0 = np.clip(initial_guess(problem, settings, start, mr), bounds[0], bounds[1])
+    pre = solve_start(problem, settings, start, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+    if pre.success and pre.x is not None:
+        return pre.x, pre.iterations, True
+    return initial_guess(problem, settings, start), pre.iterations, False
+
+
+def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray,
+            relax: frozenset[str]) -> tuple[np.ndarray | None, int, str]:
+    """Fix the contact mode the homotopy found and solve once more without complementarity, so that
+    unloaded feet carry exactly no force and loaded feet sit exactly on their surface, unmoved."""
+    v = problem.unpack(x)
+    loaded = v["F"][..., 2] > settings.force_threshold  # (M+1, N, S)
+    lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded)
+    if relax:
+        rl = problem.bounds(settings, relax=relax)
+        lbx, ubx = np.minimum(lbx, rl[0]), np.maximum(ubx, rl[1])
+        keep = (lbg == 0.0) & (ubg == 0.0)
+        lbg = np.where(keep, lbg, np.minimum(lbg, rl[2]))
+        ubg = np.where(keep, ubg, np.maximum(ubg, rl[3]))
+    solver = problem.solver()
+    sol = solver(x0=np.clip(x, lbx, ubx), p=problem.parameters(settings, 1.0, 0.0), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    status = str(stats.get("return_status", "unknown"))
+    if status not in _OK:
+        return None, int(stats.get("iter_count", 0)), status
+    return np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)), status
+
+
+def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:
+    """From a complementary feasible point, skip the stages that would relax complementarity away."""
+    stages = settings.complementarity.stages()
+    if settings.complementarity.method == "penalty":
+        kept = [st for st in stages if st[1] >= 10 * settings.complementarity.start]
+        return kept or stages[-1:]
+    return stages[-2:]
 
 
 def to_candidate(problem: TransitionProblem, settings: PlannerSettings, res: StartResult) -> Candidate:

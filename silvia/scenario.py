@@ -159,6 +159,7 @@ class PlannerSettings:
     complementarity: "ComplementaritySchedule"
     min_support_legs: int  # 0: off (the paper); K: every round j >= 1 keeps K legs loaded
     min_support_force: float  # fraction of m g a leg must carry to count as support
+    goal_constraint: bool  # the last round's toes are fixed at the goal (else the terminal cost pulls them)
     goal_tolerance: float  # m, verifier: final toe within this of the goal
     force_threshold: float  # fraction of m g: a foot carrying less is unloaded
     move_threshold: float  # m: a foot moving more than this in a round counts as lifted
@@ -219,7 +220,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 _PLANNER_KEYS = [
     "rounds", "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "reach_radius",
     "max_jt_inf", "step_limits", "weights", "foot_step_cost", "starts", "seed", "complementarity",
-    "goal_tolerance", "force_threshold", "move_threshold", "min_support",
+    "goal_tolerance", "force_threshold", "move_threshold", "min_support", "goal_constraint",
 ]
 
 
@@ -257,6 +258,7 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         complementarity=_schedule_from(comp),
         min_support_legs=ms.integer("legs", minimum=0),
         min_support_force=ms.number("force", positive=True, maximum=1.0),
+        goal_constraint=v.boolean("goal_constraint"),
         goal_tolerance=v.number("goal_tolerance", positive=True),
         force_threshold=v.number("force_threshold", positive=True, maximum=0.5),
         move_threshold=v.number("move_threshold", positive=True),

@@ -50,6 +50,8 @@ def add_command(sub: Any) -> None:
     p.add_argument("--torque-model", choices=["full", "bound"], help="full: |J(q)^T f| <= tau_max/S_tau; bound: the paper's force bound")
     p.add_argument("--reach-model", choices=["full", "sphere"], help="full: exact kinematics and joint limits; sphere: the paper's reach sphere")
     p.add_argument("--max-jt", type=_positive("--max-jt"), help="max||J^T||_inf [m] for the bound model (overrides the robot's constant)")
+    p.add_argument("--min-support", type=_count("--min-support", 0, 6), dest="min_support",
+                   help="every round keeps at least K loaded legs (0 = off, the paper's formulation)")
     p.add_argument("--starts", type=_count("--starts", 1, 256), help="number of initial guesses")
     p.add_argument("--seed", type=_count("--seed", 0, 2**31 - 1), help="seed of the initial guesses")
     p.add_argument("--workers", type=_count("--workers", 1, 64), help="parallel processes (default: CPU count)")
@@ -61,7 +63,8 @@ def add_command(sub: Any) -> None:
 def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
     changes: dict[str, Any] = {}
     for key, attr in (("s_mu", "s_mu"), ("s_tau", "s_tau"), ("rounds", "rounds"), ("torque_model", "torque_model"),
-                      ("reach_model", "reach_model"), ("max_jt", "max_jt_inf"), ("starts", "starts"), ("seed", "seed")):
+                      ("reach_model", "reach_model"), ("max_jt", "max_jt_inf"), ("starts", "starts"), ("seed", "seed"),
+                      ("min_support", "min_support_legs")):
         val = getattr(args, key)
         if val is not None:
             changes[attr] = val

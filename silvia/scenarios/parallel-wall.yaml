@@ -48,21 +48,24 @@ planner:
     body: [0.25, 0.25, 0.25]     # m per round, per axis
     rotation: [0.35, 0.35, 0.35] # rad per round, per axis
     foot: 0.6                    # m per round (toe travel)
+  goal_constraint: true          # true: the last round's toes are exactly the goal; false: the
+                                 # paper's terminal cost (weights.terminal) pulls them there
   weights:
-    terminal: 10000.0            # per m^2 of final toe error
+    terminal: 10000.0            # per m^2 of final toe error (only with goal_constraint: false)
     body_step: 1.0               # per m^2
     rotation_step: 1.0           # per rad^2
     foot_step: 1.0               # per m of toe travel (norm cost: no split moves)
     force_l1: 0.1                # per unit of |f| / (m g), summed over legs and rounds
   foot_step_cost: norm           # norm | squared
-  starts: 4                      # independent initial guesses, solved in parallel processes
+  starts: 16                     # initial guesses (stratified over sequence types), run in parallel processes
   seed: 0
   complementarity:               # how F·d = 0 (and no-slip, switchability) is reached
     method: penalty              # penalty: rho·sum(F·d) in the cost | scholtes: F·d <= sigma
     start: 1.0                   # rho (penalty) or sigma (scholtes) of the first stage
-    end: 1000.0                  # ... of the last stage (scholtes: e.g. 1.0e-8)
+    end: 100000.0                # ... of the last stage (scholtes: e.g. 1.0e-8); penalty stages
+                                 # stop early once every product is below the tolerance
     factor: 10.0                 # per stage (scholtes: e.g. 0.1)
-    tolerance: 1.0e-6            # largest product F/(m g)·d [m] accepted at the end
+    tolerance: 1.0e-6            # largest product F/(m g)·d [m] before the polish fixes the mode
   min_support:                   # optional guard against two-support rounds (off in the paper)
     legs: 0                      # K: every round keeps at least K loaded legs (0 = off)
     force: 0.05                  # of m g: the least load that counts a leg as support

@@ -1,0 +1,194 @@
+"""The transition planner: problem structure, constraint families, and the paper's behaviour.
+
+Solves are shared through module fixtures; thresholds come from fixed-sequence feasibility
+(planner.fixed) and from the free multi-start planner, never from tuned weights.
+"""
+
+import numpy as np
+import pytest
+
+from planner.fixed import solve_fixed_sequence
+from planner.problem import ProblemStructure, build_problem
+from planner.solve import plan_transition, to_candidate
+from planner.export import plan_from_candidate
+from silvia.scenario import load_scenario
+from silvia.verify import verify_plan
+
+TRIPOD = ({"LF", "LR", "RM"}, {"LM", "RF", "RR"})
+CORNERS_FIRST = [["LF", "LR", "RF", "RR"], ["LM", "RM"]]
+MIDDLES_FIRST = [["LM", "RM"], ["LF", "LR", "RF", "RR"]]
+
+
+def lifted_sets(cand):
+    return tuple(set(x) for x in cand.sequence.lifted)
+
+
+def is_tripod(cand):
+    s = lifted_sets(cand)
+    return len(s) == 2 and (s == TRIPOD or s == TRIPOD[::-1])
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario("parallel-wall")
+
+
+@pytest.fixture(scope="module")
+def nominal(scenario):
+    return plan_transition(scenario)
+
+
+@pytest.fixture(scope="module")
+def problem(scenario):
+    return build_problem(scenario)
+
+
+# -- the built problem, without solving ------------------------------------------------------------
+def test_built_problem_has_the_constraint_families(scenario):
+    pr = build_problem(scenario)
+    names = {g.name for g in pr.groups}
+    assert {"equilibrium_force", "equilibrium_moment", "kinematics", "non_penetration", "complementarity",
+            "friction", "torque", "no_slip", "step_body", "step_rotation", "step_foot", "switchability"} <= names
+    M, N = pr.M, pr.N
+    assert pr.group("equilibrium_force").stop - pr.group("equilibrium_force").start == 3 * (M + 1)
+    assert pr.group("switchability").stop - pr.group("switchability").start == N * (M - 1)
+    assert pr.var.index["q"].shape == (M + 1, N, 3)
+
+    off = build_problem(scenario, ProblemStructure(2, False, "bound", "sphere", "norm"))
+    names_off = {g.name for g in off.groups}
+    assert "switchability" not in names_off and "torque" not in names_off
+    assert {"force_bound", "reach_sphere"} <= names_off and "q" not in off.var.index
+
+
+def test_limits_are_data_not_structure(problem, scenario):
+    """Changing S_mu and S_tau changes parameters and bounds only: no rebuild."""
+    a = scenario.planner
+    b = scenario.with_settings(s_mu=2.0, s_tau=3.0).planner
+    assert ProblemStructure.from_settings(a) == ProblemStructure.from_settings(b)
+    tor = problem.group("torque")
+    assert problem.bounds(a)[3][tor.start] == pytest.approx(27.0 / 1.8)
+    assert problem.bounds(b)[3][tor.start] == pytest.approx(27.0 / 3.0)
+    mu = problem.par.index["mu_eff"]
+    assert problem.parameters(b, 1.0)[mu] == pytest.approx([0.5, 0.5, 0.5])
+
+
+# -- each constraint family catches what it must ---------------------------------------------------
+@pytest.fixture(scope="module")
+def solved_point(problem, scenario):
+    res = solve_fixed_sequence(problem, scenario.planner, [["LF", "LR", "RM"], ["LM", "RF", "RR"]])
+    assert res.success, res.status
+    return res.x
+
+
+def _violated_groups(problem, scenario, x):
+    lbx, ubx, lbg, ubg = problem.bounds(scenario.planner)
+    P = problem.parameters(scenario.planner, 1e-6, 0.0)
+    g = problem.evaluate(x, P)["g"]
+    bad = (g < lbg - 1e-6) | (g > ubg + 1e-6)
+    return {grp.name for grp in problem.groups if bad[grp.start:grp.stop].any()}
+
+
+def test_solution_satisfies_every_family(problem, scenario, solved_point):
+    assert _violated_groups(problem, scenario, solved_point) == set()
+
+
+@pytest.mark.parametrize("perturb, family", [
+    ("tangential", "friction"),
+    ("scale_forces", "torque"),
+    ("unbalance", "equilibrium_force"),
+    ("move_loaded_foot", "no_slip"),
+    ("foot_into_wall", "non_penetration"),
+    ("load_far_foot", "complementarity"),
+    ("jump_body", "step_body"),
+])
+def test_each_family_flags_its_violation(problem, scenario, solved_point, perturb, family):
+    x = solved_point.copy()
+    ix = problem.var.index
+    legs, names = problem.legs, [s.name for s in problem.surfaces]
+    F = ix["F"]
+    ground, lwall = names.index("ground"), names.index("left_wall")
+    if perturb == "tangential":  # round 1: RF stands on the ground; push sideways far beyond mu·f_n
+        x[F[1, legs.index("RF"), ground, 0]] += 2.0
+    elif perturb == "scale_forces":
+        x[F[2]] *= 4.0
+    elif perturb == "unbalance":
+        x[F[1, legs.index("RR"), ground, 2]] += 0.2
+    elif perturb == "move_loaded_foot":  # RR is loaded in round 1 and must not move from round 0
+        x[ix["p"][0, legs.index("RR"), 0]] += 0.05
+    elif perturb == "foot_into_wall":
+        x[ix["p"][1, legs.index("LF"), 1]] = 0.65
+    elif perturb == "load_far_foot":  # LM is on the ground in round 1: no force on the wall 0.1 m away
+        x[F[1, legs.index("LM"), lwall, 2]] = 0.3
+    elif perturb == "jump_body":
+        x[ix["com"][0, 2]] += 0.5
+    assert family in _violated_groups(problem, scenario, x)
+
+
+# -- nominal case -----------------------------------------------------------------------------------
+def test_nominal_finds_the_tripod_and_every_plan_verifies(nominal, scenario):
+    assert nominal.status == "solved"
+    assert any(is_tripod(c) for c in nominal.candidates), [c.sequence.lifted for c in nominal.candidates]
+    for cand in nominal.candidates:
+        plan = plan_from_candidate(scenario, nominal, cand)
+        assert verify_plan(plan) == [], cand.sequence.name
+        assert cand.max_friction_use <= 1 + 1e-6 and cand.max_torque_use <= 1 + 1e-6
+
+
+def test_nominal_candidates_are_distinct_and_sorted(nominal):
+    costs = [c.cost for c in nominal.candidates]
+    assert costs == sorted(costs)
+    assert len({c.sequence.lifted for c in nominal.candidates}) == len(nominal.candidates)
+
+
+def test_two_support_rounds_are_flagged(nominal):
+    for c in nominal.candidates:
+        tipping = c.sequence.tipping_rounds()
+        assert tipping == [j for j in range(1, len(c.sequence.loaded)) if len(c.sequence.loaded[j]) <= 2]
+
+
+def test_same_inputs_and_seed_give_the_same_plan(scenario):
+    s = scenario.with_settings(starts=2)
+    a, b = plan_transition(s, workers=1), plan_transition(s, workers=2)
+    assert [c.sequence.lifted for c in a.candidates] == [c.sequence.lifted for c in b.candidates]
+    np.testing.assert_array_equal(a.best.p, b.best.p)
+    np.testing.assert_array_equal(a.best.f, b.best.f)
+
+
+# -- the paper's phase structure --------------------------------------------------------------------
+def test_raising_s_mu_leaves_only_four_corners_first(scenario, problem):
+    slippery = scenario.with_settings(s_mu=5.5)
+    assert not solve_fixed_sequence(problem, slippery.planner, [["LF", "LR", "RM"], ["LM", "RF", "RR"]]).success
+    assert solve_fixed_sequence(problem, slippery.planner, CORNERS_FIRST).success
+    res = plan_transition(slippery.with_settings(starts=8), diagnose=False)
+    assert res.status == "solved"
+    assert not any(is_tripod(c) for c in res.candidates)
+    assert lifted_sets(res.best) == tuple(set(x) for x in CORNERS_FIRST)
+
+
+def test_lowering_s_tau_makes_middles_first_feasible(scenario, problem):
+    weak = scenario.with_settings(s_tau=7.6)
+    strong = scenario.with_settings(s_tau=6.8)
+    assert not solve_fixed_sequence(problem, weak.planner, MIDDLES_FIRST).success
+    assert solve_fixed_sequence(problem, strong.planner, MIDDLES_FIRST).success
+    res = plan_transition(strong.with_settings(starts=8), diagnose=False)
+    assert any(lifted_sets(c) == tuple(set(x) for x in MIDDLES_FIRST) for c in res.candidates)
+
+
+def test_without_switchability_four_support_sequences_exist(scenario):
+    s = scenario.with_settings(rounds=3, switchability=False, min_support_legs=4, starts=6)
+    res = plan_transition(s, diagnose=False)
+    assert res.status == "solved"
+    for c in res.candidates:
+        assert min(len(x) for x in c.sequence.loaded[1:]) >= 4
+        assert verify_plan(plan_from_candidate(s, res, c)) == []
+    # with switchability on, no three rounds can keep four loaded legs each (6 legs, disjoint pairs)
+    on = plan_transition(s.with_settings(switchability=True, starts=2), diagnose=False)
+    assert on.status == "infeasible"
+
+
+def test_bound_model_with_the_papers_constant_is_infeasible_for_torque(scenario):
+    res = plan_transition(scenario.with_settings(torque_model="bound", starts=2))
+    assert res.status == "infeasible"
+    assert res.diagnosis.blocking == ["torque"]
+    assert res.diagnosis.needs["torque"] > 1.0
+    assert "force bound" in res.diagnosis.message
