@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import os
+import select
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,7 @@ logger = logging.getLogger(__name__)
 SDK_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
                   1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
 SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
+_READ_WAIT_S = 0.001        # longest idle wait inside one SDK read poll
 PORT_HINT = ("find the adapter's port with `ls /dev/serial/by-id/` or `python -m serial.tools.list_ports`, "
              "check that you may open it (group dialout), or start `silvia emulator` and use the port it prints")
 DEFAULT_ROBOT = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
@@ -89,13 +91,25 @@ def check_latency_timer(port: str, *, sysfs_root: str | os.PathLike[str] = SYSFS
 
 
 class _PortHandler(PortHandler):
-    """The SDK's PortHandler, with a write that returns once the kernel has taken the bytes.
+    """The SDK's PortHandler with two host-cost fixes; the SDK's packet logic is untouched.
 
-    pyserial's blocking ``write`` does ``os.write`` and then ``select()`` s until the tty reports
-    writable again, which on a pty costs a context switch (~0.5 ms) per packet. The fd is
-    already non-blocking, so a complete ``os.write`` is done; only a partial write falls back to
-    pyserial's blocking path for the rest.
+    * ``writePort``: pyserial's blocking ``write`` does ``os.write`` and then ``select()`` s until
+      the tty reports writable again, which on a pty costs a context switch (~0.5 ms) per packet.
+      The fd is already non-blocking, so a complete ``os.write`` is done; only a partial write
+      falls back to pyserial's blocking path for the rest.
+    * ``readPort``: the SDK polls it in a tight loop until bytes or its timeout arrive, burning a
+      core. When nothing has arrived, this waits in ``select()`` for at most ``_READ_WAIT_S``
+      (it wakes as soon as a byte arrives), so the core is free for other work (the emulator,
+      on a 2-core machine: +10..15 % of the wire limit at 4 Mbps). The SDK's timeouts are
+      unchanged: it still checks them between polls.
     """
+
+    def readPort(self, length: int) -> bytes:  # noqa: N802 - the SDK's name
+        data = self.ser.read(length)          # non-blocking (timeout=0)
+        if not data:
+            select.select([self.ser.fileno()], [], [], _READ_WAIT_S)
+            data = self.ser.read(length)
+        return data
 
     def writePort(self, packet: Any) -> int:  # noqa: N802 - the SDK's name
         data = bytes(packet)
