@@ -103,7 +103,7 @@ class TryFailed(Exception):
 
 @dataclass(frozen=True)
 class PingResult:
-    """A servo that answered a ping. ``firmware_version`` is None when the ping did not carry it."""
+    """A servo that answered a ping (a Protocol 2.0 ping reply carries model and firmware)."""
 
     servo_id: int
     model_number: int
@@ -325,8 +325,8 @@ class ServoBus(ABC):
     def ping(self, servo_id: int, *, num_retry: int | None = None) -> PingResult:
         """Ping one servo; CommTimeout if it does not answer."""
         _check_id(servo_id)
-        model = self._with_retries("ping of", servo_id, lambda: self._ping(servo_id), num_retry)
-        return PingResult(servo_id=servo_id, model_number=model)
+        model, firmware = self._with_retries("ping of", servo_id, lambda: self._ping(servo_id), num_retry)
+        return PingResult(servo_id=servo_id, model_number=model, firmware_version=firmware)
 
     def broadcast_ping(self) -> dict[int, PingResult]:
         """Every servo on the bus, with model and firmware, in one broadcast ping.
@@ -344,7 +344,6 @@ class ServoBus(ABC):
         """Servos that answer: broadcast ping when ``ids`` is None, else one ping per id.
 
         Per-id pings cost one SDK timeout (~34 ms) per absent id, so pass a short range.
-        Firmware is filled by reading Firmware Version (6) of every servo found.
         """
         if ids is None:
             return list(self.broadcast_ping().values())
@@ -354,8 +353,9 @@ class ServoBus(ABC):
                 p = self.ping(sid, num_retry=num_retry)
             except CommError:
                 continue
-            fw = self.read(sid, Reg.FIRMWARE_VERSION, num_retry=num_retry)
-            out.append(replace(p, firmware_version=fw))
+            if p.firmware_version is None:
+                p = replace(p, firmware_version=self.read(sid, Reg.FIRMWARE_VERSION, num_retry=num_retry))
+            out.append(p)
         return out
 
     def read_raw(self, servo_id: int, address: int, length: int, *, num_retry: int | None = None) -> bytes:
@@ -375,15 +375,21 @@ class ServoBus(ABC):
         return decode_value(data, signed=reg.signed)
 
     def write_raw(self, servo_id: int, address: int, data: bytes, *, num_retry: int | None = None,
-                  reg: Reg | None = None) -> None:
-        """Acknowledged WRITE of raw bytes (unacknowledged if Status Return Level < 2)."""
+                  reg: Reg | None = None, ack: bool | None = None) -> None:
+        """Acknowledged WRITE of raw bytes.
+
+        ``ack=None`` follows :attr:`status_return_level` (below 2 the servos do not answer writes,
+        so the write is sent without waiting); ``ack=False`` forces an unacknowledged write.
+        """
         _check_id(servo_id)
-        ack = self.status_return_level >= 2
+        if ack is None:
+            ack = self.status_return_level >= 2
         what = f"write of {reg.name if reg else f'{len(data)} bytes at {address}'} to"
         self._with_retries(what, servo_id, lambda: (None, self._write(servo_id, address, data, ack=ack)),
                            num_retry, reg=reg)
 
-    def write(self, servo_id: int, reg: Reg, value: int, *, num_retry: int | None = None) -> None:
+    def write(self, servo_id: int, reg: Reg, value: int, *, num_retry: int | None = None,
+              ack: bool | None = None) -> None:
         """Acknowledged write of one item: waits for the status packet and checks its error byte.
 
         Refused writes (an EEPROM item while torque is on, a value out of range) raise
@@ -392,7 +398,7 @@ class ServoBus(ABC):
         if reg.access is not Access.RW:
             raise ValueError(f"{reg.name} is read-only")
         data = encode_value(value, reg.size, signed=reg.signed, name=reg.name)
-        self.write_raw(servo_id, reg.address, data, num_retry=num_retry, reg=reg)
+        self.write_raw(servo_id, reg.address, data, num_retry=num_retry, reg=reg, ack=ack)
 
     def sync_write_raw(self, address: int, size: int, data: Mapping[int, bytes]) -> None:
         """Fire-and-forget SYNC_WRITE: every servo's ``size`` bytes in ONE packet, no reply."""
@@ -493,8 +499,8 @@ class ServoBus(ABC):
         """Release the transport. Must not send anything to the servos."""
 
     @abstractmethod
-    def _ping(self, servo_id: int) -> tuple[int, int]:
-        """(model number, status error byte), or raise TryFailed."""
+    def _ping(self, servo_id: int) -> tuple[tuple[int, int | None], int]:
+        """((model number, firmware version or None), status error byte), or raise TryFailed."""
 
     @abstractmethod
     def _broadcast_ping(self) -> dict[int, tuple[int, int]]:

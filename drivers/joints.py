@@ -38,6 +38,7 @@ from drivers.dynamixel.tables import (
 from drivers.errors import (
     BringUpError,
     CommError,
+    CommTimeout,
     DriverError,
     PairFightError,
     ServoFaultError,
@@ -262,11 +263,12 @@ class JointBus:
 
         1. ping every expected id, check model and firmware: ONE BringUpError lists every
            missing or wrong servo;
-        2. read Torque Enable; EEPROM items (Return Delay Time, Drive Mode, Operating Mode,
+        2. set Status Return Level 2 for the bring-up (a servo left at 0 or 1 would answer
+           nothing else), read Torque Enable; EEPROM items (Return Delay Time, Drive Mode, Operating Mode,
            Temperature Limit) are written only on servos whose torque is off; a servo holding
            torque with a wrong EEPROM value is a problem, not a reason to switch its torque off;
-        3. write the indirect telemetry block, the position gains and Status Return Level (RAM),
-           each only where it differs;
+        3. write the indirect telemetry block and the position gains (RAM) where they differ, and
+           (last) the map's Status Return Level;
         4. read the telemetry block once; goal := present position on servos with torque off
            (acknowledged writes), the present goal is kept on servos already holding.
         Torque is not enabled here: call :meth:`enable_torque`.
@@ -275,6 +277,7 @@ class JointBus:
         problems: list[str] = []
         bad: list[int] = []
         infos: list[ServoInfo] = []
+        self.bus.status_return_level = 2          # what the servos are set to below
         for sid in self._ids:
             j, _ = self.map.joint_of_servo(sid)
             who = self.map.describe_servo(sid)
@@ -288,6 +291,13 @@ class JointBus:
                 problems.append(f"{who}: model {model} found, expected {self.map.model_number} (MX-106(2.0))")
                 bad.append(sid)
                 continue
+            # a servo left at Status Return Level 0/1 by an earlier session answers no writes (and
+            # at 0 no reads): put it at 2 for the bring-up (RAM, harmless); it executes the write
+            # but does not acknowledge it, which costs one timeout only on such a servo
+            try:
+                self.bus.write(sid, Reg.STATUS_RETURN_LEVEL, 2, num_retry=0)
+            except CommTimeout:
+                logger.info("%s did not acknowledge Status Return Level 2 (it was below 2)", who)
             try:
                 fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
                 torque = self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n)
@@ -334,8 +344,8 @@ class JointBus:
                 self._goal_raw[info.servo_id] = raw
 
         srl = self.map.bus.status_return_level
-        for info in infos:
-            if self.bus.read(info.servo_id, Reg.STATUS_RETURN_LEVEL, num_retry=n) != srl:
+        if srl != 2:
+            for info in infos:
                 self.bus.write(info.servo_id, Reg.STATUS_RETURN_LEVEL, srl, num_retry=n)
                 changed.append(f"id {info.servo_id}: Status Return Level -> {srl}")
         self.bus.status_return_level = srl

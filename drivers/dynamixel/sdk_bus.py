@@ -122,6 +122,17 @@ class _PortHandler(PortHandler):
         return n + int(self.ser.write(data[n:]))
 
 
+_ID, _LEN_L, _LEN_H, _INST, _P0 = 4, 5, 6, 7, 8      # Protocol 2.0 packet offsets (P0 = error in a status)
+INST_PING, INST_READ = 0x01, 0x02
+
+
+def _check_status_length(rx: list[int], params: int) -> None:
+    got = (rx[_LEN_L] | (rx[_LEN_H] << 8)) - 4
+    if got != params:
+        raise TryFailed(f"status packet of id {rx[_ID]} carries {got} parameter bytes, expected {params} "
+                        "(a late reply to an earlier request?)")
+
+
 def _sdk_text(ph: Any, result: int) -> str:
     return f"{ph.getTxRxResult(result)} (SDK result {result})"
 
@@ -171,11 +182,24 @@ class DynamixelSdkBus(ServoBus):
     def _fail(self, result: int) -> TryFailed:
         return TryFailed(_sdk_text(self._ph, result), timeout=result == COMM_RX_TIMEOUT)
 
-    def _ping(self, servo_id: int) -> tuple[int, int]:
-        model, result, error = self._ph.ping(self._port, servo_id)
+    def _transact(self, tx: list[int], params: int) -> tuple[list[int], int]:
+        """One request and its status packet, checked to carry ``params`` parameter bytes.
+
+        The SDK takes the first status packet with the right ID, whatever its length: a late reply
+        to an earlier request (say the empty status of a write) would be parsed as this reply,
+        with CRC bytes as data. The length check turns that into a failed try instead.
+        """
+        rx, result, error = self._ph.txRxPacket(self._port, tx)
         if result != COMM_SUCCESS:
             raise self._fail(result)
-        return int(model), int(error)
+        _check_status_length(rx, params)
+        return rx, int(error)
+
+    def _ping(self, servo_id: int) -> tuple[tuple[int, int | None], int]:
+        tx = [0] * 10
+        tx[_ID], tx[_LEN_L], tx[_INST] = servo_id, 3, INST_PING
+        rx, error = self._transact(tx, 3)
+        return (rx[_P0 + 1] | (rx[_P0 + 2] << 8), rx[_P0 + 3]), error
 
     def _broadcast_ping(self) -> dict[int, tuple[int, int]]:
         found, result = self._ph.broadcastPing(self._port)
@@ -185,10 +209,11 @@ class DynamixelSdkBus(ServoBus):
         return {int(sid): (int(v[0]), int(v[1])) for sid, v in found.items()}
 
     def _read(self, servo_id: int, address: int, length: int) -> tuple[bytes, int]:
-        data, result, error = self._ph.readTxRx(self._port, servo_id, address, length)
-        if result != COMM_SUCCESS:
-            raise self._fail(result)
-        return bytes(data), int(error)
+        tx = [0] * 14                                   # as the SDK's readTxRx builds it
+        tx[_ID], tx[_LEN_L], tx[_INST] = servo_id, 7, INST_READ
+        tx[_P0:_P0 + 4] = [address & 0xFF, address >> 8, length & 0xFF, length >> 8]
+        rx, error = self._transact(tx, length)
+        return bytes(rx[_P0 + 1:_P0 + 1 + length]), error
 
     def _write(self, servo_id: int, address: int, data: bytes, *, ack: bool) -> int:
         if ack:
@@ -218,13 +243,21 @@ class DynamixelSdkBus(ServoBus):
         got: dict[int, bytes] = {}
         errors: dict[int, int] = {}
         for sid in ids:
-            data, result, error = self._ph.readRx(self._port, sid, length)
+            while True:                                 # as the SDK's readRx: skip other ids' packets
+                rx, result = self._ph.rxPacket(self._port, False)
+                if result != COMM_SUCCESS or rx[_ID] == sid:
+                    break
             if result != COMM_SUCCESS:
                 self._port.is_using = False
                 return got, errors, (sid, self._fail(result))
-            got[sid] = bytes(data)
-            if error:
-                errors[sid] = int(error)
+            try:
+                _check_status_length(rx, length)
+            except TryFailed as e:
+                self._port.is_using = False
+                return got, errors, (sid, e)
+            got[sid] = bytes(rx[_P0 + 1:_P0 + 1 + length])
+            if rx[_P0]:
+                errors[sid] = int(rx[_P0])
         return got, errors, None
 
     def _reboot(self, servo_id: int) -> int:

@@ -97,3 +97,15 @@ def test_every_public_name_resolves(module: str) -> None:
     mod = importlib.import_module(module)
     missing = [name for name in mod.__all__ if not hasattr(mod, name)]
     assert not missing
+
+
+def test_a_status_packet_of_the_wrong_length_is_a_failed_try_not_data() -> None:
+    """The SDK would take a late empty write status (same id) as a 4-byte read reply: CRC bytes as data."""
+    from drivers.bus import TryFailed
+    from drivers.dynamixel.sdk_bus import _check_status_length
+
+    write_status = [0xFF, 0xFF, 0xFD, 0x00, 14, 0x04, 0x00, 0x55, 0x00, 0xA1, 0x0C]
+    with pytest.raises(TryFailed, match=re.escape("status packet of id 14 carries 0 parameter bytes, expected 4")):
+        _check_status_length(write_status, 4)
+    read_status = [0xFF, 0xFF, 0xFD, 0x00, 14, 0x08, 0x00, 0x55, 0x00, 1, 2, 3, 4, 0, 0]
+    _check_status_length(read_status, 4)

@@ -189,3 +189,13 @@ def test_status_return_level_1_makes_writes_unacknowledged_but_checked(sdk_bus, 
     j.enable_torque(["LF_knee"])                          # read-backs confirm what was not acknowledged
     assert emu.servo(5).torque_enabled and emu.servo(6).torque_enabled
     assert sdk_bus.error_count(5) == 0
+
+
+def test_bring_up_recovers_servos_left_at_status_return_level_0(sdk_bus, emu, servo_map) -> None:
+    """An earlier session may have left servos answering pings only; bring-up must still work."""
+    for sid in (3, 4, 30):
+        emu.servo(sid).poke(Reg.STATUS_RETURN_LEVEL, 0)
+    report = JointBus(sdk_bus, servo_map).bring_up()
+    assert len(report.servos) == 36
+    assert all(emu.servo(i).read(Reg.STATUS_RETURN_LEVEL) == 2 for i in (3, 4, 30))
+    assert emu.servo(3).read(Reg.RETURN_DELAY_TIME) == 0
