@@ -261,8 +261,8 @@ class JointBus:
     def bring_up(self) -> BringUpReport:
         """Check every servo, enforce the map's settings, and make the goals equal present positions.
 
-        1. ping every expected id, check model and firmware: ONE BringUpError lists every
-           missing or wrong servo;
+        1. ping every expected id (the reply carries model and firmware), check both: ONE
+           BringUpError lists every missing or wrong servo;
         2. set Status Return Level 2 for the bring-up (a servo left at 0 or 1 would answer
            nothing else), read Torque Enable; EEPROM items (Return Delay Time, Drive Mode, Operating Mode,
            Temperature Limit) are written only on servos whose torque is off; a servo holding
@@ -282,11 +282,12 @@ class JointBus:
             j, _ = self.map.joint_of_servo(sid)
             who = self.map.describe_servo(sid)
             try:
-                model = self.bus.ping(sid, num_retry=n).model_number
+                pong = self.bus.ping(sid, num_retry=n)
             except CommError as e:
                 problems.append(f"{who}: no reply to ping after {e.tries} tries")
                 bad.append(sid)
                 continue
+            model = pong.model_number
             if model != self.map.model_number:
                 problems.append(f"{who}: model {model} found, expected {self.map.model_number} (MX-106(2.0))")
                 bad.append(sid)
@@ -299,7 +300,9 @@ class JointBus:
             except CommTimeout:
                 logger.info("%s did not acknowledge Status Return Level 2 (it was below 2)", who)
             try:
-                fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
+                fw = pong.firmware_version
+                if fw is None:
+                    fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
                 torque = self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n)
             except CommError as e:
                 problems.append(f"{who}: answers pings but not reads ({e})")
