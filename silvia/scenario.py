@@ -117,8 +117,8 @@ class Weights:
 class ComplementaritySchedule:
     """How complementarity is driven to zero, stage by stage, warm-starting each stage.
 
-    ``penalty``: rho·sum(F·d) in the cost, rho from ``start`` up to ``end`` (factor > 1), after a
-    first stage without complementarity (rho = 0). ``scholtes``: F·d <= sigma, sigma from ``start``
+    ``penalty``: rho·sum(F·d) in the cost, rho from ``start`` up to ``end`` (factor > 1); the first,
+    weakly penalised stage is the warm start (a stage with rho = 0 stalled IPOPT for M >= 4). ``scholtes``: F·d <= sigma, sigma from ``start``
     down to ``end`` (factor < 1). Either way the solver is built once; the value is a parameter.
     """
 
@@ -137,7 +137,7 @@ class ComplementaritySchedule:
             v *= self.factor
         vals.append(self.end)
         if self.method == "penalty":
-            return [(1.0, 0.0)] + [(1.0, rho) for rho in vals]
+            return [(1.0, rho) for rho in vals]
         return [(sig, 0.0) for sig in vals]
 
 
