@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench thresholds clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -12,19 +12,27 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-## Plan the parallel-wall transition (and, once the executor lands, run it on the emulated bus).
+## Plan the parallel-wall transition, check the plan, then bring up the emulated servo bus and
+## hold the plan's initial stance on it (plan execution itself comes with the executor).
 demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/silvia plan parallel-wall -o out/parallel-wall.plan.yaml
 	$(BIN)/silvia verify out/parallel-wall.plan.yaml
+	$(BIN)/python scripts/demo_bus.py out/parallel-wall.plan.yaml
 
 ## The whole test suite (what .ci/run calls).
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+## Benchmarks (not part of the tests: timings on shared machines are noisy).
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_planner.py
 	$(BIN)/python scripts/bench_bus.py
+
+## The measured phase thresholds of the paper's sequences and max||J^T||_inf of the geometry.
+thresholds: $(STAMP)
+	$(BIN)/python scripts/phase_thresholds.py
+	$(BIN)/python scripts/max_jt.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
