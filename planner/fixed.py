@@ -61,12 +61,19 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
 
 
 def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
-                         lifted: Sequence[Sequence[str]]) -> StartResult:
-    """Solve with the sequence ``lifted`` (legs moving in each round) imposed through bounds."""
+                         lifted: Sequence[Sequence[str]], *, retries: int = 2) -> StartResult:
+    """Solve with the sequence ``lifted`` (legs moving in each round) imposed through bounds;
+    ``retries`` more attempts from perturbed guesses before the sequence is called infeasible."""
     if settings.switchability and problem.M >= 3:
         raise ValueError("fixed-sequence checks load every standing leg, which switchability forbids for M >= 3; "
                          "turn switchability off for this check")
     mr = move_rounds(problem, lifted)
     bounds = fixed_sequence_bounds(problem, settings, mr)
-    x0 = np.clip(initial_guess(problem, settings, 1, mr), bounds[0], bounds[1])
-    return solve_start(problem, settings, 1, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+    res = None
+    for attempt in range(1 + retries):  # IPOPT is local: a failure from one guess proves little
+        x0 = np.clip(initial_guess(problem, settings, 1 + attempt, mr, jitter=attempt > 0), bounds[0], bounds[1])
+        res = solve_start(problem, settings, 1 + attempt, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+        if res.success:
+            break
+    assert res is not None
+    return res

@@ -56,10 +56,12 @@ def start_move_rounds(problem: TransitionProblem, settings: PlannerSettings, sta
 
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
-                  move_round: np.ndarray | None = None) -> np.ndarray:
+                  move_round: np.ndarray | None = None, *, jitter: bool | None = None) -> np.ndarray:
     """A primal starting point for start number ``start`` (0 = deterministic interpolation).
 
     ``move_round`` (N,) forces the round (1..M) in which each leg moves, instead of drawing it.
+    ``jitter`` perturbs the body pose and the moving feet (seeded by the start); by default only
+    drawn guesses are perturbed.
     """
     sc = problem.scenario
     M, N = problem.M, problem.N
@@ -81,7 +83,9 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     shift = p.mean(axis=1) - p0.mean(axis=0)
     com = c0[None] + np.column_stack([shift[:, 0], shift[:, 1], np.zeros(M + 1)])
     rpy = np.tile(r0, (M + 1, 1))
-    if start > 0 and move_round is None:
+    if jitter is None:
+        jitter = start > 0 and move_round is None
+    if jitter:
         com[1:] += rng.normal(0.0, 0.02, size=(M, 3))
         rpy[1:] += rng.normal(0.0, 0.03, size=(M, 3))
         p[1:] += rng.normal(0.0, 0.005, size=(M, N, 3)) * (frac[1:, :, None] * (1 - frac[1:, :, None]) > 0)
