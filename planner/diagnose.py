@@ -52,10 +52,9 @@ def diagnose_infeasible(problem: TransitionProblem, settings: PlannerSettings, *
         parts = []
         for fam in blocking:
             use = needs.get(fam, float("nan"))
-            extra = f" (the plan found without it needs {use:.2f}x the {limit_name[fam]})" if use == use else ""
-            parts.append(f"the {limit_name[fam]}{extra}")
-        msg = "stopped by " + "; or by ".join(parts) + ": relaxing it alone makes the task feasible"
-        return Diagnosis(blocking, needs, False, msg)
+            tail = f"; the plan found without it needs {use:.2f}x that limit" if use == use else ""
+            parts.append(f"the {limit_name[fam]} (relaxing it alone makes the task feasible{tail})")
+        return Diagnosis(blocking, needs, False, "stopped by " + "; or by ".join(parts))
     res = [r for r in run_starts(problem, settings, ks, relax=frozenset(FAMILIES), workers=workers) if r.success]
     if res:
         return Diagnosis(list(FAMILIES), {}, True,

@@ -69,11 +69,13 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
                          "turn switchability off for this check")
     mr = move_rounds(problem, lifted)
     bounds = fixed_sequence_bounds(problem, settings, mr)
-    res = None
-    for attempt in range(1 + retries):  # IPOPT is local: a failure from one guess proves little
-        x0 = np.clip(initial_guess(problem, settings, 1 + attempt, mr, jitter=attempt > 0), bounds[0], bounds[1])
-        res = solve_start(problem, settings, 1 + attempt, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+    def attempt(k: int) -> StartResult:
+        x0 = np.clip(initial_guess(problem, settings, 1 + k, mr, jitter=k > 0), bounds[0], bounds[1])
+        return solve_start(problem, settings, 1 + k, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+
+    res = attempt(0)
+    for k in range(1, 1 + retries):  # IPOPT is local: a failure from one guess proves little
         if res.success:
             break
-    assert res is not None
+        res = attempt(k)
     return res

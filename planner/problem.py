@@ -415,11 +415,12 @@ class TransitionProblem:
             ubg[grp.start:grp.stop] = np.inf
         return lbx, ubx, lbg, ubg
 
-    def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray) -> tuple[np.ndarray, ...]:
+    def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray, *,
+                      relax: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
         """Bounds that fix the contact mode ``loaded`` (M+1, N, S) bool: no force where it is False;
         where True the toe lies on that surface and (rounds >= 1) has not moved since the last round.
         With the mode fixed every complementarity product is zero by construction."""
-        lbx, ubx, lbg, ubg = self.bounds(settings)
+        lbx, ubx, lbg, ubg = self.bounds(settings, relax=relax)
         F = self.var.index["F"]
         lbx[F[~loaded]] = 0.0
         ubx[F[~loaded]] = 0.0

@@ -19,7 +19,7 @@ import multiprocessing as mp
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -45,7 +45,7 @@ class StartResult:
     iterations: int  # summed over the homotopy stages
     time_s: float
     x: np.ndarray | None = None
-    failed_stage: float | None = None  # sigma of the stage that failed
+    failed_stage: tuple[float, float] | None = None  # (sigma, rho) of the stage that failed
 
 
 @dataclass
@@ -78,7 +78,6 @@ class PlanResult:
     solve_time_s: float
     build_time_s: float
     diagnosis: Any = None  # planner.diagnose.Diagnosis when infeasible
-    notes: list[str] = field(default_factory=list)
 
     @property
     def best(self) -> Candidate | None:
@@ -112,7 +111,7 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
         status = str(stats.get("return_status", "unknown"))
         if status not in _OK:
             log.debug("start %d: stage sigma=%g rho=%g ended with %s", start, sigma, rho, status)
-            return StartResult(start, False, status, iters, time.perf_counter() - t0, None, sigma)
+            return StartResult(start, False, status, iters, time.perf_counter() - t0, None, (sigma, rho))
         x = np.asarray(sol["x"]).ravel()
         if rho > 0 and problem.max_complementarity(x, P) <= settings.complementarity.tolerance:
             break  # complementary already: larger penalties would only cost iterations
@@ -155,13 +154,7 @@ def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray
     unloaded feet carry exactly no force and loaded feet sit exactly on their surface, unmoved."""
     v = problem.unpack(x)
     loaded = v["F"][..., 2] > settings.force_threshold  # (M+1, N, S)
-    lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded)
-    if relax:
-        rl = problem.bounds(settings, relax=relax)
-        lbx, ubx = np.minimum(lbx, rl[0]), np.maximum(ubx, rl[1])
-        keep = (lbg == 0.0) & (ubg == 0.0)
-        lbg = np.where(keep, lbg, np.minimum(lbg, rl[2]))
-        ubg = np.where(keep, ubg, np.maximum(ubg, rl[3]))
+    lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, relax=relax)
     solver = problem.solver()
     sol = solver(x0=np.clip(x, lbx, ubx), p=problem.parameters(settings, 1.0, 0.0), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
@@ -182,7 +175,8 @@ def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:
 
 def to_candidate(problem: TransitionProblem, settings: PlannerSettings, res: StartResult) -> Candidate:
     """Physical quantities of a converged start; unloaded feet get exactly zero force."""
-    assert res.x is not None
+    if res.x is None:
+        raise ValueError(f"start {res.start} did not converge ({res.status}); it has no solution to export")
     sc, robot = problem.scenario, problem.robot
     v = problem.unpack(res.x)
     M, N = problem.M, problem.N
