@@ -175,7 +175,7 @@ class _Receiver(can.Listener):
         logger.error("CAN safety channel receive error: %s", exc)
 
     def stop(self) -> None:
-        pass
+        """can.Listener hook; the monitor owns no resources of its own to release."""
 
 
 class SafetyMonitor:

@@ -19,7 +19,7 @@ import numpy as np
 
 from silvia.errors import ConfigError
 from silvia.robot import Robot, robot_from_dict
-from silvia.scenario import Surface
+from silvia.scenario import Surface, surfaces_from
 from silvia.yamlio import Validator, atomic_write_text, dump_yaml, load_yaml_file
 
 __all__ = ["LegRound", "Plan", "PlanParameters", "Round", "load_plan", "plan_to_dict", "write_plan"]
@@ -150,21 +150,8 @@ def load_plan(path: str | Path) -> Plan:
     rv = v.child("robot")
     robot = robot_from_dict(rv.raw("description"), source=f"{p} (robot.description)")
     sv = v.child("scenario")
-    surfaces = []
-    names: set[str] = set()
-    surf_v = sv.child("surfaces")
-    for k in range(len(surf_v.sequence(min_length=1))):
-        s = surf_v.child(k)
-        name = s.string("name")
-        if name in names:
-            raise s.error(f"surface name {name!r} is used twice", "name")
-        names.add(name)
-        b = None
-        if s.has("bounds"):
-            bv = s.child("bounds")
-            b = tuple(tuple(bv.child(i).as_vector(3)) for i in range(len(bv.sequence(min_length=3))))
-        surfaces.append(Surface(name, tuple(s.vector("origin", 3)), tuple(s.unit_vector("normal")),  # type: ignore[arg-type]
-                                s.number("mu", positive=True), b))  # type: ignore[arg-type]
+    surface_map = surfaces_from(sv.child("surfaces"))
+    surfaces, names = list(surface_map.values()), set(surface_map)
     goal_v = sv.child("goal")
     goal, goal_s = {}, {}
     for leg in robot.leg_names:

@@ -28,6 +28,7 @@ __all__ = [
     "bundled_scenarios",
     "load_scenario",
     "scenario_from_dict",
+    "surfaces_from",
 ]
 
 SCENARIO_SCHEMA = "silvia-scenario/1"
@@ -300,12 +301,9 @@ def _foot_states(v: Validator, robot: Robot, surfaces: dict[str, Surface], *, to
     return feet
 
 
-def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None = None,
-                       sha256: str | None = None) -> Scenario:
-    v = Validator(data, source=source)
-    v.reject_unknown(["schema", "name", "description", "robot", "surfaces", "initial", "goal", "planner"])
+def surfaces_from(sv: Validator) -> dict[str, Surface]:
+    """Validate a list of surfaces (scenario files and plan files share this)."""
     surfaces: dict[str, Surface] = {}
-    sv = v.child("surfaces")
     for k in range(len(sv.sequence(min_length=1))):
         s = sv.child(k)
         s.reject_unknown(["name", "origin", "normal", "mu", "bounds"])
@@ -328,6 +326,14 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
             if np.any(a @ np.asarray(bounds).T > b[:, None] + 1e-9):
                 raise s.child("bounds").error("polygon must be convex, vertices in order around it")
         surfaces[name] = surf
+    return surfaces
+
+
+def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None = None,
+                       sha256: str | None = None) -> Scenario:
+    v = Validator(data, source=source)
+    v.reject_unknown(["schema", "name", "description", "robot", "surfaces", "initial", "goal", "planner"])
+    surfaces = surfaces_from(v.child("surfaces"))
     init = v.child("initial")
     init.reject_unknown(["com", "rpy", "feet"])
     com = init.vector("com", 3)
