@@ -14,12 +14,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from planner.guess import initial_guess
-from planner.problem import TransitionProblem
-from planner.solve import StartResult, solve_start
-from silvia.scenario import PlannerSettings
+import time
 
-__all__ = ["fixed_sequence_bounds", "move_rounds", "solve_fixed_sequence"]
+from planner.guess import initial_guess
+from planner.problem import ProblemStructure, TransitionProblem, build_problem
+from planner.solve import PlanResult, StartResult, solve_start, to_candidate
+from silvia.scenario import PlannerSettings, Scenario
+
+__all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "solve_fixed_sequence"]
 
 
 def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> np.ndarray:
@@ -61,14 +63,16 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
 
 
 def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
-                         lifted: Sequence[Sequence[str]], *, retries: int = 2) -> StartResult:
+                         lifted: Sequence[Sequence[str]], *, retries: int = 2,
+                         relax: frozenset[str] = frozenset()) -> StartResult:
     """Solve with the sequence ``lifted`` (legs moving in each round) imposed through bounds;
     ``retries`` more attempts from perturbed guesses before the sequence is called infeasible."""
     if settings.switchability and problem.M >= 3:
-        raise ValueError("fixed-sequence checks load every standing leg, which switchability forbids for M >= 3; "
-                         "turn switchability off for this check")
+        raise ValueError("a fixed-sequence solve does not enforce switchability when M >= 3 (a standing leg may "
+                         "stay loaded in consecutive rounds); turn switchability off (--no-switchability)")
     mr = move_rounds(problem, lifted)
-    bounds = fixed_sequence_bounds(problem, settings, mr)
+    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
+
     def attempt(k: int) -> StartResult:
         x0 = np.clip(initial_guess(problem, settings, 1 + k, mr, jitter=k > 0), bounds[0], bounds[1])
         return solve_start(problem, settings, 1 + k, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
@@ -79,3 +83,47 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
             break
         res = attempt(k)
     return res
+
+
+def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:
+    """``"LF LR RM / LM RF RR"`` -> [["LF", "LR", "RM"], ["LM", "RF", "RR"]] (rounds split by / or |)."""
+    rounds = [r.replace(",", " ").split() for r in text.replace("|", "/").split("/")]
+    for r in rounds:
+        unknown = [x for x in r if x not in legs]
+        if unknown:
+            raise ValueError(f"unknown leg(s) {unknown} in sequence {text!r}; legs are {list(legs)}")
+    seen = [x for r in rounds for x in r]
+    twice = sorted({x for x in seen if seen.count(x) > 1})
+    missing = [x for x in legs if x not in seen]
+    if twice or missing or any(not r for r in rounds):
+        raise ValueError(f"sequence {text!r}: every leg must move in exactly one round and every round must move "
+                         f"a leg (moves twice: {twice or 'none'}, never moves: {missing or 'none'}); "
+                         "write the legs of each round, rounds separated by '/', e.g. 'LF LR RM / LM RF RR'")
+    return rounds
+
+
+def plan_sequence(scenario: Scenario, lifted: Sequence[Sequence[str]]) -> PlanResult:
+    """Plan with the contact sequence given (the rounds follow from it): a PlanResult like
+    :func:`planner.solve.plan_transition`'s, with one candidate or a diagnosis."""
+    from planner.diagnose import FAMILIES, Diagnosis
+
+    t0 = time.perf_counter()
+    sc = scenario.with_settings(rounds=len(lifted), starts=1)
+    structure = ProblemStructure.from_settings(sc.planner)
+    problem = build_problem(sc, structure)
+    problem.solver()
+    build = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    res = solve_fixed_sequence(problem, sc.planner, lifted)
+    cands = [to_candidate(problem, sc.planner, res)] if res.success else []
+    out = PlanResult("solved" if cands else "infeasible", cands, [res], sc.planner, structure, 0.0, build)
+    if not cands:
+        blocking = [fam for fam in FAMILIES
+                    if solve_fixed_sequence(problem, sc.planner, lifted, retries=0, relax=frozenset({fam})).success]
+        names = " / ".join(" ".join(r) for r in lifted)
+        out.diagnosis = Diagnosis(blocking, {}, False,
+                                  f"sequence {names} is infeasible here" + (
+                                      f"; relaxing the {' or the '.join(blocking)} limit alone makes it feasible"
+                                      if blocking else "; relaxing torque, friction or reach alone does not help"))
+    out.solve_time_s = time.perf_counter() - t1
+    return out

@@ -153,3 +153,27 @@ def test_bad_input_exits_2_with_a_message(argv, message):
                           timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr
+
+
+def test_imposed_tripod_sequence_plans_and_verifies(tmp_path, capsys):
+    out = tmp_path / "tripod.yaml"
+    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--json", "-o", str(out)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["sequence"] == "3-3" and [set(x) for x in d["lifted"]] == [{"LF", "LR", "RM"}, {"LM", "RF", "RR"}]
+    assert verify_plan(load_plan(out)) == []
+
+
+def test_imposed_sequence_infeasible_when_too_slippery(capsys):
+    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--s-mu", "6", "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert d["status"] == "infeasible" and "friction" in d["infeasible_because"]
+
+
+@pytest.mark.parametrize("seq, message", [
+    ("LF LR / LM RF RR", "never moves: ['RM']"),
+    ("LF LR RM / LM RF RR LF", "moves twice: ['LF']"),
+    ("LF LR XX / LM RF RR RM", "unknown leg(s) ['XX']"),
+])
+def test_bad_sequence_is_bad_input(seq, message, capsys):
+    assert main(["plan", "parallel-wall", "--sequence", seq]) == 2
+    assert message in capsys.readouterr().err

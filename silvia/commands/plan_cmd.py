@@ -52,6 +52,9 @@ def add_command(sub: Any) -> None:
     p.add_argument("--max-jt", type=_positive("--max-jt"), help="max||J^T||_inf [m] for the bound model (overrides the robot's constant)")
     p.add_argument("--min-support", type=_count("--min-support", 0, 6), dest="min_support",
                    help="every round keeps at least K loaded legs (0 = off, the paper's formulation)")
+    p.add_argument("--sequence", metavar="'LF LR RM / LM RF RR'",
+                   help="impose this contact sequence (legs moving in each round, rounds split by '/'): "
+                        "no search, one smooth solve; the number of rounds follows from it")
     p.add_argument("--starts", type=_count("--starts", 1, 256), help="number of initial guesses")
     p.add_argument("--seed", type=_count("--seed", 0, 2**31 - 1), help="seed of the initial guesses")
     p.add_argument("--workers", type=_count("--workers", 1, 64), help="parallel processes (default: CPU count)")
@@ -154,7 +157,23 @@ def run(args: argparse.Namespace) -> int:
         if out.is_dir():
             raise ConfigError(f"-o {out} is a folder; give a file name such as {out / 'plan.yaml'}")
     scenario = _apply_overrides(load_scenario(args.scenario), args)
-    result = plan_transition(scenario, workers=args.workers)
+    if args.sequence is not None:
+        from planner.fixed import parse_sequence, plan_sequence
+
+        try:
+            lifted = parse_sequence(args.sequence, scenario.robot.leg_names)
+            if args.rounds is not None and args.rounds != len(lifted):
+                raise ValueError(f"--rounds {args.rounds} disagrees with the {len(lifted)} rounds of --sequence; "
+                                 "drop --rounds")
+            if scenario.planner.switchability and len(lifted) >= 3:
+                raise ValueError("a fixed-sequence solve does not enforce switchability when M >= 3; "
+                                 "add --no-switchability")
+        except ValueError as e:
+            raise ConfigError(f"--sequence: {e}") from None
+        scenario = scenario.with_settings(rounds=len(lifted))
+        result = plan_sequence(scenario, lifted)
+    else:
+        result = plan_transition(scenario, workers=args.workers)
     written = None
     if result.status == "solved" and out is not None:
         written = write_plan(plan_from_candidate(scenario, result, result.best), out)
