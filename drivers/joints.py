@@ -440,6 +440,10 @@ class JointBus:
     def reboot_joint(self, name: str) -> None:
         """REBOOT both servos of a joint to clear a latched hardware error (explicit only).
 
+        A reboot switches the joint's torque off. Call it only when the joint carries no load
+        (the robot on the ground, or the leg in swing); the caller decides, the driver cannot
+        know where the robot is.
+
         After a reboot the firmware has torque OFF and its RAM at defaults, so this re-applies the
         map's settings and the indirect telemetry block, and sets each goal to its present
         position. Torque stays off: call :meth:`enable_torque` when the cause is gone.
@@ -452,7 +456,7 @@ class JointBus:
             self.bus.reboot(sid, num_retry=n)
         changed: list[str] = []
         srl = self.map.bus.status_return_level
-        for k, sid in enumerate(j.servo_ids):
+        for sid in j.servo_ids:
             model = self.bus.ping(sid, num_retry=n).model_number
             fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
             problems = self._configure(ServoInfo(sid, name, model, fw, False), changed)

@@ -9,8 +9,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from typing import TYPE_CHECKING
+
 from planner.problem import TransitionProblem
 from silvia.scenario import PlannerSettings
+
+if TYPE_CHECKING:
+    from planner.solve import Candidate
 
 __all__ = ["Diagnosis", "FAMILIES", "diagnose_infeasible"]
 
@@ -25,11 +30,11 @@ class Diagnosis:
     message: str = ""
 
 
-def _use_of(family: str, cand: object, torque_model: str) -> float:
+def _use_of(family: str, cand: "Candidate", torque_model: str) -> float:
     if family == "torque":
-        return float(getattr(cand, "max_torque_use" if torque_model == "full" else "max_force_bound_use"))
+        return cand.max_torque_use if torque_model == "full" else cand.max_force_bound_use
     if family == "friction":
-        return float(getattr(cand, "max_friction_use"))
+        return cand.max_friction_use
     return float("nan")
 
 

@@ -189,7 +189,7 @@ def to_candidate(problem: TransitionProblem, settings: PlannerSettings, res: Sta
     seq = contact_sequence(problem.legs, names, p, Fc[..., 2], force_threshold=settings.force_threshold,
                            move_threshold=settings.move_threshold)
     for j in range(M + 1):
-        for i, leg in enumerate(problem.legs):
+        for i in range(N):
             keep = seq.surfaces[j][i]
             for s, name in enumerate(names):
                 if name != keep:

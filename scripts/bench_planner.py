@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         s = sc.with_settings(rounds=m)
         pr = build_problem(s)
         pr.solver()
-        med, lo, hi, r = median_time(lambda: solve_start(pr, s.planner, 0), args.repeats)
+        med, lo, hi, r = median_time(lambda pr=pr, s=s: solve_start(pr, s.planner, 0), args.repeats)
         base = base or med
         print(f"{m:>3} {pr.var.n:>6} {pr.g.shape[0]:>6} {med:>9.3f} {lo:>7.3f} {r.iterations:>6} "
               f"{1000 * med / max(r.iterations, 1):>8.2f} {med / base:>9.2f} {m / 2:>5.1f}  {r.status}")

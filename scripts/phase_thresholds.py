@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     paper_jt = sc.robot.max_jt_inf
     ok_paper = feasible(bound, bound_sc, SEQUENCES["3-3"])
     jt_max = largest(bound, bound_sc, SEQUENCES["3-3"], "max_jt_inf", 0.05, paper_jt)
-    print(f"\nBound model ||f||_inf <= tau_max/(S_tau·max||J^T||_inf):")
+    print("\nBound model ||f||_inf <= tau_max/(S_tau·max||J^T||_inf):")
     print(f"  nominal 3-3 with the paper's max||J^T||_inf = {paper_jt} m: {'feasible' if ok_paper else 'infeasible'}")
     if jt_max is None:
         print("  no max||J^T||_inf in [0.05, paper] makes the nominal 3-3 feasible")

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from silvia.errors import ConfigError
 from silvia.robot import Robot, robot_from_dict
 from silvia.scenario import Surface, surfaces_from
 from silvia.yamlio import Validator, atomic_write_text, dump_yaml, load_yaml_file

@@ -9,7 +9,7 @@ import pytest
 
 from planner.fixed import solve_fixed_sequence
 from planner.problem import ProblemStructure, build_problem
-from planner.solve import plan_transition, to_candidate
+from planner.solve import plan_transition
 from planner.export import plan_from_candidate
 from silvia.scenario import load_scenario
 from silvia.verify import verify_plan

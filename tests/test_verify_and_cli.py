@@ -88,7 +88,7 @@ def test_verifier_catches_a_foot_inside_a_wall(plan_file, tmp_path):
 
 def test_verifier_catches_excess_torque_and_friction(plan_file, tmp_path):
     def mutate(d):
-        for leg, v in d["rounds"][2]["legs"].items():
+        for v in d["rounds"][2]["legs"].values():
             if v["state"] == "stance":
                 v["f"] = [3 * x for x in v["f"]]
     v = verify_plan(load_plan(_mutated(tmp_path, plan_file, mutate)))
