@@ -6,6 +6,8 @@
 2. One start (start 0, in-process) for M = 2 .. 8 rounds, median over --repeats runs, with its
    IPOPT iterations, and the time ratio to M = 2 (linear growth would be M/2).
 3. One fixed-sequence solve (the 3-3 tripod, contacts imposed: no complementarity) for scale.
+4. With --compare-methods: the penalty and the Scholtes homotopy on the nominal case, on S_mu 5.5
+   and on M = 4 (one full multi-start run each: converged starts, iterations, time).
 
 Timings are wall clock on a shared machine: read medians, not single runs.
 Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8]
@@ -38,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--max-rounds", type=int, default=8)
     ap.add_argument("--starts", type=int, default=None, help="starts for the full nominal solve (default: the scenario's)")
+    ap.add_argument("--compare-methods", action="store_true", help="also compare the penalty and Scholtes homotopies")
     args = ap.parse_args(argv)
     sc = load_scenario("parallel-wall")
     if args.starts:
@@ -69,6 +72,22 @@ def main(argv: list[str] | None = None) -> int:
         base = base or med
         print(f"{m:>3} {pr.var.n:>6} {pr.g.shape[0]:>6} {med:>9.3f} {lo:>7.3f} {r.iterations:>6} "
               f"{1000 * med / max(r.iterations, 1):>8.2f} {med / base:>9.2f} {m / 2:>5.1f}  {r.status}")
+
+    if args.compare_methods:
+        from silvia.scenario import ComplementaritySchedule
+
+        methods = {"penalty": sc.planner.complementarity,
+                   "scholtes": ComplementaritySchedule("scholtes", 1.0, 1e-8, 0.1, 1e-6)}
+        print("\ncomplementarity method (one multi-start run each):")
+        print(f"{'method':<9} {'case':<10} {'time s':>7} {'converged':>10} {'iters':>7}  sequences found")
+        for case, kw in (("nominal", {}), ("S_mu 5.5", {"s_mu": 5.5}), ("M = 4", {"rounds": 4})):
+            for name, sched in methods.items():
+                t0 = time.perf_counter()
+                res = plan_transition(sc.with_settings(complementarity=sched, **kw), diagnose=False)
+                ok = sum(r.success for r in res.starts)
+                seqs = ", ".join(c.sequence.name for c in res.candidates)
+                print(f"{name:<9} {case:<10} {time.perf_counter() - t0:>7.1f} {ok:>4}/{len(res.starts):<5} "
+                      f"{sum(r.iterations for r in res.starts):>7}  {seqs}")
     return 0
 
 

@@ -177,3 +177,14 @@ def test_imposed_sequence_infeasible_when_too_slippery(capsys):
 def test_bad_sequence_is_bad_input(seq, message, capsys):
     assert main(["plan", "parallel-wall", "--sequence", seq]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_plans_that_fail_exact_verification_are_never_written(tmp_path, capsys):
+    """A --max-jt below the geometry's max||J^T|| (0.83 m) makes the bound model optimistic: the
+    planner's solutions exceed the real joint torque limit, so nothing is written."""
+    out = tmp_path / "unsafe.yaml"
+    code = main(["plan", "parallel-wall", "--torque-model", "bound", "--reach-model", "sphere", "--max-jt", "0.2",
+                 "--starts", "2", "--json", "-o", str(out)])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 1 and d["status"] == "infeasible" and not out.exists()
+    assert d["rejected_by_verify"] and all("torque" in " ".join(r["violations"]) for r in d["rejected_by_verify"])

@@ -174,12 +174,43 @@ def run(args: argparse.Namespace) -> int:
         result = plan_sequence(scenario, lifted)
     else:
         result = plan_transition(scenario, workers=args.workers)
+    rejected = _keep_verified(scenario, result)
     written = None
     if result.status == "solved" and out is not None:
         written = write_plan(plan_from_candidate(scenario, result, result.best), out)
     if args.json:
-        print(json.dumps(_json(result, written)))
+        d = _json(result, written)
+        d["rejected_by_verify"] = [{"sequence": name, "violations": v} for name, v in rejected]
+        print(json.dumps(d))
     else:
-        print(_summary(result, scenario, written))
+        text = _summary(result, scenario, written)
+        for name, violations in rejected:
+            text += (f"\nrejected {name}: it fails exact verification ({len(violations)} violations, first: "
+                     f"{violations[0]})")
+        print(text)
     sys.stdout.flush()
     return EXIT_OK if result.status == "solved" else EXIT_INFEASIBLE
+
+
+def _keep_verified(scenario: Any, result: Any) -> list[tuple[str, list[str]]]:
+    """Drop candidates that fail :func:`silvia.verify.verify_plan`, so that every plan `silvia plan`
+    reports or writes passes `silvia verify`. That happens when the model is not conservative, for
+    example the bound model with a --max-jt below the geometry's max||J^T||_inf."""
+    from planner.export import plan_from_candidate
+    from silvia.verify import verify_plan
+
+    kept, rejected = [], []
+    for cand in result.candidates:
+        violations = verify_plan(plan_from_candidate(scenario, result, cand))
+        if violations:
+            rejected.append((cand.sequence.name, [str(v) for v in violations]))
+        else:
+            kept.append(cand)
+    result.candidates = kept
+    if not kept and result.status == "solved":
+        result.status = "infeasible"
+        from planner.diagnose import Diagnosis
+
+        result.diagnosis = Diagnosis([], {}, False, "the planner's solutions all fail exact verification "
+                                     "(see 'rejected' below); the planning model is not conservative here")
+    return rejected
