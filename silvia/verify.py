@@ -149,6 +149,13 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances()) -> list[Violation]:
                 bad(j, leg, "switchability", f"loaded in rounds {j - 1} and {j} with switchability on", np.nan)
 
     # round 0 is the scenario's initial stance; the last round reaches the goal
+    initial = (plan.scenario_data.get("initial") or {}).get("feet") or {}
+    first = plan.rounds[0]
+    for leg, foot in initial.items():
+        if leg in first.legs and isinstance(foot, dict) and "p" in foot:
+            e = float(np.linalg.norm(first.legs[leg].p - np.asarray(foot["p"], dtype=float)))
+            if e > tol.position_m:
+                bad(0, leg, "initial stance", f"round 0 toe is {e * 1000:.2f} mm from the scenario's initial stance", e)
     last = plan.rounds[-1]
     for leg, goal in plan.goal.items():
         e = float(np.linalg.norm(last.legs[leg].p - goal))

@@ -86,6 +86,13 @@ def test_verifier_catches_a_foot_inside_a_wall(plan_file, tmp_path):
     assert any(x.check == "penetration" and x.leg == "LM" and x.round == 2 for x in v), [str(x) for x in v]
 
 
+def test_verifier_catches_a_round_zero_that_is_not_the_initial_stance(plan_file, tmp_path):
+    def mutate(d):
+        d["rounds"][0]["legs"]["RR"]["p"][0] += 0.02
+    v = verify_plan(load_plan(_mutated(tmp_path, plan_file, mutate)))
+    assert any(x.check == "initial stance" and x.leg == "RR" for x in v), [str(x) for x in v]
+
+
 def test_verifier_catches_excess_torque_and_friction(plan_file, tmp_path):
     def mutate(d):
         for v in d["rounds"][2]["legs"].values():
