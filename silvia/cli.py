@@ -21,10 +21,6 @@ EXIT_NEGATIVE = 1
 EXIT_BAD_INPUT = 2
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse, but bad flags exit 2 with our wording (argparse already uses 2)."""
-
-
 def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Each module adds its own subcommand; the handler is stored as ``func`` on the parser."""
     from silvia.commands import plan_cmd, verify_cmd
@@ -39,7 +35,7 @@ def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="silvia", description="SiLVIA ground-to-wall transition stack")
+    parser = argparse.ArgumentParser(prog="silvia", description="SiLVIA ground-to-wall transition stack")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
