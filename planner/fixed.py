@@ -21,7 +21,8 @@ from planner.problem import ProblemStructure, TransitionProblem, build_problem
 from planner.solve import PlanResult, StartResult, solve_start, to_candidate
 from silvia.scenario import PlannerSettings, Scenario
 
-__all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "solve_fixed_sequence"]
+__all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "solve_fixed_sequence",
+           "solve_move_rounds"]
 
 
 def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> np.ndarray:
@@ -71,18 +72,20 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
         raise ValueError("a fixed-sequence solve does not enforce switchability when M >= 3 (a standing leg may "
                          "stay loaded in consecutive rounds); turn switchability off (--no-switchability)")
     mr = move_rounds(problem, lifted)
-    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
-
-    def attempt(k: int) -> StartResult:
-        x0 = np.clip(initial_guess(problem, settings, 1 + k, mr, jitter=k > 0), bounds[0], bounds[1])
-        return solve_start(problem, settings, 1 + k, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
-
-    res = attempt(0)
+    res = solve_move_rounds(problem, settings, mr, 1, jitter=False, relax=relax)
     for k in range(1, 1 + retries):  # IPOPT is local: a failure from one guess proves little
         if res.success:
             break
-        res = attempt(k)
+        res = solve_move_rounds(problem, settings, mr, 1 + k, jitter=True, relax=relax)
     return res
+
+
+def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, start: int, *,
+                      jitter: bool, relax: frozenset[str] = frozenset()) -> StartResult:
+    """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed."""
+    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
+    x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter), bounds[0], bounds[1])
+    return solve_start(problem, settings, start, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
 
 
 def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:

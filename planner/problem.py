@@ -163,7 +163,6 @@ class TransitionProblem:
         f_world = [[sum((ca.mtimes(surf_R[s], F[j][i][s]) for s in range(S)), ca.DM.zeros(3)) for i in range(N)]
                    for j in range(M + 1)]
         q = ([[X("q", j, i)[: self.nq[i]] for i in range(N)] for j in range(M + 1)] if structure.kinematics else None)
-        self._sym = dict(com=com, rpy=rpy, p=p, F=F, f_world=f_world, q=q)
 
         g: list[Any] = []
         penalty: list[Any] = []  # complementarity products (all >= 0 when feasible), for the penalty
@@ -211,7 +210,6 @@ class TransitionProblem:
 
         # contact: non-penetration, complementarity, bounded regions
         dist = [[[ca.dot(normals[s], p[j][i] - origins[s]) for s in range(S)] for i in range(N)] for j in range(M + 1)]
-        self._sym["dist"] = dist
         nonpen, comp, region = [], [], []
         for j in range(1, M + 1):
             for i, leg in enumerate(self.legs):

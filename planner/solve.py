@@ -135,14 +135,12 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
                              relax: frozenset[str]) -> tuple[np.ndarray, int, bool]:
     """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
     about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
-    from planner.fixed import fixed_sequence_bounds
+    from planner.fixed import solve_move_rounds
 
     mr = start_move_rounds(problem, settings, start)
     if mr is None:
         return initial_guess(problem, settings, start), 0, False
-    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
-    x0 = np.clip(initial_guess(problem, settings, start, mr), bounds[0], bounds[1])
-    pre = solve_start(problem, settings, start, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax)
     if pre.success and pre.x is not None:
         return pre.x, pre.iterations, True
     return initial_guess(problem, settings, start), pre.iterations, False

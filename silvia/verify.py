@@ -16,7 +16,7 @@ from silvia.errors import KinematicsError
 from silvia.kinematics import RobotKinematics
 from silvia.plan import Plan
 
-__all__ = ["Tolerances", "Violation", "verify_plan"]
+__all__ = ["Tolerances", "Violation", "verify_plan", "violations_as_dicts"]
 
 
 @dataclass(frozen=True)
@@ -168,5 +168,3 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances()) -> list[Violation]:
 def violations_as_dicts(violations: list[Violation]) -> list[dict[str, object]]:
     return [asdict(v) for v in violations]
 
-
-__all__ += ["violations_as_dicts"]
