@@ -1,8 +1,10 @@
 """The ``silvia`` command line: one subcommand per job.
 
-Exit codes: 0 success, 1 the job ran but its answer is negative (infeasible plan, plan that
-does not verify, fault found), 2 bad input (file, flag, value). Every error message names what is
-wrong and how to fix it.
+Exit codes are defined once in :mod:`silvia.exit_codes` (0 ok, 1 negative answer, 2 bad input,
+3 aborted round, 130 interrupted). Every error message names what is wrong and how to fix it.
+
+A new subcommand is a module in ``silvia/commands/`` with ``add_command(sub)`` and one line in
+``_register_commands`` below.
 """
 
 from __future__ import annotations
@@ -13,23 +15,18 @@ import sys
 from collections.abc import Callable, Sequence
 
 from silvia.errors import SilviaError
+from silvia.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 
 __all__ = ["main"]
 
-EXIT_OK = 0
-EXIT_NEGATIVE = 1
-EXIT_BAD_INPUT = 2
 
 
 def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Each module adds its own subcommand; the handler is stored as ``func`` on the parser."""
-    from silvia.commands import plan_cmd, verify_cmd
+    from silvia.commands import emulator_cmd, plan_cmd, scan_cmd, verify_cmd
 
     plan_cmd.add_command(sub)
     verify_cmd.add_command(sub)
-
-    from drivers.commands import emulator_cmd, scan_cmd
-
     emulator_cmd.add_command(sub)
     scan_cmd.add_command(sub)
 
@@ -50,13 +47,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        return int(func(args))
     except SilviaError as e:
         print(f"silvia {args.command}: error: {e}", file=sys.stderr)
-        return getattr(e, "exit_code", EXIT_BAD_INPUT)
+        return int(getattr(e, "exit_code", EXIT_BAD_INPUT))
     except KeyboardInterrupt:
         print(f"silvia {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return int(EXIT_INTERRUPTED)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -11,7 +11,8 @@ from typing import Any
 
 from silvia.errors import ConfigError
 
-EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
+from silvia.exit_codes import EXIT_OK
+from silvia.exit_codes import EXIT_NEGATIVE as EXIT_INFEASIBLE
 
 
 def _positive(name: str):  # type: ignore[no-untyped-def]

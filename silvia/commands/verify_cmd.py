@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from silvia.exit_codes import EXIT_NEGATIVE, EXIT_OK
+
 
 def add_command(sub: Any) -> None:
     p = sub.add_parser("verify", help="check a plan file with exact physics",
@@ -33,4 +35,4 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{args.plan}: OK: sequence {plan.sequence}, {len(plan.rounds) - 1} rounds; equilibrium, friction, "
               "torque, joint limits, no slip, contacts, switchability and goal all hold")
-    return 1 if violations else 0
+    return EXIT_NEGATIVE if violations else EXIT_OK

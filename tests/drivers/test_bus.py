@@ -90,7 +90,7 @@ def test_latency_timer_above_one_ms_warns_with_the_fix(tmp_path: Path, caplog: p
 
 
 @pytest.mark.parametrize("module", ["drivers.bus", "drivers.dynamixel.sdk_bus", "drivers.servo_map", "drivers.joints",
-                                    "drivers.can_safety", "drivers.commands.scan_cmd", "drivers.errors"])
+                                    "drivers.can_safety", "silvia.commands.scan_cmd", "drivers.errors"])
 def test_every_public_name_resolves(module: str) -> None:
     import importlib
 

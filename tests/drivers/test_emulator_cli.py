@@ -11,7 +11,7 @@ from pathlib import Path
 
 from dynamixel_sdk import COMM_SUCCESS, PacketHandler, PortHandler
 
-from drivers.commands import emulator_cmd
+from silvia.commands import emulator_cmd
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -26,7 +26,7 @@ def test_add_command_registers_the_subcommand():
 
 
 def test_emulator_process_serves_the_sdk_and_stops_on_sigterm():
-    proc = subprocess.Popen([sys.executable, "-m", "drivers.commands.emulator_cmd", "--robot", "silvia"],
+    proc = subprocess.Popen([sys.executable, "-m", "silvia.commands.emulator_cmd", "--robot", "silvia"],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(REPO)})
     try:

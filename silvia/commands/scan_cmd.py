@@ -24,6 +24,7 @@ from drivers.dynamixel.tables import MX106_MODEL_NUMBER, VOLTAGE_UNIT_V, Reg
 from drivers.errors import CommError
 from drivers.joints import hardware_error_text
 from silvia.errors import ConfigError
+from silvia.exit_codes import EXIT_NEGATIVE, EXIT_OK
 
 __all__ = ["ScanRow", "add_command", "parse_ids", "run", "scan_bus"]
 
@@ -111,8 +112,8 @@ def run(args: argparse.Namespace) -> int:
     if not rows:
         print(f"no servo answered on {args.port} at {args.baud} bps: check power, the cable and the baud rate "
               "(a factory-new MX-106 is at 57600 bps)", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_NEGATIVE
+    return EXIT_OK
 
 
 def add_command(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:

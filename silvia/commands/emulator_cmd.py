@@ -14,6 +14,7 @@ import threading
 from types import FrameType
 
 from drivers.emulator import emulator_for_robot, load_fault_plan
+from silvia.exit_codes import EXIT_BAD_INPUT, EXIT_OK
 
 __all__ = ["add_command", "run"]
 
@@ -64,11 +65,11 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, old)
     s = emu.stats
     print(f"stopped: {s.requests} requests, {s.replies} replies, {s.crc_errors} bad CRC", flush=True)
-    return 0
+    return EXIT_OK
 
 
 def _main(argv: list[str] | None = None) -> int:
-    """Run this subcommand alone (``python -m drivers.commands.emulator_cmd``)."""
+    """Run this subcommand alone (``python -m silvia.commands.emulator_cmd``)."""
     from silvia.errors import SilviaError
 
     parser = argparse.ArgumentParser(prog="silvia")
@@ -80,7 +81,7 @@ def _main(argv: list[str] | None = None) -> int:
         return int(args.func(args))
     except SilviaError as e:
         print(f"silvia emulator: error: {e}", file=sys.stderr)
-        return 2
+        return int(EXIT_BAD_INPUT)
 
 
 if __name__ == "__main__":  # pragma: no cover

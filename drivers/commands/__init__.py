@@ -1,1 +1,0 @@
-"""Driver-side subcommands of the silvia CLI (emulator, scan)."""
