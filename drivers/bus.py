@@ -131,6 +131,7 @@ class ServoCommStats:
     timeouts: int = 0              # tries with no status packet in time
     corrupt: int = 0               # tries with a bad CRC or garbled packet
     consecutive_failures: int = 0  # failed tries since the last good reply
+    consecutive_timeouts: int = 0  # of those, tries with no reply at all (the rest were corrupted replies)
     alerts: int = 0                # replies with the alert bit (hardware error) set
     last_error: str | None = None
     last_ok_monotonic_s: float | None = None
@@ -261,6 +262,7 @@ class ServoBus(ABC):
         s = self._stat(servo_id)
         s.ok += 1
         s.consecutive_failures = 0
+        s.consecutive_timeouts = 0
         s.last_ok_monotonic_s = time.monotonic()
         if error_byte & ALERT_BIT:
             if s.alerts == 0:
@@ -274,6 +276,7 @@ class ServoBus(ABC):
         s.consecutive_failures += 1
         if e.timeout:
             s.timeouts += 1
+            s.consecutive_timeouts += 1
         else:
             s.corrupt += 1
         s.last_error = e.text

@@ -12,6 +12,12 @@ increasing joint angle. An external load pushing the joint towards +q is resiste
 
 Safety: nothing here turns torque off implicitly (not on close, not on an error, not in
 ``__del__``); :meth:`JointBus.disable_torque` is the only way, and it is an explicit call.
+Fault texts and advice come from one table, :mod:`drivers.fault_text`.
+
+Threads: a JointBus is driven from ONE thread, the one that called :meth:`JointBus.bring_up`
+(the executor owns the bus from one thread); a call from any other thread raises DriverError.
+The bus underneath has a lock, but the joint layer's goals and samples do not, and interleaved
+commands from two threads would be a motion nobody planned.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import struct
+import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +34,7 @@ from types import MappingProxyType
 from drivers.bus import ServoBus, ServoCommStats, SyncReadResult, encode_value
 from drivers.dynamixel.tables import (
     CURRENT_UNIT_A,
+    HW_ERR_OVERHEATING,
     HW_ERROR_NAMES,
     INDIRECT_ADDRESS_1,
     INDIRECT_DATA_1,
@@ -35,10 +43,10 @@ from drivers.dynamixel.tables import (
     VOLTAGE_UNIT_V,
     Reg,
 )
+from drivers.fault_text import DEFAULT_SHUTDOWN_MASK, fault_advice
 from drivers.errors import (
     BringUpError,
     CommError,
-    CommTimeout,
     DriverError,
     PairFightError,
     ServoFaultError,
@@ -148,6 +156,8 @@ class TelemetryFrame:
     stamp_s: float
     joints: Mapping[str, JointTelemetry]
     failed: Mapping[int, str] = field(default_factory=dict)
+    shutdown_masks: Mapping[int, int] = field(default_factory=dict)   # Shutdown (63) per servo id
+    corrupt_only: frozenset[int] = frozenset()   # servos whose failed tries since their last good reply were all corrupted replies
 
     def __getitem__(self, joint: str) -> JointTelemetry:
         return self.joints[joint]
@@ -158,8 +168,15 @@ class TelemetryFrame:
         for j in self.joints.values():
             ids = f"ids {j.servo_ids[0]}/{j.servo_ids[1]}"
             if j.lost:
-                silent = [s.servo_id for s in j.servos if not s.fresh]
-                out.append(f"{j.name} ({ids}): LOST, servo(s) {silent} silent for {j.age_s:.3f} s")
+                missing = [s.servo_id for s in j.servos if not s.fresh]
+                garbled = [sid for sid in missing if sid in self.corrupt_only]
+                silent = [sid for sid in missing if sid not in self.corrupt_only]
+                how = []
+                if silent:
+                    how.append(f"servo(s) {silent} silent")
+                if garbled:
+                    how.append(f"servo(s) {garbled} answering only with corrupted replies")
+                out.append(f"{j.name} ({ids}): LOST, {' and '.join(how)} for {j.age_s:.3f} s")
             elif j.stale:
                 out.append(f"{j.name} ({ids}): stale, a servo missed this cycle (age {j.age_s:.3f} s)")
             for s in j.servos:
@@ -172,7 +189,8 @@ class TelemetryFrame:
                 out.append(f"{j.name} ({ids}): servos disagree by {j.disagreement_rad:+.4f} rad")
             if j.temperature_suspect:
                 out.append(f"{j.name} ({ids}): temperatures {j.servos[0].temperature_c:.0f} and "
-                           f"{j.servos[1].temperature_c:.0f} °C differ too much (stuck sensor?)")
+                           f"{j.servos[1].temperature_c:.0f} °C differ too much (a stuck sensor, or one servo "
+                           "carrying the pair's load)")
         return out
 
     def raise_for_faults(self) -> None:
@@ -191,10 +209,10 @@ class TelemetryFrame:
         for j in self.joints.values():
             for s in j.servos:
                 if s.hardware_error:
+                    mask = self.shutdown_masks.get(s.servo_id, DEFAULT_SHUTDOWN_MASK)
                     raise ServoFaultError(
-                        f"{text}; the firmware has switched that servo's torque off: remove the cause "
-                        "(load, heat, supply) and reboot it", servo_id=s.servo_id,
-                        error_bits=s.hardware_error, joint=j.name)
+                        f"{text}; id {s.servo_id} ({j.name}): {fault_advice(s.hardware_error, mask)}",
+                        servo_id=s.servo_id, error_bits=s.hardware_error, joint=j.name)
         for j in self.joints.values():
             if j.fighting or j.pair_mismatch:
                 raise PairFightError(f"{text}; calibrate the pair's zero offsets (servo map zero_offset_rad)",
@@ -256,6 +274,8 @@ class JointBus:
         self._cycle = 0
         self._read_time = math.nan
         self._pos_range = POSITION_RANGE.get(servo_map.bus.operating_mode, EXTENDED_RANGE)
+        self._shutdown: dict[int, int] = {}
+        self._owner: threading.Thread | None = None
 
     # -- bring-up ---------------------------------------------------------------------------
     def bring_up(self) -> BringUpReport:
@@ -273,6 +293,7 @@ class JointBus:
            (acknowledged writes), the present goal is kept on servos already holding.
         Torque is not enabled here: call :meth:`enable_torque`.
         """
+        self._claim_owner()
         n = self.map.monitor.num_retry
         problems: list[str] = []
         bad: list[int] = []
@@ -294,16 +315,19 @@ class JointBus:
                 continue
             # a servo left at Status Return Level 0/1 by an earlier session answers no writes (and
             # at 0 no reads): put it at 2 for the bring-up (RAM, harmless); it executes the write
-            # but does not acknowledge it, which costs one timeout only on such a servo
+            # but does not acknowledge it, which costs the retries' timeouts only on such a servo. A
+            # corrupted or lost reply is retried like any other; a write that stays unacknowledged
+            # is not a problem in itself: the reads below tell whether the servo now answers.
             try:
-                self.bus.write(sid, Reg.STATUS_RETURN_LEVEL, 2, num_retry=0)
-            except CommTimeout:
-                logger.info("%s did not acknowledge Status Return Level 2 (it was below 2)", who)
+                self.bus.write(sid, Reg.STATUS_RETURN_LEVEL, 2, num_retry=n)
+            except CommError as e:
+                logger.info("%s did not acknowledge Status Return Level 2 (it was below 2?): %s", who, e)
             try:
                 fw = pong.firmware_version
                 if fw is None:
                     fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
                 torque = self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n)
+                self._shutdown[sid] = self.bus.read(sid, Reg.SHUTDOWN, num_retry=n)
             except CommError as e:
                 problems.append(f"{who}: answers pings but not reads ({e})")
                 bad.append(sid)
@@ -332,8 +356,10 @@ class JointBus:
             raise BringUpError(self._problem_text(problems), problems=problems, servo_ids=list(result.failed))
         for sid, sample in self._samples.items():
             if sample.hardware_error:
+                mask = self._shutdown.get(sid, DEFAULT_SHUTDOWN_MASK)
                 problems.append(f"{self.map.describe_servo(sid)}: hardware error "
-                                f"{hardware_error_text(sample.hardware_error)}; remove the cause, then reboot it")
+                                f"{hardware_error_text(sample.hardware_error)}: "
+                                f"{fault_advice(sample.hardware_error, mask)}")
         if problems:
             raise BringUpError(self._problem_text(problems), problems=problems,
                                servo_ids=[s for s, x in self._samples.items() if x.hardware_error])
@@ -431,9 +457,10 @@ class JointBus:
                 if not self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n):
                     # the firmware acknowledges the write but keeps torque off while an error is latched
                     bits = self.bus.read(sid, Reg.HARDWARE_ERROR_STATUS, num_retry=n)
+                    mask = self._shutdown.get(sid, DEFAULT_SHUTDOWN_MASK)
                     raise ServoFaultError(
                         f"{self.map.describe_servo(sid)}: torque stayed off after Torque Enable = 1; hardware "
-                        f"error {hardware_error_text(bits)}; remove the cause and call reboot_joint({name!r})",
+                        f"error {hardware_error_text(bits)}: {fault_advice(bits, mask)}",
                         servo_id=sid, error_bits=bits, joint=name)
         logger.info("torque enabled on %s", names)
 
@@ -496,6 +523,21 @@ class JointBus:
         self.bus.sync_write(Reg.GOAL_POSITION, payload)
         self._goal_raw.update(payload)
 
+    def hold(self) -> dict[str, float]:
+        """Re-send the last commanded goal of every joint (ONE sync write); returns them [rad].
+
+        What an abort calls: the robot keeps the posture it was last commanded to, with torque
+        ON. Torque is never touched here, on purpose: switching it off would drop a braced robot,
+        and switching it on belongs to :meth:`enable_torque` (which checks the servos first).
+        Re-sending also restores a goal that a lost sync write never delivered.
+        """
+        self._require_up()
+        missing = [sid for sid in self._ids if sid not in self._goal_raw]
+        if missing:   # pragma: no cover - bring_up sets every goal or raises
+            raise DriverError(f"no goal known for servo ids {missing}; bring_up() first")
+        self.bus.sync_write(Reg.GOAL_POSITION, {sid: self._goal_raw[sid] for sid in self._ids})
+        return self.goals_rad()
+
     def goals_rad(self) -> dict[str, float]:
         """The last goal of each joint [rad] (mean of its two servos' goals)."""
         out = {}
@@ -514,15 +556,37 @@ class JointBus:
         result = self._sync_read_telemetry()
         return self._frame(self._read_time, result.failed)
 
+    def _corrupt_only(self, failed: Mapping[int, str]) -> frozenset[int]:
+        if not failed:
+            return frozenset()
+        stats = self.bus.comm_stats()
+        return frozenset(sid for sid in failed if sid in stats and stats[sid].consecutive_failures
+                         and stats[sid].consecutive_timeouts == 0)
+
     def comm_stats(self) -> dict[int, ServoCommStats]:
         """The bus's per-servo counters (ok, failures, timeouts, ...) for the map's servos."""
         stats = self.bus.comm_stats()
         return {sid: stats[sid] for sid in self._ids if sid in stats}
 
     # -- internals --------------------------------------------------------------------------
+    def _claim_owner(self) -> None:
+        me = threading.current_thread()
+        if self._owner is not None and self._owner is not me and self._owner.is_alive():
+            self._check_owner()
+        self._owner = me
+
+    def _check_owner(self) -> None:
+        me = threading.current_thread()
+        owner = self._owner
+        if owner is not None and owner is not me:
+            raise DriverError(f"JointBus called from thread {me.name!r} but it is owned by thread {owner.name!r}, "
+                              "which brought it up: the executor owns the bus from one thread; hand commands "
+                              "to that thread (a queue) instead of calling the bus from here")
+
     def _require_up(self) -> None:
         if not self._brought_up:
             raise DriverError("the joints are not brought up; call bring_up() first")
+        self._check_owner()
 
     def _known(self, name: str) -> JointServos:
         try:
@@ -580,6 +644,9 @@ class JointBus:
                 voltage_v=min(a.voltage_v, b.voltage_v), hardware_error=a.hardware_error | b.hardware_error,
                 disagreement_rad=disagreement, fighting=fighting,
                 pair_mismatch=abs(disagreement) > mon.pair_disagreement_rad,
-                temperature_suspect=abs(a.temperature_c - b.temperature_c) > mon.temperature_spread_c,
+                temperature_suspect=(abs(a.temperature_c - b.temperature_c) > mon.temperature_spread_c
+                                     and not (a.hardware_error | b.hardware_error) & HW_ERR_OVERHEATING),
                 stale=not (a.fresh and b.fresh), lost=age > mon.loss_window_s, age_s=age, servos=(a, b))
-        return TelemetryFrame(stamp_s=now, joints=MappingProxyType(joints), failed=MappingProxyType(dict(failed)))
+        return TelemetryFrame(stamp_s=now, joints=MappingProxyType(joints), failed=MappingProxyType(dict(failed)),
+                              shutdown_masks=MappingProxyType(dict(self._shutdown)),
+                              corrupt_only=self._corrupt_only(failed))

@@ -167,6 +167,7 @@ class FaultInjector:
         self._drop: tuple[float, frozenset[int] | None] = (0.0, None)
         self._corrupt: tuple[float, frozenset[int] | None] = (0.0, None)
         self._drop_next: dict[int, int] = {}
+        self._corrupt_next: dict[int, int] = {}
         self.silenced: set[int] = set()
         self._events: list[tuple[float, int, str, Callable[[], None]]] = []
         self._seq = 0
@@ -203,6 +204,11 @@ class FaultInjector:
         with self._lock:
             self._drop_next[servo_id] = self._drop_next.get(servo_id, 0) + count
 
+    def corrupt_next(self, servo_id: int, count: int = 1) -> None:
+        """Send exactly the next ``count`` replies of one servo with a wrong CRC (for tests)."""
+        with self._lock:
+            self._corrupt_next[servo_id] = self._corrupt_next.get(servo_id, 0) + count
+
     def corrupt_crc(self, rate: float, ids: Iterable[int] | None = None) -> None:
         """Send each reply (of ``ids``) with a wrong CRC with probability ``rate``."""
         if not 0.0 <= rate <= 1.0:
@@ -231,7 +237,10 @@ class FaultInjector:
             self.dropped += 1
             return None
         rate, ids = self._corrupt
-        if rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate:
+        n = self._corrupt_next.get(servo_id, 0)
+        if n:
+            self._corrupt_next[servo_id] = n - 1
+        if n or (rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate):
             self.corrupted += 1
             return packet[:-2] + bytes((packet[-2] ^ 0xFF, packet[-1]))
         return packet
