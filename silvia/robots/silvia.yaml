@@ -85,7 +85,8 @@ legs:
 servos:
   model_number: 321                # MX-106(2.0)
   min_firmware: 39                 # Protocol 2.0 on MX needs firmware 39 or later
-  baud_rate: 1000000               # bps; the Python SDK opens at most 4 Mbps
+  baud_rate: 3000000               # bps: 100 Hz goals + telemetry of 36 servos need > 1.43 Mbps
+                                   # (silvia/execution/wire.py); the Python SDK opens at most 4 Mbps
   return_delay_time_us: 0          # the default 500 µs costs 18 ms per 36-servo sync read
   status_return_level: 2           # 2: every instruction answered (write acknowledgements)
   operating_mode: 3                # 3: position control

@@ -1,0 +1,99 @@
+"""Fixtures of the executor tests: an emulated bus in lockstep with the loop.
+
+``LinearTrajectory`` is a test helper only (straight joint-space ramp, expected = goal): it lets
+the loop, the monitors and the stop path be tested on the bare emulator, without the robot body.
+The transition tests use the real trajectories (silvia.execution) and the body (silvia.sim).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
+
+
+@dataclass(frozen=True)
+class LinPhase:
+    name: str
+    t_start: float
+    t_end: float
+    why_safe: str = "test ramp"
+
+
+@dataclass(frozen=True)
+class LinSample:
+    goal_rad: np.ndarray
+    expected_rad: np.ndarray
+    expected_forces: dict
+    phase: str
+    phase_progress: float
+    progress: float
+
+
+class LinearTrajectory:
+    """q0 -> q1 in duration_s (test helper, not a motion planner)."""
+
+    def __init__(self, q0, q1, duration_s: float) -> None:
+        self.q0, self.q1 = np.asarray(q0, float), np.asarray(q1, float)
+        self.duration_s = float(duration_s)
+        self.phases = (LinPhase("ramp", 0.0, self.duration_s),)
+
+    def sample(self, t: float) -> LinSample:
+        s = min(max(t / self.duration_s, 0.0), 1.0)
+        q = self.q0 + s * (self.q1 - self.q0)
+        return LinSample(q, q.copy(), {}, "ramp", s, s)
+
+    def reverse(self, until_t: float) -> "LinearTrajectory":
+        return LinearTrajectory(self.sample(until_t).goal_rad, self.q0, max(until_t, 1e-3))
+
+
+@pytest.fixture
+def servo_map():
+    from drivers.servo_map import load_servo_map
+
+    return load_servo_map(ROBOT_YAML)
+
+
+@pytest.fixture
+def config():
+    from silvia.execution.config import load_executor_config
+
+    return load_executor_config()
+
+
+@pytest.fixture
+def bare_rig(tmp_path, servo_map, config):
+    """(emulator, joint bus, lockstep clock, event log path, make_executor) on the bare emulator."""
+    from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+    from drivers.emulator import emulator_for_robot
+    from drivers.joints import JointBus
+    from silvia.execution.clock import LockstepClock
+    from silvia.execution.eventlog import EventLog
+    from silvia.execution.executor import Executor
+
+    emu = emulator_for_robot(ROBOT_YAML, realtime=False)
+    emu.start()
+    clock = LockstepClock(emu.advance)
+    bus = DynamixelSdkBus(emu.port, servo_map.bus.baud_rate, num_retry=1)
+    bus.open()
+    jb = JointBus(bus, servo_map, clock=clock.now)
+    jb.bring_up()
+    jb.enable_torque()
+    log_path = tmp_path / "run.jsonl"
+    logs = []
+
+    def make_executor(**kw):
+        log = EventLog(log_path)
+        logs.append(log)
+        kw.setdefault("torque_limit_nm", 15.0)
+        return Executor(jb, kw.pop("config", config), clock, log=log, **kw)
+
+    yield emu, jb, clock, log_path, make_executor
+    for log in logs:
+        log.close()
+    bus.close()
+    emu.stop()
