@@ -388,7 +388,7 @@ def test_factory_reset_keeps_id_and_baud_with_option_2(bus):
     assert ph.write1ByteTxRx(port, 21, Reg.RETURN_DELAY_TIME.address, 0) == (COMM_SUCCESS, 0)
     assert ph.factoryReset(port, 21, 0x02) == (COMM_SUCCESS, 0)
     assert ph.read1ByteTxRx(port, 21, Reg.RETURN_DELAY_TIME.address) == (250, COMM_SUCCESS, 0)
-    assert ph.read1ByteTxRx(port, 21, Reg.BAUD_RATE.address)[0] == 3
+    assert ph.read1ByteTxRx(port, 21, Reg.BAUD_RATE.address)[0] == 5   # kept: 3 Mbps, the robot map's rate
 
 
 def test_changing_the_id_moves_the_servo_on_the_bus(bus):

@@ -214,7 +214,7 @@ def test_robot_emulator_builds_paired_shafts_from_the_servo_map():
     assert [s.params.id for s in sh.servos] == [3, 4]
     assert [s.params.direction for s in sh.servos] == [1, -1]
     assert emu.servo(3).read(Reg.PRESENT_POSITION) == 2048 + round(0.05 / RAD_PER_PULSE)
-    assert emu.servo(1).read(Reg.BAUD_RATE) == 3   # 1 Mbps from the map
+    assert emu.servo(1).read(Reg.BAUD_RATE) == 5   # 3 Mbps from the map
     with pytest.raises(ValueError, match="not in the servo map"):
         emulator_for_robot("silvia", overrides={99: {"ambient_c": 30.0}})
 
