@@ -142,8 +142,8 @@ def remove_stuffing(payload: bytes | bytearray) -> bytes:
 
 
 def _frame(dxl_id: int, body: bytes) -> bytes:
-    if not 0 <= dxl_id <= 0xFE:
-        raise ValueError(f"servo id must be 0..254, got {dxl_id}")
+    if isinstance(dxl_id, bool) or not isinstance(dxl_id, int) or not (0 <= dxl_id <= MAX_ID or dxl_id == BROADCAST_ID):
+        raise ValueError(f"servo id must be 0..{MAX_ID} or {BROADCAST_ID} (broadcast), got {dxl_id!r}")
     stuffed = add_stuffing(body)
     length = len(stuffed) + 2
     head = HEADER + bytes((dxl_id, length & 0xFF, length >> 8))
@@ -205,12 +205,20 @@ class PacketDecoder:
     Header search skips ``FF FF FD FD`` (a stuffed sequence, not a header) and rejects candidates
     whose reserved byte is not 0 or whose LEN is out of range. A frame whose CRC is wrong is
     consumed by its LEN and reported; resynchronisation happens on the next header.
+
+    ``frame_timeout_s`` (with ``feed(chunk, now=...)``): bytes held for an incomplete frame for
+    longer than this are dropped as garbage before the next chunk is decoded, as the firmware
+    drops a packet that stops arriving. Without it, one stray header claiming a large LEN would
+    swallow the valid requests after it.
     """
 
     max_length: int = MAX_LENGTH
+    frame_timeout_s: float | None = None
     _buf: bytearray = field(default_factory=bytearray, repr=False)
+    _pending_since: float | None = field(default=None, repr=False)
     crc_errors: int = 0
     garbage_bytes: int = 0
+    stale_frames: int = 0
 
     def pending(self) -> int:
         """Bytes held back waiting for the rest of a frame."""
@@ -218,10 +226,24 @@ class PacketDecoder:
 
     def reset(self) -> None:
         self._buf.clear()
+        self._pending_since = None
 
-    def feed(self, chunk: bytes | bytearray) -> list[Packet | BadPacket]:
+    def feed(self, chunk: bytes | bytearray, now: float | None = None) -> list[Packet | BadPacket]:
+        """Decode what ``chunk`` completes; ``now`` [s, any monotonic clock] enables the frame timeout."""
+        out: list[Packet | BadPacket] = []
+        if (now is not None and self.frame_timeout_s is not None and self._buf
+                and self._pending_since is not None and now - self._pending_since > self.frame_timeout_s):
+            self.stale_frames += 1
+            out.append(self._garbage(len(self._buf)))
+        before = len(self._buf)
         self._buf.extend(chunk)
-        return list(self._drain())
+        out.extend(self._drain())
+        consumed = before + len(chunk) - len(self._buf)
+        if not self._buf:
+            self._pending_since = None
+        elif before == 0 or consumed > 0:         # what is held now started in this chunk
+            self._pending_since = now
+        return out
 
     def _garbage(self, n: int) -> BadPacket:
         data = bytes(self._buf[:n])

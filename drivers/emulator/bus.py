@@ -9,6 +9,13 @@ Clock: simulated time :attr:`BusEmulator.sim_time_s` advances only through :meth
 deterministic) and, when ``realtime=True`` (the default), also through a background thread that
 steps the physics by the wall-clock time elapsed, every ``clock_period_s``, while started.
 
+Like the real bus, only the servo with a request's id answers: an id 0xFE (broadcast) or an
+absent id inside a SYNC_READ / BULK_READ / SYNC_WRITE / BULK_WRITE list addresses nobody, and a
+servo listed twice in a read list answers once (at its first entry). The serve loop never
+blocks: a client that does not read its replies loses them (as bytes sent on a wire nobody
+listens to; ``stats.dropped_reply_bytes``), and a frame that stays incomplete for
+``frame_timeout_s`` is dropped, so the decoder resynchronises after garbage as the firmware does.
+
 Wire timing (``baud`` set): a request occupies the wire for ``len*10/baud`` seconds from when it
 arrives (or from when the previous traffic ends), then each reply follows its servo's Return
 Delay Time (2 us/count) and takes ``len*10/baud``; each reply is written when its last byte would
@@ -32,6 +39,7 @@ from drivers.dynamixel.protocol import (
     ALERT_BIT,
     BROADCAST_ID,
     BadPacket,
+    MAX_ID,
     ErrorNumber,
     Instruction,
     Packet,
@@ -64,6 +72,9 @@ class BusStats:
     garbage_bytes: int = 0
     bytes_in: int = 0
     bytes_out: int = 0
+    dropped_reply_bytes: int = 0     # replies the client did not read in time (pty buffer full)
+    stale_frames: int = 0            # incomplete frames dropped after frame_timeout_s
+    clock_errors: int = 0            # exceptions caught in the clock thread (logged)
 
 
 class BusEmulator:
@@ -78,7 +89,7 @@ class BusEmulator:
     def __init__(self, servos: Sequence[ServoParams], *, baud: int | None = None,
                  faults: FaultPlan | None = None, couplings: Iterable[Sequence[int]] = (),
                  realtime: bool = True, clock_period_s: float = 0.01, max_step_s: float = 0.02,
-                 baud_code: int | None = None):
+                 baud_code: int | None = None, frame_timeout_s: float = 0.01, write_timeout_s: float = 0.05):
         if not servos:
             raise ValueError("an emulated bus needs at least one servo")
         ids = [p.id for p in servos]
@@ -108,7 +119,12 @@ class BusEmulator:
                                     lambda: self.sim_time_s, seed=faults.seed if faults else 0)
         if faults is not None:
             self.faults.apply_plan(faults)
-        self._decoder = PacketDecoder()
+        if not frame_timeout_s > 0 or not write_timeout_s > 0:
+            raise ValueError(f"frame_timeout_s and write_timeout_s must be > 0, got {frame_timeout_s}, "
+                             f"{write_timeout_s}")
+        self.frame_timeout_s = frame_timeout_s
+        self.write_timeout_s = write_timeout_s
+        self._decoder = PacketDecoder(frame_timeout_s=frame_timeout_s)
         self._master: int | None = None
         self._slave: int | None = None
         self._wake_r: int | None = None
@@ -218,6 +234,16 @@ class BusEmulator:
             remaining -= h
         self.faults.fire_due(self.sim_time_s)
 
+    def handle_bytes(self, data: bytes) -> bytes:
+        """Decode ``data`` as if it arrived on the wire and return every reply byte (no pty, no
+        wire timing): for tests and fuzzing of the frame handler. Keeps its own decoder state."""
+        decoder = self.__dict__.setdefault("_direct_decoder", PacketDecoder())
+        out = bytearray()
+        for item in decoder.feed(data):
+            with self._lock:
+                out += b"".join(r for r, _ in self._dispatch(item))
+        return bytes(out)
+
     def start(self) -> str:
         """Open the pty and start serving; returns the port path for ``PortHandler(port)``."""
         if self._master is not None:
@@ -273,8 +299,12 @@ class BusEmulator:
         last = time.monotonic()
         while not self._stop.wait(self.clock_period_s):
             now = time.monotonic()
-            with self._lock:
-                self._step(now - last)
+            try:
+                with self._lock:
+                    self._step(now - last)
+            except Exception:  # noqa: BLE001 - a frozen clock would serve frozen values: log, go on
+                self.stats.clock_errors += 1
+                logger.exception("emulated bus %s: physics step failed at t=%.3f s", self.port, self.sim_time_s)
             last = now
 
     def _serve(self) -> None:
@@ -301,7 +331,7 @@ class BusEmulator:
                 return
             t_in = time.perf_counter()
             self.stats.bytes_in += len(chunk)
-            for item in self._decoder.feed(chunk):
+            for item in self._decoder.feed(chunk, now=time.monotonic()):
                 try:
                     with self._lock:
                         replies = self._dispatch(item)
@@ -312,6 +342,7 @@ class BusEmulator:
                 self._transmit(replies, t_in, wire)
             self.stats.crc_errors = self._decoder.crc_errors
             self.stats.garbage_bytes = self._decoder.garbage_bytes
+            self.stats.stale_frames = self._decoder.stale_frames
 
     def _transmit(self, replies: list[tuple[bytes, float]], t_in: float, request_len: int) -> None:
         if self.baud is None:
@@ -342,19 +373,24 @@ class BusEmulator:
         if master is None:
             return
         view = memoryview(data)
+        deadline = time.monotonic() + self.write_timeout_s
         while view:
             try:
                 n = os.write(master, view)
             except BlockingIOError:
-                # The client is not reading (pty buffer full): wait, unless we are stopping.
-                if self._stop.is_set():
+                # The client is not reading (pty buffer full). A servo transmits anyway and the
+                # bytes are lost; waiting for ever would stop the serve loop reading requests.
+                left = deadline - time.monotonic()
+                if self._stop.is_set() or left <= 0:
+                    self.stats.dropped_reply_bytes += len(view)
+                    logger.debug("emulated bus %s: client not reading, %d reply bytes dropped", self.port, len(view))
                     return
-                select.select([], [master], [], 0.1)
+                select.select([], [master], [], min(left, 0.01))
                 continue
             except OSError:
                 return
+            self.stats.bytes_out += n
             view = view[n:]
-        self.stats.bytes_out += len(data)
 
     # -- protocol --------------------------------------------------------------------------------
     def _answers(self, s: EmulatedServo, instruction: int) -> bool:
@@ -374,6 +410,12 @@ class BusEmulator:
             return []
         self.stats.replies += 1
         return [(pkt, s.return_delay_s)]
+
+    def _listed(self, dxl_id: int) -> list[EmulatedServo]:
+        """Servos with ``dxl_id`` as an entry of a SYNC/BULK list: 0xFE there addresses nobody."""
+        if not 0 <= dxl_id <= MAX_ID:
+            return []
+        return self._targets(dxl_id)
 
     def _targets(self, dxl_id: int) -> list[EmulatedServo]:
         """Servos listening to ``dxl_id`` (silenced ones hear nothing)."""
@@ -487,8 +529,8 @@ class BusEmulator:
                 return []
             addr, length = struct.unpack("<HH", p[:4])
             out = []
-            for dxl_id in p[4:]:
-                for s in self._targets(dxl_id):
+            for dxl_id in dict.fromkeys(p[4:]):          # each servo answers once, at its first entry
+                for s in self._listed(dxl_id):
                     if self._answers(s, inst):
                         err, data = s.read_bytes(addr, length)
                         out += self._reply(s, err, data)
@@ -500,7 +542,7 @@ class BusEmulator:
                 return []
             addr, items = blocks
             for dxl_id, data in items:
-                for s in self._targets(dxl_id):
+                for s in self._listed(dxl_id):
                     s.write_bytes(addr, data)
                     self._after_write(s)
             return []
@@ -508,9 +550,13 @@ class BusEmulator:
             if len(p) % 5 or not p:
                 return []
             out = []
+            seen: set[int] = set()
             for k in range(0, len(p), 5):
                 dxl_id, addr, length = struct.unpack("<BHH", p[k:k + 5])
-                for s in self._targets(dxl_id):
+                if dxl_id in seen:
+                    continue
+                seen.add(dxl_id)
+                for s in self._listed(dxl_id):
                     if self._answers(s, inst):
                         err, data = s.read_bytes(addr, length)
                         out += self._reply(s, err, data)
@@ -521,7 +567,7 @@ class BusEmulator:
                 logger.debug("malformed BULK_WRITE ignored (%d parameter bytes)", len(p))
                 return []
             for dxl_id, addr, data in items:
-                for s in self._targets(dxl_id):
+                for s in self._listed(dxl_id):
                     s.write_bytes(addr, data)
                     self._after_write(s)
             return []

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drivers.dynamixel.tables import HW_ERR_OVERLOAD, Reg
+from silvia.errors import ConfigError
 from silvia.yamlio import Validator, load_yaml_file
 
 __all__ = ["FAULTS_SCHEMA", "FaultInjector", "FaultPlan", "TimedFault", "VoltageSag", "load_fault_plan",
@@ -71,6 +72,20 @@ class FaultPlan:
     overheat: tuple[TimedFault, ...] = ()
     overload: tuple[TimedFault, ...] = ()
     voltage_sags: tuple[VoltageSag, ...] = ()
+    source: str | None = field(default=None, compare=False)    # the faults file, for messages
+
+    def servo_ids_by_field(self) -> list[tuple[str, int]]:
+        """Every servo id the plan names, with the field it came from (``overheat[0].id``)."""
+        out: list[tuple[str, int]] = []
+        for key, ids in (("drop_replies.ids", self.drop_ids), ("corrupt_crc.ids", self.corrupt_ids),
+                         ("silence", self.silenced)):
+            out += [(f"{key}[{k}]", i) for k, i in enumerate(ids or ())]
+        out += [(f"stick_temperature[{k}].id", i) for k, i in enumerate(self.stuck_temperatures)]
+        for key, items in (("overheat", self.overheat), ("overload", self.overload)):
+            out += [(f"{key}[{k}].id", f.id) for k, f in enumerate(items)]
+        for k, sag in enumerate(self.voltage_sags):
+            out += [(f"voltage_sag[{k}].ids[{m}]", i) for m, i in enumerate(sag.ids or ())]
+        return out
 
     def __post_init__(self) -> None:
         for name in ("drop_rate", "corrupt_rate"):
@@ -141,7 +156,7 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
     return FaultPlan(seed=seed, drop_rate=rates["drop_replies"][0], drop_ids=rates["drop_replies"][1],
                      corrupt_rate=rates["corrupt_crc"][0], corrupt_ids=rates["corrupt_crc"][1],
                      silenced=tuple(silenced), stuck_temperatures=stuck, overheat=timed["overheat"],
-                     overload=timed["overload"], voltage_sags=tuple(sags))
+                     overload=timed["overload"], voltage_sags=tuple(sags), source=source)
 
 
 def load_fault_plan(path: str | os.PathLike[str]) -> FaultPlan:
@@ -176,6 +191,13 @@ class FaultInjector:
 
     # -- set-up from a plan ------------------------------------------------------------------
     def apply_plan(self, plan: FaultPlan) -> None:
+        """Apply every fault of ``plan``; a servo id that is not on this bus is a ConfigError
+        naming the field (a timed fault on it would otherwise fail later, inside the clock)."""
+        known = set(self._all_ids())
+        for key, sid in plan.servo_ids_by_field():
+            if sid not in known:
+                raise ConfigError(f"servo id {sid} is not on this bus (ids {min(known)}..{max(known)}); "
+                                  "name a servo of the servo map", source=plan.source, field=key)
         with self._lock:
             self._rng.seed(plan.seed)
             self.drop_replies(plan.drop_rate, plan.drop_ids)
