@@ -24,9 +24,20 @@ events (:class:`SafetyEvent`) through a thread-safe queue and an optional callba
 * E-stop is asserted by an ESTOP STOP frame or by the heartbeat's bit0, and latches until an
   ESTOP RELEASE frame arrives while the latest heartbeat's bit0 is clear.
 * A malformed ESTOP frame (wrong length or command byte) is treated as STOP: fail safe.
-* A heartbeat counts only if its counter differs from the previous one (a frozen sender whose
-  CAN driver keeps repeating one frame is a lost operator). No fresh heartbeat for
-  ``heartbeat_timeout_s`` -> HEARTBEAT_LOST; the next fresh one -> HEARTBEAT_OK.
+* A heartbeat's e-stop flag is honoured in EVERY frame that carries byte 1 (also a frame of the
+  wrong length or with a stale counter): a malformed heartbeat may still be a pressed button.
+* A heartbeat counts as a sign of life only if its counter advances (by 1 .. ``MAX_COUNTER_SKIP``
+  modulo 256): a frozen sender repeating one frame, or a replay of two frames alternately, is a
+  lost operator. No fresh heartbeat for ``heartbeat_timeout_s`` -> HEARTBEAT_LOST; the next fresh
+  one -> HEARTBEAT_OK.
+
+Ordering and load: the receive thread (the Notifier's) only decodes and updates the state, so
+:meth:`SafetyMonitor.state` shows an e-stop as soon as its frame is read, whatever is queued.
+Events go to bounded queues (one for :meth:`SafetyMonitor.get_event`, one feeding ``on_event``
+on its own dispatcher thread, so a slow callback never delays reception). Safety events (ESTOP,
+ESTOP_RELEASED, HEARTBEAT_LOST, HEARTBEAT_OK) take a priority lane that is served first and
+never drops an ESTOP; other events (MALFORMED, TOE_SENSOR_FAULT) share a bounded lane whose
+oldest entry is dropped, and counted, when it is full. MALFORMED is logged at most once a second.
 
 Sending side (:class:`OperatorStation`): the operator station's heartbeat via
 ``bus.send_periodic`` with a counter advanced by ``modifier_callback``, plus e-stop press/release.
@@ -37,10 +48,10 @@ from __future__ import annotations
 import enum
 import logging
 import math
-import queue
 import struct
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType, TracebackType
@@ -48,6 +59,8 @@ from types import MappingProxyType, TracebackType
 import can
 
 __all__ = [
+    "EventQueue",
+    "MAX_COUNTER_SKIP",
     "ESTOP_ID",
     "ESTOP_RELEASE",
     "ESTOP_STOP",
@@ -78,6 +91,8 @@ HB_FLAG_ESTOP = 0x01
 TOE_CONTACT = 0x01
 TOE_FAULT = 0x02
 FORCE_UNIT_N = 0.01
+MAX_COUNTER_SKIP = 16
+"""A heartbeat is fresh when its counter advanced by 1..16 (mod 256): a few lost frames are fine."""
 _TOE = struct.Struct("<hhhBB")
 
 
@@ -109,6 +124,61 @@ class ToeForce:
     time_s: float
 
 
+_PRIORITY = frozenset({EventKind.ESTOP, EventKind.ESTOP_RELEASED, EventKind.HEARTBEAT_LOST, EventKind.HEARTBEAT_OK})
+
+
+class EventQueue:
+    """A bounded two-lane event queue: safety transitions first, in order; the rest after.
+
+    ``put`` never blocks. The priority lane holds up to ``priority_capacity`` events; when full,
+    its oldest non-ESTOP event is dropped (an ESTOP is never dropped). The other lane holds up to
+    ``capacity``; when full its oldest event is dropped. ``dropped`` counts every drop.
+    """
+
+    def __init__(self, capacity: int = 256, priority_capacity: int = 1024) -> None:
+        if capacity < 1 or priority_capacity < 1:
+            raise ValueError("queue capacities must be >= 1")
+        self.capacity = capacity
+        self.priority_capacity = priority_capacity
+        self._hi: deque[SafetyEvent] = deque()
+        self._lo: deque[SafetyEvent] = deque()
+        self._cv = threading.Condition()
+        self.dropped = 0
+
+    def put(self, event: SafetyEvent) -> None:
+        with self._cv:
+            if event.kind in _PRIORITY:
+                if len(self._hi) >= self.priority_capacity:
+                    for k, old in enumerate(self._hi):
+                        if old.kind is not EventKind.ESTOP:
+                            del self._hi[k]
+                            self.dropped += 1
+                            break
+                self._hi.append(event)
+            else:
+                if len(self._lo) >= self.capacity:
+                    self._lo.popleft()
+                    self.dropped += 1
+                self._lo.append(event)
+            self._cv.notify()
+
+    def get(self, timeout: float | None = None) -> SafetyEvent | None:
+        """The next event (priority lane first), waiting up to ``timeout`` s; None if none came."""
+        with self._cv:
+            if not self._cv.wait_for(lambda: self._hi or self._lo, timeout):
+                return None
+            return self._hi.popleft() if self._hi else self._lo.popleft()
+
+    def wake(self) -> None:
+        """Wake a waiting ``get`` (used on stop)."""
+        with self._cv:
+            self._cv.notify_all()
+
+    def __len__(self) -> int:
+        with self._cv:
+            return len(self._hi) + len(self._lo)
+
+
 @dataclass(frozen=True)
 class SafetyState:
     """A snapshot for the executor. ``safe_to_move`` is what it should gate motion on."""
@@ -119,6 +189,8 @@ class SafetyState:
     heartbeats: int
     malformed_frames: int
     toe_forces: Mapping[str, ToeForce]
+    stale_heartbeats: int = 0          # heartbeats whose counter did not advance (not signs of life)
+    dropped_events: int = 0            # events dropped by the bounded queues (never an ESTOP)
 
     @property
     def safe_to_move(self) -> bool:
@@ -181,21 +253,29 @@ class _Receiver(can.Listener):
 class SafetyMonitor:
     """Watches the safety channel and turns frames and silences into :class:`SafetyEvent` s.
 
-    ``start()`` attaches a ``can.Notifier`` (with a ``can.Listener``) and (unless ``watchdog=False``) a thread that checks
-    the heartbeat age every ``heartbeat_timeout_s / 5``. Tests may drive :meth:`check_heartbeat`
-    themselves with an injected ``clock``. The monitor does not own the CAN bus.
+    ``start()`` attaches a ``can.Notifier`` (with a ``can.Listener``), a dispatcher thread for
+    ``on_event`` (when given) and (unless ``watchdog=False``) a thread that checks the heartbeat
+    age every ``heartbeat_timeout_s / 5``. Tests may drive :meth:`check_heartbeat` themselves with
+    an injected ``clock``. The monitor does not own the CAN bus. ``on_event`` runs on the
+    dispatcher thread, never on the receive thread, and only while the monitor is started.
     """
 
     def __init__(self, bus: can.BusABC, *, heartbeat_timeout_s: float = 0.25,
                  on_event: Callable[[SafetyEvent], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic, watchdog: bool = True) -> None:
+                 clock: Callable[[], float] = time.monotonic, watchdog: bool = True,
+                 queue_capacity: int = 256) -> None:
         if not heartbeat_timeout_s > 0:
             raise ValueError(f"heartbeat_timeout_s must be > 0, got {heartbeat_timeout_s}")
         self.bus = bus
         self.heartbeat_timeout_s = heartbeat_timeout_s
         self.on_event = on_event
         self.clock = clock
-        self.events: queue.Queue[SafetyEvent] = queue.Queue()
+        self.events = EventQueue(queue_capacity)
+        self._callback_events = EventQueue(queue_capacity)
+        self._dispatcher: threading.Thread | None = None
+        self._stale_hb = 0
+        self._last_malformed_log = -math.inf
+        self._malformed_unlogged = 0
         self._watchdog_enabled = watchdog
         self._lock = threading.Lock()
         self._estop = False
@@ -218,6 +298,9 @@ class SafetyMonitor:
             return self
         self._started_at = self.clock()
         self._stop.clear()
+        if self.on_event is not None:
+            self._dispatcher = threading.Thread(target=self._dispatch, name="can-safety-events", daemon=True)
+            self._dispatcher.start()
         self._notifier = can.Notifier(self.bus, [_Receiver(self)], timeout=0.05)
         if self._watchdog_enabled:
             self._thread = threading.Thread(target=self._watch, name="can-safety-watchdog", daemon=True)
@@ -233,6 +316,10 @@ class SafetyMonitor:
         if self._notifier is not None:
             self._notifier.stop(timeout=2.0)
             self._notifier = None
+        if self._dispatcher is not None:
+            self._callback_events.wake()
+            self._dispatcher.join(timeout=2.0)
+            self._dispatcher = None
 
     def __enter__(self) -> SafetyMonitor:
         return self.start()
@@ -248,14 +335,12 @@ class SafetyMonitor:
             age = None if self._last_hb_time is None else now - self._last_hb_time
             return SafetyState(estop=self._estop, heartbeat_ok=self._hb_ok, heartbeat_age_s=age,
                                heartbeats=self._heartbeats, malformed_frames=self._malformed,
-                               toe_forces=MappingProxyType(dict(self._toes)))
+                               toe_forces=MappingProxyType(dict(self._toes)), stale_heartbeats=self._stale_hb,
+                               dropped_events=self.events.dropped + self._callback_events.dropped)
 
     def get_event(self, timeout: float | None = None) -> SafetyEvent | None:
-        """The next event, waiting up to ``timeout`` seconds; None if none came."""
-        try:
-            return self.events.get(timeout=timeout)
-        except queue.Empty:
-            return None
+        """The next event (safety transitions first), waiting up to ``timeout`` s; None if none came."""
+        return self.events.get(timeout)
 
     def check_heartbeat(self) -> None:
         """Report HEARTBEAT_LOST once when no fresh heartbeat came for ``heartbeat_timeout_s``."""
@@ -313,19 +398,22 @@ class SafetyMonitor:
 
     def _on_heartbeat(self, msg: can.Message, now: float, events: list[SafetyEvent]) -> None:
         data = bytes(msg.data)
+        if len(data) >= 2 and data[1] & HB_FLAG_ESTOP:      # the button is honoured in any frame
+            self._hb_flag = True
+            self._assert_estop(now, "heartbeat reports the e-stop button pressed", events)
         if len(data) != 2:
             self._malformed += 1
             events.append(SafetyEvent(EventKind.MALFORMED, now, f"HEARTBEAT frame {data.hex()} (expected 2 bytes)"))
             return
         counter, flags = data
-        if counter == self._last_hb_counter:
-            return                                   # a repeated frame is not a sign of life
+        last = self._last_hb_counter
+        if last is not None and not 1 <= (counter - last) % 256 <= MAX_COUNTER_SKIP:
+            self._stale_hb += 1                      # repeated or replayed: not a sign of life
+            return
         self._last_hb_counter = counter
         self._last_hb_time = now
         self._heartbeats += 1
         self._hb_flag = bool(flags & HB_FLAG_ESTOP)
-        if self._hb_flag:
-            self._assert_estop(now, "heartbeat reports the e-stop button pressed", events)
         if not self._hb_ok:
             self._hb_ok = True
             self._hb_lost_reported = False
@@ -344,12 +432,34 @@ class SafetyMonitor:
             events.append(SafetyEvent(EventKind.TOE_SENSOR_FAULT, now, f"toe force sensor of {toe.leg} reports a fault"))
 
     def _emit(self, event: SafetyEvent) -> None:
-        log = logger.warning if event.kind in (EventKind.ESTOP, EventKind.HEARTBEAT_LOST, EventKind.MALFORMED) else logger.info
-        log("safety: %s: %s", event.kind.value, event.detail)
+        """Queue an event (never blocks; called on the receive or watchdog thread)."""
+        if event.kind is EventKind.MALFORMED:
+            self._malformed_unlogged += 1
+            if event.time_s - self._last_malformed_log >= 1.0:      # a flood must not flood the log
+                logger.warning("safety: malformed: %s (%d malformed frame(s) since the last report)",
+                               event.detail, self._malformed_unlogged)
+                self._last_malformed_log = event.time_s
+                self._malformed_unlogged = 0
+        elif event.kind in (EventKind.ESTOP, EventKind.HEARTBEAT_LOST):
+            logger.warning("safety: %s: %s", event.kind.value, event.detail)
+        else:
+            logger.info("safety: %s: %s", event.kind.value, event.detail)
         self.events.put(event)
         if self.on_event is not None:
+            self._callback_events.put(event)
+
+    def _dispatch(self) -> None:
+        """The dispatcher thread: runs ``on_event`` for each event, safety transitions first."""
+        callback = self.on_event
+        assert callback is not None
+        while True:                   # on stop, what is queued is still delivered, then it ends
+            event = self._callback_events.get(0.1)
+            if event is None:
+                if self._stop.is_set():
+                    return
+                continue
             try:
-                self.on_event(event)
+                callback(event)
             except Exception:  # noqa: BLE001 - a broken callback must not stop the channel
                 logger.exception("safety event callback failed for %s", event.kind.value)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 import uuid
 from collections.abc import Iterator
 
@@ -12,7 +14,9 @@ from drivers.can_safety import (
     ESTOP_ID,
     HEARTBEAT_ID,
     EventKind,
+    EventQueue,
     OperatorStation,
+    SafetyEvent,
     SafetyMonitor,
     decode_toe_force,
     encode_estop,
@@ -89,8 +93,9 @@ def test_malformed_estop_frame_is_treated_as_stop(buses) -> None:
     robot, operator = buses
     with SafetyMonitor(robot, heartbeat_timeout_s=0.5, watchdog=False) as mon:
         operator.send(can.Message(arbitration_id=ESTOP_ID, is_extended_id=False, data=[0x00]))
-        _next(mon, EventKind.MALFORMED)
-        assert "treated as STOP" in _next(mon, EventKind.ESTOP).detail
+        got = {e.kind: e for e in (mon.get_event(2.0), mon.get_event(2.0))}   # the ESTOP is served first
+        assert set(got) == {EventKind.MALFORMED, EventKind.ESTOP}
+        assert "treated as STOP" in got[EventKind.ESTOP].detail
         assert mon.state().estop and mon.state().malformed_frames == 1
 
 
@@ -146,3 +151,81 @@ def test_operator_station_heartbeat_and_estop_end_to_end(buses) -> None:
         _next(mon, EventKind.HEARTBEAT_LOST, timeout=3.0)
         assert not mon.state().safe_to_move
     assert EventKind.HEARTBEAT_OK in seen and seen[-1] is EventKind.HEARTBEAT_LOST   # callback saw them too
+
+
+# -- issue 11: ordering, bounds, heartbeat flag -------------------------------------------------
+def _malformed_toe() -> can.Message:
+    return can.Message(arbitration_id=0x100, is_extended_id=False, data=[1, 2, 3])
+
+
+def test_estop_is_delivered_ahead_of_queued_events_off_the_receive_thread(buses) -> None:
+    robot, _ = buses
+    gate = threading.Event()
+    seen: list[tuple[EventKind, str]] = []
+
+    def slow_consumer(e) -> None:
+        gate.wait(5.0)                      # the first callback blocks until the burst is queued
+        seen.append((e.kind, threading.current_thread().name))
+
+    with SafetyMonitor(robot, watchdog=False, on_event=slow_consumer, queue_capacity=64) as mon:
+        receive = threading.current_thread().name          # we play the receive thread here
+        for _ in range(1000):
+            mon.on_message_received(_malformed_toe())
+        mon.on_message_received(encode_estop(True, 1))
+        assert mon.state().estop                            # state shows it at once
+        gate.set()
+        deadline = time.monotonic() + 5.0
+        while not any(k is EventKind.ESTOP for k, _ in seen) and time.monotonic() < deadline:
+            time.sleep(0.01)
+    kinds = [k for k, _ in seen]
+    assert EventKind.ESTOP in kinds and kinds.index(EventKind.ESTOP) <= 1   # at most the blocked one before it
+    assert all(name != receive for _, name in seen)
+    assert len(seen) <= 64 + 2                              # bounded: the rest was dropped and counted
+    assert mon.state().dropped_events >= 1000 - 64 - 1
+
+
+def test_event_queue_never_drops_an_estop() -> None:
+    q = EventQueue(capacity=2, priority_capacity=3)
+    for k in range(10):
+        q.put(SafetyEvent(EventKind.MALFORMED, k, "x"))
+    q.put(SafetyEvent(EventKind.ESTOP, 1, "stop"))
+    for k in range(10):
+        q.put(SafetyEvent(EventKind.HEARTBEAT_OK, k, "ok"))
+    out = []
+    while (e := q.get(0)) is not None:
+        out.append(e.kind)
+    assert out[0] is EventKind.ESTOP and out.count(EventKind.MALFORMED) == 2 and len(out) == 5
+    assert q.dropped == 8 + 8
+
+
+def test_heartbeat_estop_flag_is_honoured_in_stale_and_malformed_frames() -> None:
+    bus = can.Bus(interface="virtual", channel=f"hb-{uuid.uuid4().hex}")
+    try:
+        stale = encode_heartbeat(5, estop_pressed=True)                       # counter did not advance
+        wrong_length = can.Message(arbitration_id=HEARTBEAT_ID, is_extended_id=False, data=[6, 1, 0])
+        for second in (stale, wrong_length):
+            mon = SafetyMonitor(bus, watchdog=False)
+            mon.on_message_received(encode_heartbeat(5))
+            mon.on_message_received(second)
+            assert mon.state().estop, second
+    finally:
+        bus.shutdown()
+
+
+def test_replaying_two_heartbeats_alternately_is_a_lost_link() -> None:
+    bus = can.Bus(interface="virtual", channel=f"hb-{uuid.uuid4().hex}")
+    try:
+        clock = FakeClock()
+        mon = SafetyMonitor(bus, heartbeat_timeout_s=0.2, clock=clock, watchdog=False)
+        mon._started_at = clock.t
+        a, b = encode_heartbeat(40), encode_heartbeat(41)
+        for k in range(20):
+            mon.on_message_received(a if k % 2 == 0 else b)
+            clock.t += 0.05
+            mon.check_heartbeat()
+        st = mon.state()
+        assert not st.heartbeat_ok and st.heartbeats == 2 and st.stale_heartbeats == 18
+        kinds = [e.kind for e in iter(lambda: mon.get_event(0), None)]
+        assert EventKind.HEARTBEAT_LOST in kinds
+    finally:
+        bus.shutdown()
