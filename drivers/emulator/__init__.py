@@ -12,12 +12,13 @@ from drivers.emulator.faults import (
     FAULTS_SCHEMA,
     FaultInjector,
     FaultPlan,
+    Heating,
     TimedFault,
     VoltageSag,
     load_fault_plan,
     parse_fault_plan,
 )
-from drivers.emulator.params import ServoParams
+from drivers.emulator.params import ServoParams, p_gain_stiffness
 from drivers.emulator.physics import Shaft
 from drivers.emulator.robot import emulator_for_robot, resolve_robot_path, servo_params_from_map
 from drivers.emulator.servo import EmulatedServo
@@ -30,12 +31,14 @@ __all__ = [
     "EmulatedServo",
     "FaultInjector",
     "FaultPlan",
+    "Heating",
     "ServoParams",
     "Shaft",
     "TimedFault",
     "VoltageSag",
     "emulator_for_robot",
     "load_fault_plan",
+    "p_gain_stiffness",
     "parse_fault_plan",
     "resolve_robot_path",
     "servo_params_from_map",

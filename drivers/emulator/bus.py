@@ -25,7 +25,7 @@ import struct
 import threading
 import time
 import tty
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from drivers.dynamixel.protocol import (
@@ -116,6 +116,7 @@ class BusEmulator:
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
         self._bus_free = 0.0
+        self._step_hooks: list[Callable[[float], None]] = []
         self.port: str | None = None
 
     # -- construction helpers ----------------------------------------------------------------
@@ -195,6 +196,24 @@ class BusEmulator:
             for sh in shafts:
                 sh.external_torque_nm = float(torque_nm)
 
+    def add_step_hook(self, fn: Callable[[float], None]) -> None:
+        """Call ``fn(dt_s)`` in every physics step, with the bus lock held, after the faults due
+        have fired and the clock has moved, and BEFORE the shafts step. What holds a joint from
+        outside (the robot body, :mod:`silvia.sim`) sets its shafts there
+        (:meth:`Shaft.clamp`), so the servos publish position, current and heat at that state in
+        the same step. Hooks run in the order they were added; an exception stops the step."""
+        with self._lock:
+            self._step_hooks.append(fn)
+
+    def remove_step_hook(self, fn: Callable[[float], None]) -> None:
+        with self._lock:
+            self._step_hooks.remove(fn)
+
+    @property
+    def lock(self) -> threading.RLock:
+        """The bus lock (hold it to read several servos or shafts as one consistent snapshot)."""
+        return self._lock
+
     def advance(self, dt_s: float) -> None:
         """Step the physics by ``dt_s`` seconds of simulated time (in steps of at most max_step_s)."""
         if dt_s < 0:
@@ -208,6 +227,8 @@ class BusEmulator:
             h = min(self.max_step_s, remaining)
             self.faults.fire_due(self.sim_time_s)
             self.sim_time_s += h
+            for hook in self._step_hooks:
+                hook(h)
             for sh in self._shafts.values():
                 sh.step(h, self.sim_time_s)
                 if sh.tripped:

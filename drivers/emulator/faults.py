@@ -13,6 +13,7 @@ Faults file (``schema: silvia-emulator-faults/1``)::
     silence: [12]
     stick_temperature: [{id: 5, celsius: 40}]
     overheat: [{id: 7, at_s: 10.0}]
+    heat: [{id: 9, at_s: 5.0, watts: 40.0}]       # gradual: adds heat power to the thermal model
     overload: [{id: 8, at_s: 12.0}]
     voltage_sag: [{volts: 9.0, at_s: 20.0, ids: [1, 2], duration_s: 2.0}]
 """
@@ -31,8 +32,8 @@ from typing import Any
 from drivers.dynamixel.tables import HW_ERR_OVERLOAD, Reg
 from silvia.yamlio import Validator, load_yaml_file
 
-__all__ = ["FAULTS_SCHEMA", "FaultInjector", "FaultPlan", "TimedFault", "VoltageSag", "load_fault_plan",
-           "parse_fault_plan"]
+__all__ = ["FAULTS_SCHEMA", "FaultInjector", "FaultPlan", "Heating", "TimedFault", "VoltageSag",
+           "load_fault_plan", "parse_fault_plan"]
 
 logger = logging.getLogger(__name__)
 
@@ -58,6 +59,17 @@ class VoltageSag:
 
 
 @dataclass(frozen=True)
+class Heating:
+    """From ``at_s`` [s], servo ``id`` gets ``watts`` [W] of extra heat (a blocked fan, a winding
+    going bad): its temperature climbs with the thermal time constant, so a monitor can see it
+    coming, unlike :meth:`FaultInjector.overheat`, which jumps past the limit."""
+
+    id: int
+    watts: float
+    at_s: float = 0.0
+
+
+@dataclass(frozen=True)
 class FaultPlan:
     """Faults to inject from the start; every field defaults to "no fault"."""
 
@@ -70,6 +82,7 @@ class FaultPlan:
     stuck_temperatures: Mapping[int, float] = field(default_factory=dict)
     overheat: tuple[TimedFault, ...] = ()
     overload: tuple[TimedFault, ...] = ()
+    heat: tuple[Heating, ...] = ()
     voltage_sags: tuple[VoltageSag, ...] = ()
 
     def __post_init__(self) -> None:
@@ -101,7 +114,7 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
     """Validate a parsed faults mapping; errors name the field (silvia.errors.ConfigError)."""
     v = Validator(data, source=source)
     v.reject_unknown(["schema", "seed", "drop_replies", "corrupt_crc", "silence", "stick_temperature",
-                      "overheat", "overload", "voltage_sag"])
+                      "overheat", "heat", "overload", "voltage_sag"])
     seed = v.integer("seed", 0, minimum=0)
     rates: dict[str, tuple[float, tuple[int, ...] | None]] = {}
     for key in ("drop_replies", "corrupt_crc"):
@@ -129,6 +142,14 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
                 e.reject_unknown(["id", "at_s"])
                 items.append(TimedFault(_servo_id(e), e.number("at_s", 0.0, nonnegative=True)))
         timed[key] = tuple(items)
+    heat = []
+    if v.has("heat"):
+        c = v.child("heat")
+        for i in range(len(c.sequence())):
+            e = c.child(i)
+            e.reject_unknown(["id", "at_s", "watts"])
+            heat.append(Heating(_servo_id(e), e.number("watts", minimum=0.0, maximum=1000.0),
+                                e.number("at_s", 0.0, nonnegative=True)))
     sags = []
     if v.has("voltage_sag"):
         c = v.child("voltage_sag")
@@ -141,7 +162,7 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
     return FaultPlan(seed=seed, drop_rate=rates["drop_replies"][0], drop_ids=rates["drop_replies"][1],
                      corrupt_rate=rates["corrupt_crc"][0], corrupt_ids=rates["corrupt_crc"][1],
                      silenced=tuple(silenced), stuck_temperatures=stuck, overheat=timed["overheat"],
-                     overload=timed["overload"], voltage_sags=tuple(sags))
+                     overload=timed["overload"], heat=tuple(heat), voltage_sags=tuple(sags))
 
 
 def load_fault_plan(path: str | os.PathLike[str]) -> FaultPlan:
@@ -187,6 +208,8 @@ class FaultInjector:
                 self.overheat(f.id, at_s=f.at_s)
             for f in plan.overload:
                 self.overload(f.id, at_s=f.at_s)
+            for h in plan.heat:
+                self.heat(h.id, h.watts, at_s=h.at_s)
             for s in plan.voltage_sags:
                 self.voltage_sag(s.volts, at_s=s.at_s, ids=s.ids, duration_s=s.duration_s)
 
@@ -249,6 +272,18 @@ class FaultInjector:
             s = self._servo(servo_id)
             s.temperature_c = max(s.temperature_c, s.read(Reg.TEMPERATURE_LIMIT) + 5.0)
         self._schedule(at_s, f"overheat servo {servo_id}", fire)
+
+    def heat(self, servo_id: int, watts: float, *, at_s: float | None = None) -> None:
+        """From ``at_s`` on, ``watts`` [W] of extra heat flow into the servo's thermal model (0
+        stops it). The temperature rises towards ambient + R_th·(losses + watts) with the thermal
+        time constant, so it crosses a monitor's warning before the firmware's Temperature Limit."""
+        if not watts >= 0:
+            raise ValueError(f"heat power must be >= 0 W, got {watts}")
+        self._servo(servo_id)
+
+        def fire() -> None:
+            self._servo(servo_id).extra_heat_w = float(watts)
+        self._schedule(at_s, f"heat servo {servo_id} by {watts} W", fire)
 
     def overload(self, servo_id: int, *, at_s: float | None = None) -> None:
         """At ``at_s`` the firmware detects an overload (as after sustained stall current)."""

@@ -12,9 +12,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ServoParams", "RPM_TO_RAD_S"]
+__all__ = ["ServoParams", "RPM_TO_RAD_S", "p_gain_stiffness"]
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+#: Position units per radian (4096 pulses per turn) and the PWM scale (885 = 100 %) [E-MX].
+_PULSES_PER_RAD = 4096 / (2.0 * math.pi)
+_PWM_FULL = 885.0
+
+
+def p_gain_stiffness(stall_torque_nm: float, p_gain: float) -> float:
+    """Position-loop stiffness [N·m/rad] implied by the P gain: the firmware's PWM output is
+    (P/128)·error[pulses] in units of 1/885 of full PWM, and full PWM gives the stall torque, so
+    k = stall · (P/128)/885 · 4096/(2π)."""
+    return stall_torque_nm * (p_gain / 128.0) / _PWM_FULL * _PULSES_PER_RAD
 
 
 @dataclass(frozen=True)
@@ -38,8 +48,10 @@ class ServoParams:
 
     # -- actuator -------------------------------------------------------------------------------
     #: Position-loop stiffness [N·m/rad] at ``reference_p_gain``; it scales linearly with the
-    #: Position P Gain(84) actually written. Assumed: 8.4 N·m stall reached at ~16° of error.
-    stiffness_nm_per_rad: float = 30.0
+    #: Position P Gain(84) actually written. None (the default): derived like the executor's
+    #: nominal stiffness, :func:`p_gain_stiffness` (8.4 N·m stall: 41.1 N·m/rad at P = 850). A
+    #: number is hidden truth that may differ from that nominal (calibration must find it).
+    stiffness_nm_per_rad: float | None = None
     #: Position P Gain at which ``stiffness_nm_per_rad`` holds (the factory value, [E-MX]).
     reference_p_gain: int = 850
     #: Settling time constant of the closed position loop [s] (assumed).
@@ -86,7 +98,10 @@ class ServoParams:
             raise ValueError(f"servo id must be 0..252, got {self.id}")
         if self.direction not in (1, -1):
             raise ValueError(f"servo {self.id}: direction must be +1 or -1, got {self.direction}")
-        for name in ("stiffness_nm_per_rad", "response_time_s", "torque_constant_nm_per_a",
+        if self.stiffness_nm_per_rad is not None and not self.stiffness_nm_per_rad > 0:
+            raise ValueError(f"servo {self.id}: stiffness_nm_per_rad must be > 0 (or None: derived "
+                             f"from the P gain), got {self.stiffness_nm_per_rad}")
+        for name in ("response_time_s", "torque_constant_nm_per_a",
                      "stall_torque_nm", "no_load_speed_rad_s", "nominal_voltage_v",
                      "winding_resistance_ohm", "thermal_resistance_c_per_w",
                      "thermal_time_constant_s", "overload_time_s", "control_period_s",
@@ -95,6 +110,13 @@ class ServoParams:
                 raise ValueError(f"servo {self.id}: {name} must be > 0, got {getattr(self, name)}")
         if self.reference_p_gain <= 0:
             raise ValueError(f"servo {self.id}: reference_p_gain must be > 0")
+
+    @property
+    def reference_stiffness_nm_per_rad(self) -> float:
+        """The true position-loop stiffness at ``reference_p_gain`` [N·m/rad]."""
+        if self.stiffness_nm_per_rad is not None:
+            return self.stiffness_nm_per_rad
+        return p_gain_stiffness(self.stall_torque_nm, self.reference_p_gain)
 
     @property
     def stall_current_a(self) -> float:

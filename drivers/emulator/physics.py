@@ -13,6 +13,11 @@ integrated implicitly (linearised about phi with the unsaturated stiffnesses), s
 stable and the rest state is exactly the equilibrium sum_i s_i tau_i + tau_ext = 0. With every
 servo's torque off, the gearbox holds up to the sum of their back-drive frictions and beyond that
 is back-driven against a viscous resistance.
+
+A shaft can be *clamped* (:meth:`Shaft.clamp`) by whatever holds the other end of the joint (the
+robot-body simulation, :mod:`silvia.sim`): it then sits at the given angle, its velocity is the
+change over the step, and its servos compute torque, current, heat and their protections at that
+angle, exactly as at any other angle; ``external_torque_nm`` records the load that holds it there.
 """
 
 from __future__ import annotations
@@ -35,6 +40,20 @@ class Shaft:
     velocity_rad_s: float = 0.0
     external_torque_nm: float = 0.0
     tripped: list[tuple[int, int]] = field(default_factory=list)
+    #: Angle imposed from outside [rad] (None: the shaft moves by its own dynamics).
+    clamp_rad: float | None = None
+
+    def clamp(self, angle_rad: float, external_torque_nm: float) -> None:
+        """Hold the shaft at ``angle_rad`` from the next step on, under the load that keeps it
+        there (for a static load: minus the servos' torque at that angle). Call with the bus lock
+        held (from a step hook)."""
+        self.clamp_rad = float(angle_rad)
+        self.external_torque_nm = float(external_torque_nm)
+
+    def release(self) -> None:
+        """Let the shaft move by its own dynamics again, unloaded."""
+        self.clamp_rad = None
+        self.external_torque_nm = 0.0
 
     def encoder_angle(self, servo: EmulatedServo, phi: float | None = None) -> float:
         p = servo.params
@@ -46,6 +65,12 @@ class Shaft:
             return
         phi = self.angle_rad
         controls = [s.control() for s in self.servos]
+        if self.clamp_rad is not None:
+            dphi = self.clamp_rad - phi
+            self.angle_rad = phi = self.clamp_rad
+            self.velocity_rad_s = dphi / dt
+            self._after(controls, phi, dt, sim_time_s)
+            return
         if any(c.active for c in controls):
             force = self.external_torque_nm
             k_lin = 0.0
@@ -73,6 +98,9 @@ class Shaft:
         dphi = max(-limit, min(limit, dphi))
         self.angle_rad = phi = phi + dphi
         self.velocity_rad_s = dphi / dt
+        self._after(controls, phi, dt, sim_time_s)
+
+    def _after(self, controls: list, phi: float, dt: float, sim_time_s: float) -> None:
         for s, c in zip(self.servos, controls):
             d = s.params.direction
             bits = s.after_step(c, d * phi + s.params.zero_offset_error_rad, d * self.velocity_rad_s,

@@ -55,21 +55,25 @@ def servo_params_from_map(data: Mapping[str, Any], *, source: str | None = None,
     return out, smap.bus.baud_rate
 
 
-def emulator_for_robot(robot: str | os.PathLike[str] = "silvia", baud: int | None = None,
+def emulator_for_robot(robot: str | os.PathLike[str] | Mapping[str, Any] = "silvia", baud: int | None = None,
                        faults: FaultPlan | str | os.PathLike[str] | None = None, *,
                        overrides: Mapping[int, Mapping[str, Any]] | None = None,
                        defaults: ServoParams | None = None, **kwargs: Any) -> BusEmulator:
     """An emulated bus with every servo of the robot's servo map, paired per joint.
 
-    ``baud``: wire timing in bit/s (None: none); the servos' Baud Rate code follows ``baud`` or
+    ``robot``: a robot name, a robot YAML path, or an already parsed robot description (a
+    mapping with its ``servos:`` section, e.g. ``Robot.data``). ``baud``: wire timing in bit/s (None: none); the servos' Baud Rate code follows ``baud`` or
     else the map's ``baud_rate``. ``faults``: a FaultPlan or a path to a faults YAML file.
     ``defaults``: ServoParams whose physical fields every servo starts from; ``overrides``: per
     servo id, ServoParams fields to change (e.g. ``{3: {"zero_offset_error_rad": 0.05}}`` for a
     servo mounted one tooth off). Other keyword arguments go to :class:`BusEmulator`
     (``realtime``, ``max_step_s`` ...).
     """
-    path = resolve_robot_path(robot)
-    data = load_yaml_file(path, expect_schema="silvia-robot/1")
+    if isinstance(robot, Mapping):
+        data, path = robot, str(robot.get("name", "robot description"))
+    else:
+        path = resolve_robot_path(robot)
+        data = load_yaml_file(path, expect_schema="silvia-robot/1")
     params, map_baud = servo_params_from_map(data, source=str(path), defaults=defaults)
     if overrides:
         known = {p.id for p in params}

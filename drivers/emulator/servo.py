@@ -80,6 +80,7 @@ class EmulatedServo:
         self.overload_s = 0.0
         self.turn_offset = 0            # whole turns removed from the continuous count [pulses]
         self.stuck_temperature_c: float | None = None
+        self.extra_heat_w = 0.0         # injected heat power (fault 'heat') [W]
         self.registered: tuple[int, bytes] | None = None
         self.snap_turns()
         self.refresh_present(0.0)
@@ -320,7 +321,7 @@ class EmulatedServo:
         scale = max(self.supply_voltage_v, 0.0) / p.nominal_voltage_v
         c.stall_nm = p.stall_torque_nm * scale
         c.stall_a = p.stall_current_a * scale
-        c.k = p.stiffness_nm_per_rad * p_gain / p.reference_p_gain
+        c.k = p.reference_stiffness_nm_per_rad * p_gain / p.reference_p_gain
         kp = p_gain / 128.0
         period = p.control_period_s
         c.ki = i_gain / 65536.0 / period / kp if kp > 0 else 0.0
@@ -385,7 +386,8 @@ class EmulatedServo:
         self.torque_nm = tau
         self.current_a = current = tau / p.torque_constant_nm_per_a
         # First-order thermal model, integrated exactly over dt.
-        power = current * current * p.winding_resistance_ohm + max(self.supply_voltage_v, 0.0) * p.standby_current_a
+        power = (current * current * p.winding_resistance_ohm + max(self.supply_voltage_v, 0.0) * p.standby_current_a
+                 + self.extra_heat_w)
         t_ss = p.ambient_c + p.thermal_resistance_c_per_w * power
         self.temperature_c = t_ss + (self.temperature_c - t_ss) * math.exp(-dt / p.thermal_time_constant_s)
         # Overload: sustained current near stall.

@@ -72,7 +72,7 @@ def test_a_paired_joint_shares_the_load():
     emu = pair()
     emu.set_external_torque("1+2", 3.0)
     emu.advance(1.0)
-    k = ServoParams(1).stiffness_nm_per_rad
+    k = ServoParams(1).reference_stiffness_nm_per_rad
     kt = ServoParams(1).torque_constant_nm_per_a
     assert emu.shaft(1).angle_rad == pytest.approx(3.0 / (2 * k), rel=0.01)
     # Joint frame (current x direction): both servos push against the load, half each.
@@ -89,7 +89,7 @@ def test_mismatched_zero_offsets_make_the_pair_fight_and_heat():
         for i in (1, 2):
             e.servo(i).poke(Reg.GOAL_POSITION, 2048)   # the same command, as an uncalibrated driver would
         e.advance(120.0)
-    k = ServoParams(1).stiffness_nm_per_rad
+    k = ServoParams(1).reference_stiffness_nm_per_rad
     kt = ServoParams(1).torque_constant_nm_per_a
     j1, j2 = present_current_a(fight, 1), -present_current_a(fight, 2)   # joint frame
     assert j1 * j2 < 0

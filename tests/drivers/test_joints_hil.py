@@ -111,7 +111,8 @@ def test_joint_torque_from_current_has_the_right_sign_and_magnitude(joints, emu,
     assert t.servos[0].torque_nm == pytest.approx(-external_nm / 2, abs=0.01)
     assert t.servos[0].current_a == pytest.approx(-external_nm / 2 / 1.615, abs=0.01)   # A, joint frame
     assert math.copysign(1, t.position_rad) == math.copysign(1, external_nm)   # deflected with the load
-    assert abs(t.position_rad) == pytest.approx(abs(external_nm) / 60.0, abs=3 * RAD_PER_PULSE)  # 2 × 30 N·m/rad
+    k = emu.servo(11).params.reference_stiffness_nm_per_rad        # 41.1 N·m/rad per servo at P = 850
+    assert abs(t.position_rad) == pytest.approx(abs(external_nm) / (2 * k), abs=3 * RAD_PER_PULSE)
     assert not t.fighting and not t.pair_mismatch and t.healthy
     assert t.voltage_v == pytest.approx(12.0) and t.temperature_c >= 25.0
     other = joints.read_telemetry()["LF_knee"]

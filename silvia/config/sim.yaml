@@ -1,0 +1,26 @@
+# Settings of the quasi-static robot body behind the emulator (silvia/sim, docs/sim.md).
+# Units: SI (m, N, N·m, rad). Each number says what it is and why it has this value.
+schema: silvia-sim/1
+
+equilibrium:
+  force_tolerance_n: 1.0e-4        # N: net force left on the body at a solved equilibrium
+  moment_tolerance_nm: 1.0e-5      # N·m: net moment about the COM left at a solved equilibrium
+  max_iterations: 60               # Newton iterations per physics step before "no equilibrium"
+  max_step_m: 0.01                 # m: largest body translation per Newton iteration (damping)
+  max_step_rad: 0.05               # rad: largest body rotation per Newton iteration
+  ik_tolerance_m: 1.0e-9           # m: a stance toe is on its contact point within this
+
+contacts:
+  release_force_n: 0.05            # N: a stance toe pulled off its surface harder than this lets go
+  max_slide_per_iteration_m: 0.005 # m: how far a slipping toe moves per Newton iteration (damping)
+  friction_tolerance: 1.0e-6       # relative: |f_t| up to mu·f_n·(1 + this) still sticks
+
+fall:
+  slip_distance_m: 0.02            # m: a toe that slides further than this since it landed: fall
+  reach_error_m: 1.0e-4            # m: a stance toe the leg cannot reach by more than this: fall
+  stability_margin: 1.0e-3         # N/m: the body's smallest stiffness (rotations per body length)
+                                   # must stay above this, else it tips (two supports, a line)
+  max_tilt_rad: 0.6                # rad: the body turned further than this from level: fall
+
+gearbox:                           # a joint whose servos all have torque off holds by friction
+  hold_stiffness_nm_per_rad: 200.0 # N·m/rad: stiffness of the held gear train below its friction
