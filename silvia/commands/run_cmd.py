@@ -201,8 +201,32 @@ def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibrated: Any, 
     from silvia.execution.vjm import vjm_report
 
     stiffness = joint_stiffness(servo_map, calibrated)
-    trajectories = build_round_trajectories(plan, stiffness, vjm=vjm)
-    return list(trajectories), stiffness, vjm_report(plan, stiffness) if vjm else None
+    trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map))
+    if not vjm:
+        trajectories = [WithoutOffsets(t) for t in trajectories]
+    return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None
+
+
+class WithoutOffsets:
+    """A round trajectory with its VJM offsets removed: the goal is the planned posture itself.
+
+    For the comparison the issue asks for (what the offsets are for): the compliant robot then
+    sags under its load and the wall legs press with almost no normal force.
+    """
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.duration_s = inner.duration_s
+        self.phases = inner.phases
+
+    def sample(self, t: float) -> Any:
+        from dataclasses import replace
+
+        s = self.inner.sample(t)
+        return replace(s, goal_rad=s.expected_rad.copy())
+
+    def reverse(self, until_t: float) -> "WithoutOffsets":
+        return WithoutOffsets(self.inner.reverse(until_t))
 
 
 # -- sessions: the bus, the clock, and (emulated) the robot body ---------------------------------
@@ -233,10 +257,10 @@ def open_emulated_session(plan: Any, servo_map: Any, *, lockstep: bool, faults: 
     from drivers.dynamixel.sdk_bus import DynamixelSdkBus
     from drivers.joints import JointBus
     from silvia.execution.clock import LockstepClock, RealtimeClock
-    from silvia.sim import emulated_robot
+    from silvia.sim import emulated_robot_for_plan
 
     kw = dict(emulator_kwargs or {})
-    er = emulated_robot(plan, realtime=not lockstep, faults=faults, baud=wire_baud, **kw)
+    er = emulated_robot_for_plan(plan, 0, realtime=not lockstep, faults=faults, baud=wire_baud, **kw)
     closers: list[Callable[[], None]] = []
     port = er.start()
     closers.append(er.stop)
@@ -399,17 +423,18 @@ def _delta_wall(vjm: Any, j: int) -> dict[str, float]:
 
 def execute_transition(prep: Prepared, session: Session, executor: Any, operator: Any, *,
                        out: TextIO = sys.stdout) -> TransitionResult:
-    """Settle, then every round after the operator's go; after an abort the operator's choice."""
-    from silvia.execution.approach import ApproachTrajectory
+    """Settle (round 0: from the adopted posture to the initial stance's VJM goals), then every round
+    after the operator's go; after an abort, the operator's choice."""
+    from silvia.execution.trajectory import settle_trajectory
 
     plan, names = prep.plan, executor.joint_names
     reports: list[RoundReport] = []
     log = executor.log
-    first = prep.trajectories[0].sample(0.0)
     goals_now = session.joint_bus.goals_rad()
-    g0 = np.array([goals_now[n] for n in names])
-    settle = ApproachTrajectory(g0, first.goal_rad, g0, first.expected_rad, speed_rad_s=prep.config.approach.speed_rad_s,
-                                max_rad=prep.config.approach.max_rad, joint_names=names)
+    settle: Any = settle_trajectory(np.array([goals_now[n] for n in names]), plan, prep.stiffness, prep.robot,
+                                    prep.servo_map)
+    if isinstance(prep.trajectories[0], WithoutOffsets):
+        settle = WithoutOffsets(settle)
     motions: list[tuple[int, str, Any]] = [(0, "settle", settle)]
     motions += [(j, f"round {j}", t) for j, t in enumerate(prep.trajectories, start=1)]
     final_fault = None

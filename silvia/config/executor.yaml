@@ -9,10 +9,6 @@ loop:
   wire_budget_fraction: 0.8      # a tick's bytes on the wire must fit in this fraction of the period
   log_telemetry_every: 10        # write every Nth telemetry frame to the JSONL event log
 
-approach:                        # the settle move from the posture at bring-up to round 1's first goal
-  max_rad: 0.1                   # refuse (the robot is not in the plan's initial stance) beyond this
-  speed_rad_s: 0.2               # peak joint speed of the settle move
-
 temperature:                     # relative to the servo map's temperature_limit_c (firmware shutdown)
   warn_below_limit_c: 20         # warn at limit - 20 (55 °C with the 75 °C limit)
   abort_below_limit_c: 10        # abort at limit - 10 (65 °C): well before the firmware cuts torque

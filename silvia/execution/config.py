@@ -16,7 +16,6 @@ from silvia.yamlio import Validator, load_yaml_file
 
 __all__ = [
     "EXECUTOR_SCHEMA",
-    "ApproachSettings",
     "CanSettings",
     "ExecutorConfig",
     "LoopSettings",
@@ -28,7 +27,7 @@ __all__ = [
 
 EXECUTOR_SCHEMA = "silvia-executor/1"
 _BUNDLED = Path(__file__).resolve().parents[1] / "config" / "executor.yaml"
-_SECTIONS = ("schema", "loop", "approach", "temperature", "torque", "tracking", "pair", "communication", "can")
+_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can")
 
 
 @dataclass(frozen=True)
@@ -37,12 +36,6 @@ class LoopSettings:
     telemetry_every: int           # one telemetry read every N ticks
     wire_budget_fraction: float    # share of the period the wire may use
     log_telemetry_every: int       # every Nth telemetry frame goes to the event log
-
-
-@dataclass(frozen=True)
-class ApproachSettings:
-    max_rad: float                 # largest joint distance a settle move may cover
-    speed_rad_s: float             # its peak joint speed
 
 
 @dataclass(frozen=True)
@@ -68,7 +61,6 @@ class CanSettings:
 @dataclass(frozen=True)
 class ExecutorConfig:
     loop: LoopSettings
-    approach: ApproachSettings
     monitors: MonitorThresholds
     can: CanSettings
     source: str | None = None
@@ -90,10 +82,6 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
         wire_budget_fraction=lp.number("wire_budget_fraction", positive=True, maximum=1.0),
         log_telemetry_every=lp.integer("log_telemetry_every", minimum=1),
     )
-    ap = v.child("approach")
-    ap.reject_unknown(["max_rad", "speed_rad_s"])
-    approach = ApproachSettings(max_rad=ap.number("max_rad", positive=True, maximum=1.0),
-                                speed_rad_s=ap.number("speed_rad_s", positive=True, maximum=2.0))
     t = v.child("temperature")
     t.reject_unknown(["warn_below_limit_c", "abort_below_limit_c"])
     warn_c = t.number("warn_below_limit_c", positive=True)
@@ -130,7 +118,7 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
     c.reject_unknown(["heartbeat_timeout_s", "abort_on_heartbeat_loss"])
     can = CanSettings(heartbeat_timeout_s=c.number("heartbeat_timeout_s", positive=True, maximum=10.0),
                       abort_on_heartbeat_loss=c.boolean("abort_on_heartbeat_loss"))
-    return ExecutorConfig(loop=loop, approach=approach, monitors=monitors, can=can, source=source)
+    return ExecutorConfig(loop=loop, monitors=monitors, can=can, source=source)
 
 
 def load_executor_config(path: str | os.PathLike[str] | None = None) -> ExecutorConfig:

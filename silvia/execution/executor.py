@@ -236,7 +236,7 @@ class Executor:
         self._stop_requested.clear()
         self.monitors.reset_counters()
         self.monitors.reset_peaks()
-        stats = TickStats(self.period_s)
+        stats = TickStats(self.period_s, realtime=bool(getattr(self.clock, "realtime", True)))
         names = self.joint_names
         duration = float(traj.duration_s)
         n_ticks = max(1, int(np.ceil(duration * self.rate_hz - 1e-9)))

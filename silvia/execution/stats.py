@@ -25,7 +25,7 @@ class StatsSummary:
     jitter_s: dict[str, float]           # p50, p99, max of start - deadline
     compute_s: dict[str, float]          # p50, p99, max of the whole tick's work
     parts_s: dict[str, dict[str, float]]  # per part: p50, p99, max
-    overruns: int                        # ticks whose work ended after the next deadline
+    overruns: int                        # ticks whose work ended after the next deadline (wall clock only)
 
     def as_dict(self) -> dict[str, object]:
         return {"ticks": self.ticks, "rate_hz": self.rate_hz, "period_s": self.period_s, "jitter_s": self.jitter_s,
@@ -43,6 +43,7 @@ class TickStats:
     """Collects one record per tick; ``period_s`` is the nominal period."""
 
     period_s: float
+    realtime: bool = True                # overruns mean something only on wall time
     starts: list[float] = field(default_factory=list)
     lateness: list[float] = field(default_factory=list)
     compute: list[float] = field(default_factory=list)
@@ -55,7 +56,7 @@ class TickStats:
         self.compute.append(compute_s)
         for p in PARTS:
             self.parts[p].append(parts.get(p, 0.0))
-        if start + compute_s > deadline + self.period_s:
+        if self.realtime and start + compute_s > deadline + self.period_s:
             self.overruns += 1
 
     def recent_rate_hz(self, window: int = 50) -> float:

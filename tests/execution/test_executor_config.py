@@ -24,7 +24,7 @@ SAFETY_FIELDS = [("temperature", "warn_below_limit_c"), ("temperature", "abort_b
                  ("tracking", "warn_rad"), ("tracking", "abort_rad"), ("tracking", "abort_samples"),
                  ("pair", "abort_samples"), ("communication", "stale_warn_frames"),
                  ("can", "heartbeat_timeout_s"), ("can", "abort_on_heartbeat_loss"),
-                 ("approach", "max_rad"), ("loop", "wire_budget_fraction")]
+                 ("loop", "wire_budget_fraction")]
 
 
 @pytest.mark.parametrize("section,key", SAFETY_FIELDS)
