@@ -5,6 +5,9 @@ schema: silvia-sim/1
 equilibrium:
   force_tolerance_n: 1.0e-4        # N: net force left on the body at a solved equilibrium
   moment_tolerance_nm: 1.0e-5      # N·m: net moment about the COM left at a solved equilibrium
+  slip_force_tolerance_n: 0.5      # N: while toes slide, Newton may stall near the equilibrium
+  slip_moment_tolerance_nm: 0.1    # N·m: (the cone is not smooth); this close is accepted, and
+                                   # the next step refines it (0.5 % of the weight)
   max_iterations: 60               # Newton iterations per physics step before "no equilibrium"
   max_step_m: 0.01                 # m: largest body translation per Newton iteration (damping)
   max_step_rad: 0.05               # rad: largest body rotation per Newton iteration
@@ -12,6 +15,8 @@ equilibrium:
 
 contacts:
   release_force_n: 0.05            # N: a stance toe pulled off its surface harder than this lets go
+  landing_depth_m: 1.0e-6          # m: a swing toe this far into a surface has landed on it (a toe
+                                   # that just let go sits exactly on it and must not re-land)
   max_slide_per_iteration_m: 0.005 # m: how far a slipping toe moves per Newton iteration (damping)
   friction_tolerance: 1.0e-6       # relative: |f_t| up to mu·f_n·(1 + this) still sticks
 

@@ -31,7 +31,7 @@ import logging
 import math
 import traceback
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -131,14 +131,6 @@ def _exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + math.sin(th) * kx + (1 - math.cos(th)) * kx @ kx
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]× for (..., 3) -> (..., 3, 3)."""
-    z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
-
-
 @dataclass
 class _Eval:
     q: np.ndarray          # (S, n)
@@ -149,7 +141,6 @@ class _Eval:
     f: np.ndarray          # (S, 3)
     r: np.ndarray          # (S, 3) anchor - com
     wrench: np.ndarray     # (6,) net force, net moment about the COM
-    stiff: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (S, 3, 3)
 
 
 class RobotBody:
@@ -169,6 +160,8 @@ class RobotBody:
         self.emulator = emulator
         self.robot = robot
         self.surfaces = {s.name: s for s in surfaces}
+        #: per surface: (tangents as columns (3, 2), normal (3,)), computed once
+        self._frames = {s.name: (np.column_stack(s.tangents), np.asarray(s.normal, dtype=float)) for s in surfaces}
         self.settings = settings or load_sim_settings()
         self.body_fixed = body_fixed
         self.chains = LegChains(robot)
@@ -197,6 +190,7 @@ class RobotBody:
             p = np.asarray(p, dtype=float)
             self.contacts[leg] = Contact(leg, s, p - float(s.distance(p)) * np.asarray(s.normal))
         self.supported = True
+        self._released_now: set[str] = set()
         self._stable_key: tuple[str, ...] | None = None
         self._stable_lam = math.inf
         self.fall: FallReport | None = None
@@ -268,6 +262,7 @@ class RobotBody:
                  {k: Contact(c.leg, c.surface, c.anchor.copy(), c.slipping, c.slip_m) for k, c in self.contacts.items()})
         for c in self.contacts.values():
             c.slipping = False
+        self._released_now: set[str] = set()
         for _ in range(len(self.leg_names) + 1):
             ok = self._solve(move_body=not self.supported, update_contacts=self.body_fixed or not self.supported)
             if not ok or self.fall is not None:
@@ -284,20 +279,17 @@ class RobotBody:
         self._apply()
 
     # -- the equilibrium -------------------------------------------------------------------
-    def _evaluate(self, com: np.ndarray, rot: np.ndarray, idx: np.ndarray, anchors: np.ndarray | None = None,
-                  seed: np.ndarray | None = None) -> _Eval:
-        s = self.settings
+    def _evaluate(self, com: np.ndarray, rot: np.ndarray, idx: np.ndarray) -> _Eval:
+        """IK of every stance leg at the body pose, the servos' true torques, the toe forces and
+        the net wrench on the body (about the COM)."""
         names = [self.leg_names[i] for i in idx]
-        if anchors is None:
-            anchors = np.array([self.contacts[leg].anchor for leg in names]).reshape(-1, 3)
-        if seed is None:
-            seed = self.q[idx]
         if len(idx) == 0:
             z = np.zeros((0, 3))
             return _Eval(np.zeros((0, self.n)), np.zeros(0), np.zeros((0, 3, self.n)), np.zeros((0, self.n)),
                          np.zeros((0, self.n)), z, z, np.array([0.0, 0.0, -self.mg, 0.0, 0.0, 0.0]))
+        anchors = np.array([self.contacts[leg].anchor for leg in names])
         target = (anchors - com) @ rot + self.chains.com_b
-        q, _, jac, err = self.chains.ik(target, seed, idx, tol=s.ik_tolerance_m)
+        q, _, jac, err = self.chains.ik(target, self.q[idx], idx, tol=self.settings.ik_tolerance_m)
         joints = idx[:, None] * self.n + np.arange(self.n)
         tau, k = self.springs.torque(joints, q)
         jw = rot @ jac
@@ -306,124 +298,228 @@ class RobotBody:
         wrench = np.concatenate([f.sum(axis=0) + np.array([0.0, 0.0, -self.mg]), cross(r, f).sum(axis=0)])
         return _Eval(q, err, jw, tau, k, f, r, wrench)
 
-    def _stiffness(self, ev: _Eval) -> np.ndarray:
-        jinv = np.linalg.inv(ev.jw)
-        return np.swapaxes(jinv, -1, -2) @ (ev.k[..., :, None] * jinv)
+    def _perturbed(self, ev: _Eval, idx: np.ndarray, coms: np.ndarray, rots: np.ndarray,
+                   anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(toe forces (B, S, 3), net wrenches (B, 6)) at B nearby poses / contact points, every
+        stance leg re-solved by IK at once. The springs are piecewise linear in q, so their torque
+        there is τ - k·Δq exactly (away from a saturation kink)."""
+        b = len(coms)
+        target = np.einsum("bsi,bij->bsj", anchors - coms[:, None], rots) + self.chains.com_b
+        q, _, jac, _ = self.chains.ik(target, np.broadcast_to(ev.q, (b,) + ev.q.shape), idx,
+                                      tol=self.settings.ik_tolerance_m)
+        tau = ev.tau - ev.k * (q - ev.q)
+        jw = rots[:, None] @ jac
+        f = -np.linalg.solve(np.swapaxes(jw, -1, -2), tau[..., None])[..., 0]
+        r = anchors - coms[:, None]
+        w = np.concatenate([f.sum(axis=1) + np.array([0.0, 0.0, -self.mg]), cross(r, f).sum(axis=1)], axis=1)
+        return f, w
+
+    def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
+                  move_body: bool) -> np.ndarray:
+        """Equations: the body's equilibrium (if it moves) and, per sliding toe, its tangential
+        force on the friction cone along the slip, T^T f - mu (n·f) s = 0 (2 each)."""
+        parts = [wrench] if move_body else []
+        for i, leg in enumerate(names):
+            if leg in sliding:
+                c = self.contacts[leg]
+                t, n = self._frames[c.surface.name]
+                f = ev_f[..., i, :]
+                parts.append(f @ t - c.surface.mu * (f @ n)[..., None] * sliding[leg][0])
+        return np.concatenate(parts, axis=-1) if parts else np.zeros(ev_f.shape[:-2] + (0,))
+
+    def _jacobian(self, ev: _Eval, idx: np.ndarray, names: list[str], sliding: dict, move_body: bool,
+                  eps: float = 1e-6) -> np.ndarray:
+        """d(residual)/d(unknowns) by finite differences: body twist (6, if it moves), then the
+        tangential position (2) of each sliding toe's contact point."""
+        anchors = np.array([self.contacts[leg].anchor for leg in names])
+        coms, rots, anc = [], [], []
+        if move_body:
+            for k in range(3):
+                dc = np.zeros(3)
+                dc[k] = eps
+                coms.append(self.com + dc)
+                rots.append(self.rot)
+                anc.append(anchors)
+            for e in np.eye(3):
+                coms.append(self.com)
+                rots.append(_exp(eps * e) @ self.rot)
+                anc.append(anchors)
+        for i, leg in enumerate(names):
+            if leg in sliding:
+                t = self._frames[self.contacts[leg].surface.name][0]
+                for k in range(2):
+                    a = anchors.copy()
+                    a[i] += eps * t[:, k]
+                    coms.append(self.com)
+                    rots.append(self.rot)
+                    anc.append(a)
+        f, w = self._perturbed(ev, idx, np.array(coms), np.array(rots), np.array(anc))
+        base = self._residual(ev.f, ev.wrench, names, sliding, move_body)
+        pert = self._residual(f, w, names, sliding, move_body)
+        return ((pert - base) / eps).T
 
     def _solve(self, *, move_body: bool, update_contacts: bool) -> bool:
+        """Active-set Newton: solve the equilibrium with the current contacts; at the solution, let
+        go of the toe pulled hardest off its surface, or let the toes outside their friction cone
+        slide (their contact points become unknowns), and solve again."""
         s = self.settings
-        it = 0
+        sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
         ev = None
+        it = 0
+        stalls, best = 0, math.inf
         while it < s.max_iterations:
             it += 1
             idx = self._stance_idx()
             names = [self.leg_names[i] for i in idx]
-            ev = self._evaluate(self.com, self.rot, idx)
-            ev.stiff = self._stiffness(ev) if len(idx) else np.zeros((0, 3, 3))
-            force_ok = np.linalg.norm(ev.wrench[:3]) <= s.force_tolerance_n
-            moment_ok = np.linalg.norm(ev.wrench[3:]) <= s.moment_tolerance_nm
-            settled = (force_ok and moment_ok) or not move_body
-            if settled and update_contacts and len(idx):
-                # the active set changes only at an equilibrium: forces mid-iteration mean nothing
-                normals = np.array([self.contacts[n].surface.normal for n in names])
-                fn = np.einsum("ij,ij->i", ev.f, normals)
-                worst = int(np.argmin(fn))
-                if fn[worst] < -s.release_force_n:
-                    self._release(names[worst])
-                    if not self.contacts and not self.supported:
-                        self._fall("support_lost", "every toe has left its surface")
-                        return False
-                    continue
-                if self._slide(names, ev, fn, normals) > 1e-12:
-                    continue
-            if settled:
-                break
             if not len(idx):
+                if self.supported:
+                    ev = self._evaluate(self.com, self.rot, idx)
+                    break
                 self._fall("support_lost", "no toe touches a surface")
                 return False
-            h = self._gn_hessian(ev, names)
-            dx = self._newton_step(h, ev.wrench)
-            self.com = self.com + dx[:3]
-            self.rot = _exp(dx[3:]) @ self.rot
-            self.q[idx] = ev.q
+            ev = self._evaluate(self.com, self.rot, idx)
+            res = self._residual(ev.f, ev.wrench, names, sliding, move_body)
+            force_err = np.linalg.norm(np.concatenate([res[:3], res[6:]])) if move_body else np.linalg.norm(res)
+            moment_err = np.linalg.norm(res[3:6]) if move_body else 0.0
+            if force_err <= s.force_tolerance_n and moment_err <= s.moment_tolerance_nm:
+                if not update_contacts or self._update_active_set(ev, names, sliding):
+                    break
+                continue
+            merit = float(np.linalg.norm(res / self._scale(len(res), move_body)))
+            if sliding and merit > 0.9 * best:
+                stalls += 1
+                if stalls >= 3:
+                    # no solution along the slip directions found when they started: slide along
+                    # the tangential forces as they are now, or accept a near-equilibrium (the
+                    # next step refines it; slipping is path-dependent anyway)
+                    if force_err <= s.slip_force_tolerance_n and moment_err <= s.slip_moment_tolerance_nm:
+                        break
+                    for i, leg in enumerate(names):
+                        if leg in sliding:
+                            t, n = self._frames[self.contacts[leg].surface.name]
+                            ft2 = ev.f[i] @ t
+                            if np.linalg.norm(ft2) > 1e-9:
+                                sliding[leg] = (ft2 / np.linalg.norm(ft2), sliding[leg][1])
+                    stalls = 0
+            else:
+                stalls = 0
+            best = min(best, merit)
+            jac = self._jacobian(ev, idx, names, sliding, move_body)
+            self._newton_update(jac, res, idx, names, sliding, move_body, ev)
+            it += self._line_search(res, idx, names, sliding, move_body)
         else:
             self.iterations = it
-            if ev is not None and move_body:
-                self._no_equilibrium(ev)
-                return False
+            self._no_equilibrium(ev)
+            return False
         self.iterations = it
+        for leg, (_, start) in sliding.items():
+            c = self.contacts.get(leg)
+            if c is not None:
+                c.slip_m += float(np.linalg.norm(c.anchor - start))
+                c.slipping = True
         if ev is not None:
             self._accept(ev)
         return True
 
-    def _slide(self, names: list[str], ev: _Eval, fn: np.ndarray, normals: np.ndarray) -> float:
+    def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """At an equilibrium: True if every contact is consistent, else change one thing."""
         s = self.settings
-        moved = 0.0
+        normals = np.array([self._frames[self.contacts[n].surface.name][1] for n in names])
+        fn = np.einsum("ij,ij->i", ev.f, normals)
+        worst = int(np.argmin(fn))
+        if fn[worst] < -s.release_force_n:
+            sliding.pop(names[worst], None)
+            self._release(names[worst])
+            return False
+        changed = False
         for i, leg in enumerate(names):
             c = self.contacts[leg]
-            f = ev.f[i]
-            ft = f - fn[i] * normals[i]
-            ftn = float(np.linalg.norm(ft))
-            cap = c.surface.mu * max(float(fn[i]), 0.0)
-            if ftn <= cap * (1.0 + s.friction_tolerance) or ftn < 1e-12:
+            t = self._frames[c.surface.name][0]
+            ft2 = ev.f[i] @ t
+            ftn = float(np.linalg.norm(ft2))
+            if leg in sliding:
+                d, start = sliding[leg]
+                moved = (c.anchor - start) @ t
+                if moved @ d > 1e-12:      # it would slide against its own friction: it sticks
+                    del sliding[leg]
+                    changed = True
                 continue
-            t = np.column_stack(c.surface.tangents)                 # (3, 2)
-            want = ft * (cap / ftn)
-            ktt = t.T @ ev.stiff[i] @ t
-            rhs = t.T @ (want - ft)
-            try:
-                da = np.linalg.solve(ktt, rhs)
-            except np.linalg.LinAlgError:
-                da = np.linalg.lstsq(ktt, rhs, rcond=None)[0]
-            step = float(np.linalg.norm(da))
-            if step > s.max_slide_per_iteration_m:
-                da *= s.max_slide_per_iteration_m / step
-                step = s.max_slide_per_iteration_m
-            c.anchor = c.anchor + t @ da
-            c.slip_m += step
-            c.slipping = True
-            moved = max(moved, step)
-        return moved
+            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
+                sliding[leg] = (ft2 / ftn, c.anchor.copy())
+                changed = True
+        return not changed
 
-    def _gn_hessian(self, ev: _Eval, names: list[str]) -> np.ndarray:
-        h = np.zeros((6, 6))
-        for i, leg in enumerate(names):
-            k = ev.stiff[i]
-            c = self.contacts[leg]
-            if c.slipping:      # sliding: only the normal direction holds (Schur complement)
-                n = np.asarray(c.surface.normal)
-                t = np.column_stack(c.surface.tangents)
-                ktt = t.T @ k @ t
-                knt = n @ k @ t
-                kn = float(n @ k @ n - knt @ np.linalg.pinv(ktt) @ knt)
-                k = max(kn, 0.0) * np.outer(n, n)
-            a = np.hstack([np.eye(3), -_skew(ev.r[i])])
-            h += a.T @ k @ a
-        return h
+    def _scale(self, n: int, move_body: bool) -> np.ndarray:
+        """Per equation/unknown: moments and rotations per body length, so they compare with N, m."""
+        scale = np.ones(n)
+        if move_body:
+            scale[3:6] = self.length
+        return scale
 
-    def _newton_step(self, h: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    def _newton_update(self, jac: np.ndarray, res: np.ndarray, idx: np.ndarray, names: list[str],
+                       sliding: dict, move_body: bool, ev: _Eval) -> None:
         s = self.settings
-        scale = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
-        hs = h / np.outer(scale, scale)
-        ws = wrench / scale
-        lam = 1e-9 * max(float(np.trace(hs)), 1.0)
-        dxs = np.linalg.solve(hs + lam * np.eye(6), ws)
-        dx = dxs / scale
-        ratio = max(np.linalg.norm(dx[:3]) / s.max_step_m, np.linalg.norm(dx[3:]) / s.max_step_rad, 1.0)
-        return dx / ratio
+        nb = 6 if move_body else 0
+        scale = self._scale(len(res), move_body)
+        a = jac / np.outer(scale, scale)
+        bvec = res / scale
+        lam = 1e-9 * max(float(np.abs(np.trace(a))), 1.0)
+        try:
+            dz = -np.linalg.solve(a - lam * np.eye(len(res)), bvec) / scale
+        except np.linalg.LinAlgError:
+            dz = -np.linalg.lstsq(a, bvec, rcond=None)[0] / scale
+        ratio = 1.0
+        if move_body:
+            ratio = max(ratio, np.linalg.norm(dz[:3]) / s.max_step_m, np.linalg.norm(dz[3:6]) / s.max_step_rad)
+        slide = dz[nb:].reshape(-1, 2)
+        if len(slide):
+            ratio = max(ratio, float(np.max(np.linalg.norm(slide, axis=1))) / s.max_slide_per_iteration_m)
+        self._dz = dz / ratio
+        self._from = (self.com.copy(), self.rot.copy(), {leg: self.contacts[leg].anchor.copy() for leg in names})
+        self.q[idx] = ev.q
+        self._move(self._dz, 1.0, names, sliding, move_body)
 
-    def _no_equilibrium(self, ev: _Eval) -> None:
+    def _move(self, dz: np.ndarray, step: float, names: list[str], sliding: dict, move_body: bool) -> None:
+        com, rot, anchors = self._from
+        nb = 6 if move_body else 0
+        if move_body:
+            self.com = com + step * dz[:3]
+            self.rot = _exp(step * dz[3:6]) @ rot
+        k = nb
+        for leg in names:
+            if leg in sliding:
+                t = self._frames[self.contacts[leg].surface.name][0]
+                self.contacts[leg].anchor = anchors[leg] + step * (t @ dz[k:k + 2])
+                k += 2
+
+    def _line_search(self, res: np.ndarray, idx: np.ndarray, names: list[str], sliding: dict,
+                     move_body: bool, tries: int = 6) -> int:
+        """Halve the Newton step until the scaled residual decreases (the springs, the legs'
+        geometry and the friction cones make the equations far from linear). Returns the extra
+        evaluations spent (counted against the iteration budget)."""
+        scale = self._scale(len(res), move_body)
+        merit0 = float(np.linalg.norm(res / scale))
+        step = 1.0
+        for k in range(tries):
+            ev = self._evaluate(self.com, self.rot, idx)
+            merit = float(np.linalg.norm(self._residual(ev.f, ev.wrench, names, sliding, move_body) / scale))
+            if merit < merit0 or k == tries - 1:
+                return k
+            step *= 0.5
+            self._move(self._dz, step, names, sliding, move_body)
+        return tries
+
+    def _no_equilibrium(self, ev: _Eval | None) -> None:
         names = self._stance_names()
-        h = self._gn_hessian(ev, names)
-        scale = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
-        lam_min = float(np.linalg.eigvalsh(h / np.outer(scale, scale))[0])
-        if lam_min <= self.settings.stability_margin * max(1.0, float(np.trace(h[:3, :3]))) * 1e-3:
-            self._fall("tipping", f"the loaded toes ({', '.join(names)}) let the body turn freely: no support "
-                       "against tipping", tuple(names))
+        lam = self.stability() if names else -math.inf
+        if lam < self.settings.stability_margin:
+            self._fall("tipping", f"the loaded toes ({', '.join(names)}) cannot hold the body up: it tips "
+                       f"(smallest stiffness {lam:.3g} N/m)", tuple(names))
         else:
+            w = ev.wrench if ev is not None else np.zeros(6)
             self._fall("no_equilibrium", f"no static equilibrium within {self.settings.max_iterations} "
-                       f"iterations (net force {np.linalg.norm(ev.wrench[:3]):.3g} N, moment "
-                       f"{np.linalg.norm(ev.wrench[3:]):.3g} N·m)", tuple(names))
+                       f"iterations (net force {np.linalg.norm(w[:3]):.3g} N, moment "
+                       f"{np.linalg.norm(w[3:]):.3g} N·m)", tuple(names))
 
     def _accept(self, ev: _Eval) -> None:
         idx = self._stance_idx()
@@ -438,6 +534,7 @@ class RobotBody:
     def _release(self, leg: str) -> None:
         logger.info("robot body: %s lets go of %s", leg, self.contacts[leg].surface.name)
         del self.contacts[leg]
+        self._released_now.add(leg)
         li = self.leg_names.index(leg)
         self._last_tau[li] = 0.0
         self._last_forces.pop(leg, None)
@@ -451,10 +548,12 @@ class RobotBody:
         for li, leg in enumerate(self.leg_names):
             if leg in self.contacts:
                 continue
+            if leg in self._released_now:
+                continue
             p = toes[li]
             for surf in self.surfaces.values():
                 d = float(surf.distance(p))
-                if d <= 0.0:
+                if d < -self.settings.landing_depth_m:
                     foot = p - d * np.asarray(surf.normal)
                     if surf.contains(foot):
                         self.contacts[leg] = Contact(leg, surf, foot)
@@ -499,22 +598,17 @@ class RobotBody:
             self._fall("tipping", f"the stance is unstable (smallest stiffness {lam:.3g} N/m): the body "
                        "would tip over", tuple(self._stance_names()))
 
-    def stability(self, eps: float = 1e-6) -> float:
+    def stability(self) -> float:
         """Smallest eigenvalue of the body's stiffness [N/m] (rotations scaled by the nominal
-        height), by finite differences of the net wrench with the contacts held; < 0: unstable."""
+        height), with the contacts held; below 0 the stance is unstable (it tips)."""
         idx = self._stance_idx()
         if not len(idx):
             return -math.inf
-        base = self._evaluate(self.com, self.rot, idx).wrench
-        d = np.zeros((6, 6))
-        for k in range(6):
-            dx = np.zeros(6)
-            dx[k] = eps
-            w = self._evaluate(self.com + dx[:3], _exp(dx[3:]) @ self.rot, idx).wrench
-            d[:, k] = (w - base) / eps
+        ev = self._evaluate(self.com, self.rot, idx)
+        jac = self._jacobian(ev, idx, self._stance_names(), {}, True)
         scale = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
-        stiff = -d / np.outer(scale, scale)
-        return float(np.linalg.eigvalsh(0.5 * (stiff + stiff.T))[0])
+        ks = -jac / np.outer(scale, scale)
+        return float(np.linalg.eigvalsh(0.5 * (ks + ks.T))[0])
 
     # -- feeding the emulator ------------------------------------------------------------------
     def _apply(self) -> None:

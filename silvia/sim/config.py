@@ -19,11 +19,14 @@ class SimSettings:
 
     force_tolerance_n: float
     moment_tolerance_nm: float
+    slip_force_tolerance_n: float
+    slip_moment_tolerance_nm: float
     max_iterations: int
     max_step_m: float
     max_step_rad: float
     ik_tolerance_m: float
     release_force_n: float
+    landing_depth_m: float
     max_slide_per_iteration_m: float
     friction_tolerance: float
     slip_fall_m: float
@@ -43,19 +46,23 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
     v = Validator(load_yaml_file(p, expect_schema=SIM_SCHEMA), source=str(p))
     v.reject_unknown(["schema", "equilibrium", "contacts", "fall", "gearbox"])
     eq, ct, fa, gb = v.child("equilibrium"), v.child("contacts"), v.child("fall"), v.child("gearbox")
-    eq.reject_unknown(["force_tolerance_n", "moment_tolerance_nm", "max_iterations", "max_step_m",
+    eq.reject_unknown(["force_tolerance_n", "moment_tolerance_nm", "slip_force_tolerance_n",
+                       "slip_moment_tolerance_nm", "max_iterations", "max_step_m",
                        "max_step_rad", "ik_tolerance_m"])
-    ct.reject_unknown(["release_force_n", "max_slide_per_iteration_m", "friction_tolerance"])
+    ct.reject_unknown(["release_force_n", "landing_depth_m", "max_slide_per_iteration_m", "friction_tolerance"])
     fa.reject_unknown(["slip_distance_m", "reach_error_m", "stability_margin", "max_tilt_rad"])
     gb.reject_unknown(["hold_stiffness_nm_per_rad"])
     return SimSettings(
         force_tolerance_n=eq.number("force_tolerance_n", positive=True),
         moment_tolerance_nm=eq.number("moment_tolerance_nm", positive=True),
+        slip_force_tolerance_n=eq.number("slip_force_tolerance_n", positive=True),
+        slip_moment_tolerance_nm=eq.number("slip_moment_tolerance_nm", positive=True),
         max_iterations=eq.integer("max_iterations", minimum=1),
         max_step_m=eq.number("max_step_m", positive=True),
         max_step_rad=eq.number("max_step_rad", positive=True),
         ik_tolerance_m=eq.number("ik_tolerance_m", positive=True),
         release_force_n=ct.number("release_force_n", nonnegative=True),
+        landing_depth_m=ct.number("landing_depth_m", nonnegative=True),
         max_slide_per_iteration_m=ct.number("max_slide_per_iteration_m", positive=True),
         friction_tolerance=ct.number("friction_tolerance", nonnegative=True),
         slip_fall_m=fa.number("slip_distance_m", positive=True),
