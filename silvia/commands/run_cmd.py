@@ -90,6 +90,8 @@ def add_command(sub: Any) -> None:
                    help="with --emulate: simulated time, one emulator step per tick (deterministic, not realtime)")
     p.add_argument("--faults", type=Path, help="with --emulate: an emulator faults file (silvia-emulator-faults/1)")
     p.add_argument("--wire-baud", type=int, help="with --emulate: emulate the wire timing at this baud rate")
+    p.add_argument("--payload-kg", type=float, default=0.0,
+                   help="with --emulate: the simulated body carries this unplanned extra mass [kg]")
     p.add_argument("--yes", action="store_true", help="do not ask: confirm hardware motion and every round")
     p.add_argument("--on-abort", choices=("ask",) + ABORT_CHOICES, default="ask",
                    help="what to do after an abort (default: ask; with --yes: stay holding)")
@@ -252,15 +254,24 @@ class Session:
 
 
 def open_emulated_session(plan: Any, servo_map: Any, *, lockstep: bool, faults: Any = None,
-                          wire_baud: int | None = None, emulator_kwargs: dict[str, Any] | None = None) -> Session:
-    """Emulator + robot body in the plan's initial stance, SDK bus on its pty, joints brought up, torque on."""
+                          wire_baud: int | None = None, payload_kg: float = 0.0,
+                          emulator_kwargs: dict[str, Any] | None = None) -> Session:
+    """Emulator + robot body in the plan's initial stance, SDK bus on its pty, joints brought up, torque on.
+
+    ``payload_kg``: the simulated body carries this much more than the robot description says
+    (an unplanned load: what the torque monitor is for).
+    """
     from drivers.dynamixel.sdk_bus import DynamixelSdkBus
     from drivers.joints import JointBus
     from silvia.execution.clock import LockstepClock, RealtimeClock
-    from silvia.sim import emulated_robot_for_plan
+    from dataclasses import replace
+
+    from silvia.sim import emulated_robot
 
     kw = dict(emulator_kwargs or {})
-    er = emulated_robot_for_plan(plan, 0, realtime=not lockstep, faults=faults, baud=wire_baud, **kw)
+    body_robot = replace(plan.robot, mass=plan.robot.mass + payload_kg) if payload_kg else plan.robot
+    er = emulated_robot(body_robot, plan.surfaces, plan.rounds[0], realtime=not lockstep, faults=faults, baud=wire_baud,
+                        **kw)
     closers: list[Callable[[], None]] = []
     port = er.start()
     closers.append(er.stop)
@@ -565,7 +576,8 @@ class _LiveLine:
 # -- the command ----------------------------------------------------------------------------------
 def _check_flags(args: argparse.Namespace) -> None:
     if not args.emulate:
-        for flag, val in (("--lockstep", args.lockstep), ("--faults", args.faults), ("--wire-baud", args.wire_baud)):
+        for flag, val in (("--lockstep", args.lockstep), ("--faults", args.faults), ("--wire-baud", args.wire_baud),
+                          ("--payload-kg", args.payload_kg)):
             if val:
                 raise ConfigError(f"{flag} works only with --emulate (it changes the emulator, not the hardware)")
     if args.faults is not None and not args.faults.is_file():
@@ -616,7 +628,7 @@ def run(args: argparse.Namespace) -> int:
         log.sync()
         if args.emulate:
             session = open_emulated_session(plan, prep.servo_map, lockstep=args.lockstep, faults=faults,
-                                            wire_baud=args.wire_baud)
+                                            wire_baud=args.wire_baud, payload_kg=args.payload_kg)
         else:
             session = open_hardware_session(args.port, prep.servo_map)
         if args.can:

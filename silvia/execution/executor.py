@@ -100,7 +100,6 @@ class RoundOutcome:
     stats: StatsSummary
     warnings: list[Fault] = field(default_factory=list)
     last_frame: TelemetryFrame | None = None
-    abort_tick_delay: int | None = None   # ticks between the fault's first sign and the hold (0: same tick)
 
 
 def frame_to_dict(frame: TelemetryFrame) -> dict[str, Any]:
@@ -139,7 +138,8 @@ class Executor:
                  torque_limit_nm: float, log: EventLog, safety: _SafetySource | None = None,
                  rate_hz: float | None = None, telemetry_every: int | None = None,
                  on_progress: Callable[[Progress], None] | None = None,
-                 on_tick: Callable[[int, float], None] | None = None) -> None:
+                 on_tick: Callable[[int, float], None] | None = None,
+                 on_motion_end: Callable[[RoundOutcome], None] | None = None) -> None:
         self._owner = threading.get_ident()
         self.bus = joint_bus
         self.config = config
@@ -161,8 +161,10 @@ class Executor:
         self.joint_names = smap.joint_names
         self.monitors = Monitors(config.monitors, config.can, smap, torque_limit_nm=torque_limit_nm)
         self.on_progress = on_progress
-        self.on_tick = on_tick
+        self.on_tick = on_tick              # (tick, loop time): test hooks and fault injection
+        self.on_motion_end = on_motion_end  # after every motion (round, retreat, retry), completed or not
         self.state = ExecState.IDLE
+        self.current_label: str | None = None     # the motion being streamed (or last streamed)
         self.aborted: _Aborted | None = None
         self.last_frame: TelemetryFrame | None = None
         self._progress_every = max(1, int(round(self.rate_hz / 10)))
@@ -233,6 +235,7 @@ class Executor:
     # -- the loop -----------------------------------------------------------------------------
     def _stream(self, traj: _Trajectory, label: str) -> RoundOutcome:
         self.state = ExecState.RUNNING
+        self.current_label = label
         self._stop_requested.clear()
         self.monitors.reset_counters()
         self.monitors.reset_peaks()
@@ -325,8 +328,11 @@ class Executor:
                        fault=fault, peaks=self.monitors.peaks, stats=summary.as_dict(),
                        warnings=len(warnings))
         self.log.sync()
-        return RoundOutcome(label=label, completed=completed, fault=fault, stopped_at_s=tt, duration_s=duration,
-                            peaks=self.monitors.peaks, stats=summary, warnings=warnings, last_frame=frame)
+        outcome = RoundOutcome(label=label, completed=completed, fault=fault, stopped_at_s=tt, duration_s=duration,
+                               peaks=self.monitors.peaks, stats=summary, warnings=warnings, last_frame=frame)
+        if self.on_motion_end is not None:
+            self.on_motion_end(outcome)
+        return outcome
 
     def _stop(self, traj: _Trajectory, label: str, at_s: float, fault: Fault, aborts: list[Fault],
               frame: TelemetryFrame | None) -> None:

@@ -97,3 +97,67 @@ def bare_rig(tmp_path, servo_map, config):
         log.close()
     bus.close()
     emu.stop()
+
+
+# -- the full stack: plan -> trajectories -> executor -> emulated servos -> robot body ------------
+WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what --min-support 3 finds)
+
+
+@pytest.fixture(scope="session")
+def wall_plan():
+    """The parallel-wall plan (fixed 3-3 sequence: one smooth solve, ~2 s), verified."""
+    from planner.export import plan_from_candidate
+    from planner.fixed import parse_sequence, plan_sequence
+    from silvia.scenario import load_scenario
+    from silvia.verify import verify_plan
+
+    sc = load_scenario("parallel-wall")
+    res = plan_sequence(sc, parse_sequence(WALL_SEQUENCE, sc.robot.leg_names))
+    assert res.status == "solved"
+    plan = plan_from_candidate(sc, res, res.best)
+    assert verify_plan(plan) == []
+    return plan
+
+
+@dataclass
+class StackRun:
+    result: object          # run_cmd.TransitionResult
+    executor: object
+    session: object
+    states: dict            # label -> BodyState at the end of that motion (or abort)
+    events: list            # the event log, in memory
+
+
+def run_stack(plan, *, tmp_path, vjm=True, overrides=None, faults=None, on_tick=None, operator=None,
+              rate_hz=None, telemetry_every=None, safety=None, hold_after_s=1.0, log_name="run.jsonl",
+              session_hook=None, payload_kg=0.0, executor_out=None):
+    """Run the transition on the emulated robot in lockstep; returns a StackRun (session closed)."""
+    from silvia.commands.run_cmd import ScriptedOperator, execute_transition, open_emulated_session, prepare
+    from silvia.execution.eventlog import EventLog, read_event_log
+    from silvia.execution.executor import Executor
+
+    prep = prepare(plan, vjm=vjm, rate_hz=rate_hz, telemetry_every=telemetry_every)
+    session = open_emulated_session(plan, prep.servo_map, lockstep=True, faults=faults, payload_kg=payload_kg,
+                                    emulator_kwargs={"overrides": overrides} if overrides else None)
+    log_path = tmp_path / log_name
+    log = EventLog(log_path)
+    states = {}
+    try:
+        if session_hook is not None:
+            session_hook(session)
+        ex = Executor(session.joint_bus, prep.config, session.clock, torque_limit_nm=plan.parameters.tau_max /
+                      plan.parameters.s_tau, log=log, safety=safety, rate_hz=prep.rate_hz,
+                      telemetry_every=prep.telemetry_every, on_tick=(lambda k, t: on_tick(session, k, t)) if on_tick else None,
+                      on_motion_end=lambda out: states.__setitem__(out.label, session.body_state()))
+        if executor_out is not None:
+            executor_out.append(ex)
+        result = execute_transition(prep, session, ex, operator or ScriptedOperator())
+        if hold_after_s:
+            ex.hold_for(hold_after_s / 2)
+            states["held half"] = session.body_state()
+            ex.hold_for(hold_after_s / 2)
+            states["after hold"] = session.body_state()
+    finally:
+        log.close()
+        session.close()
+    return StackRun(result, ex, session, states, list(read_event_log(log_path)))
