@@ -1,7 +1,13 @@
 """Forward kinematics, leg Jacobians and inverse kinematics for point-toe serial legs.
 
-One implementation of the chain serves both numpy (batched over leading axes) and CasADi symbols
-(for the planner), so the planner and the verifier cannot disagree about the robot's geometry.
+One description of the chain serves numpy (batched over leading axes; what the verifier and the
+executor's per-tick path use) and CasADi symbols (for the planner), so the planner and the verifier
+cannot disagree about the robot's geometry. CasADi is imported only when a CasADi symbol is passed:
+importing this module, and every numpy call, stays numpy only.
+
+Inverse kinematics: a yaw-pitch-pitch chain (SiLVIA's legs) is solved in closed form (up to four
+branches, the one within the joint limits nearest the seed is returned); any other chain falls back
+to a vectorised damped-least-squares solve from several seeds.
 
 Conventions (the robot YAML's): T(xyz, rpy) is translation xyz and rotation Rz(y)·Ry(p)·Rx(r);
 a leg is T = T(mount) · Π_k [T(xyz_k, rpy_k) · Rot(axis_k, q_k)], toe = T · toe_point.
@@ -10,10 +16,11 @@ World pose of the body: p_world = com_world + R(rpy) · (p_body - com_b).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from silvia.errors import KinematicsError
@@ -26,114 +33,134 @@ __all__ = [
     "toe_world",
 ]
 
-
-class _NumpyOps:
-    """Batched numpy: scalars have shape (...), vectors (..., 3), matrices (..., 3, 3)."""
-
-    cos = staticmethod(np.cos)
-    sin = staticmethod(np.sin)
-
-    @staticmethod
-    def mat3(rows: Sequence[Sequence[Any]]) -> np.ndarray:
-        shape = np.broadcast(*[np.asarray(x) for r in rows for x in r]).shape
-        return np.stack([np.stack([np.broadcast_to(x, shape) for x in r], axis=-1) for r in rows], axis=-2)
-
-    @staticmethod
-    def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return a @ b
-
-    @staticmethod
-    def matvec(a: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.einsum("...ij,...j->...i", a, v)
-
-    @staticmethod
-    def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.cross(a, b)
-
-    @staticmethod
-    def const_vec(x: Sequence[float]) -> np.ndarray:
-        return np.asarray(x, dtype=float)
-
-    @staticmethod
-    def columns(cols: Sequence[np.ndarray]) -> np.ndarray:
-        return np.stack(cols, axis=-1)
-
-    @staticmethod
-    def entry(q: np.ndarray, k: int) -> np.ndarray:
-        return q[..., k]
+log = logging.getLogger(__name__)
 
 
-class _CasadiOps:
-    """CasADi SX/MX: vectors are 3x1, matrices 3x3."""
-
-    cos = staticmethod(ca.cos)
-    sin = staticmethod(ca.sin)
-
-    @staticmethod
-    def mat3(rows: Sequence[Sequence[Any]]) -> Any:
-        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
-
-    @staticmethod
-    def matmul(a: Any, b: Any) -> Any:
-        return ca.mtimes(a, b)
-
-    @staticmethod
-    def matvec(a: Any, v: Any) -> Any:
-        return ca.mtimes(a, v)
-
-    @staticmethod
-    def cross(a: Any, b: Any) -> Any:
-        return ca.cross(a, b)
-
-    @staticmethod
-    def const_vec(x: Sequence[float]) -> Any:
-        return ca.DM(list(x))
-
-    @staticmethod
-    def columns(cols: Sequence[Any]) -> Any:
-        return ca.horzcat(*cols)
-
-    @staticmethod
-    def entry(q: Any, k: int) -> Any:
-        return q[k]
+def _is_casadi(x: Any) -> bool:
+    """True for CasADi SX/MX/DM, decided without importing CasADi."""
+    return type(x).__module__.split(".")[0] == "casadi"
 
 
-def _ops_for(x: Any) -> type[_NumpyOps] | type[_CasadiOps]:
-    return _CasadiOps if isinstance(x, (ca.SX, ca.MX, ca.DM)) else _NumpyOps
+def _rpy_np(r: Any, p: Any, y: Any) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    out = np.empty(np.shape(r) + (3, 3))
+    out[..., 0, 0] = cy * cp
+    out[..., 0, 1] = cy * sp * sr - sy * cr
+    out[..., 0, 2] = cy * sp * cr + sy * sr
+    out[..., 1, 0] = sy * cp
+    out[..., 1, 1] = sy * sp * sr + cy * cr
+    out[..., 1, 2] = sy * sp * cr - cy * sr
+    out[..., 2, 0] = -sp
+    out[..., 2, 1] = cp * sr
+    out[..., 2, 2] = cp * cr
+    return out
 
 
-def _rpy_matrix(ops: Any, r: Any, p: Any, y: Any) -> Any:
-    cr, sr, cp, sp, cy, sy = ops.cos(r), ops.sin(r), ops.cos(p), ops.sin(p), ops.cos(y), ops.sin(y)
-    return ops.mat3([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+def _rpy_ca(r: Any, p: Any, y: Any) -> Any:
+    import casadi as ca
 
-
-def _axis_matrix(ops: Any, axis: Sequence[float], q: Any) -> Any:
-    """Rodrigues: R = I cos q + sin q [a]x + (1 - cos q) a a^T."""
-    x, y, z = axis
-    c, s = ops.cos(q), ops.sin(q)
-    v = 1 - c
-    return ops.mat3([
-        [c + x * x * v, x * y * v - z * s, x * z * v + y * s],
-        [y * x * v + z * s, c + y * y * v, y * z * v - x * s],
-        [z * x * v - y * s, z * y * v + x * s, c + z * z * v],
-    ])
+    cr, sr, cp, sp, cy, sy = ca.cos(r), ca.sin(r), ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
+    return ca.vertcat(
+        ca.horzcat(cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        ca.horzcat(sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        ca.horzcat(-sp, cp * sr, cp * cr),
+    )
 
 
 def rpy_to_matrix(rpy: Any) -> Any:
     """R = Rz(yaw)·Ry(pitch)·Rx(roll); numpy (..., 3) -> (..., 3, 3), or a CasADi 3-vector -> 3x3."""
-    ops = _ops_for(rpy)
-    if ops is _NumpyOps:
-        rpy = np.asarray(rpy, dtype=float)
-    return _rpy_matrix(ops, ops.entry(rpy, 0), ops.entry(rpy, 1), ops.entry(rpy, 2))
+    if _is_casadi(rpy):
+        return _rpy_ca(rpy[0], rpy[1], rpy[2])
+    rpy = np.asarray(rpy, dtype=float)
+    return _rpy_np(rpy[..., 0], rpy[..., 1], rpy[..., 2])
 
 
-def _const_matrix(xyz_rpy: tuple[Sequence[float], Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
-    xyz, rpy = xyz_rpy
-    return np.asarray(xyz, dtype=float), np.asarray(_rpy_matrix(_NumpyOps, *[np.asarray(a) for a in rpy]))
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (np.cross is slow for small arrays)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+@dataclass(frozen=True)
+class _Joint:
+    xyz: np.ndarray  # (3,) offset in the parent frame
+    rfix: np.ndarray  # (3, 3) fixed rotation
+    axis: np.ndarray  # (3,) unit axis in the joint frame
+    skew: np.ndarray  # [axis]x
+    outer: np.ndarray  # axis axis^T
+
+
+@dataclass(frozen=True)
+class _YawPitchPitch:
+    """A yaw joint, then two parallel pitch joints, links along the leg's x axis (closed-form IK).
+
+    In the frame of joint 0 (origin ``t0``, orientation ``r0`` in the body frame), the toe is
+    Rz(s0 q0)·(a + L1 cos e1 + L2 cos(e1 + e2), 0, L1 sin e1 + L2 sin(e1 + e2)) with the
+    elevations e1 = -s1 q1 and e2 = -s2 q2 (s = the sign of each axis)."""
+
+    t0: np.ndarray
+    r0: np.ndarray
+    s0: float
+    s1: float
+    s2: float
+    a: float
+    l1: float
+    l2: float
+
+    @classmethod
+    def detect(cls, leg: Leg, mount: tuple[np.ndarray, np.ndarray], joints: list[_Joint]) -> "_YawPitchPitch | None":
+        if len(joints) != 3:
+            return None
+        j0, j1, j2 = joints
+        toe = np.asarray(leg.toe, dtype=float)
+        eye = np.eye(3)
+        z, y = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+        ok = (np.allclose(np.abs(j0.axis), z) and np.allclose(np.abs(j1.axis), y) and np.allclose(np.abs(j2.axis), y)
+              and np.allclose(j1.rfix, eye) and np.allclose(j2.rfix, eye)
+              and np.allclose(j1.xyz[1:], 0.0) and np.allclose(j2.xyz[1:], 0.0) and np.allclose(toe[1:], 0.0)
+              and j2.xyz[0] > 0 and toe[0] > 0)
+        if not ok:
+            return None
+        t, rm = mount
+        return cls(t + rm @ j0.xyz, rm @ j0.rfix, float(j0.axis[2]), float(j1.axis[1]), float(j2.axis[1]),
+                   float(j1.xyz[0]), float(j2.xyz[0]), float(toe[0]))
+
+    def branches(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Targets (B, 3) body frame -> (q (B, 4, 3) for the four branches, reach residual (B, 4) [m],
+        zero where the branch reaches the target exactly)."""
+        v = (target - self.t0) @ self.r0  # in joint 0's frame: r0^T (target - t0)
+        rho = np.hypot(v[:, 0], v[:, 1])
+        yaw_fwd = np.arctan2(v[:, 1], v[:, 0])
+        yaw_back = np.arctan2(-v[:, 1], -v[:, 0])
+        qs, res = [], []
+        for yaw, xp in ((yaw_fwd, rho), (yaw_back, -rho)):
+            r, zz = xp - self.a, v[:, 2]
+            dist = np.hypot(r, zz)
+            d = (dist ** 2 - self.l1 ** 2 - self.l2 ** 2) / (2 * self.l1 * self.l2)
+            # out of reach: the nearest the planar chain gets (stretched or folded) along the same ray
+            resid = np.maximum(dist - (self.l1 + self.l2), 0.0) + np.maximum(abs(self.l1 - self.l2) - dist, 0.0)
+            dc = np.clip(d, -1.0, 1.0)
+            for sign in (1.0, -1.0):
+                e2 = sign * np.arccos(dc)
+                e1 = np.arctan2(zz, r) - np.arctan2(self.l2 * np.sin(e2), self.l1 + self.l2 * np.cos(e2))
+                qs.append(np.stack([self.s0 * yaw, -self.s1 * e1, -self.s2 * e2], axis=-1))
+                res.append(resid)
+        return np.stack(qs, axis=1), np.stack(res, axis=1)
+
+
+def _wrap_into(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Shift angles by ±2π when that brings them inside [lower, upper]."""
+    two_pi = 2 * np.pi
+    for shift in (two_pi, -two_pi):
+        moved = q + shift
+        better = (moved >= lower) & (moved <= upper) & ~((q >= lower) & (q <= upper))
+        q = np.where(better, moved, q)
+    return q
 
 
 class LegKinematics:
@@ -147,97 +174,185 @@ class LegKinematics:
         self.n = len(leg.joints)
         self.lower = leg.lower
         self.upper = leg.upper
-        self._mount = _const_matrix((leg.mount_xyz, leg.mount_rpy))
-        self._fixed = [_const_matrix((j.xyz, j.rpy)) for j in leg.joints]
-        q = ca.SX.sym("q", self.n)
-        p, jac = self._chain(q)
-        self._fk_fun = ca.Function(f"fk_{leg.name}", [q], [p])
-        self._jac_fun = ca.Function(f"jac_{leg.name}", [q], [jac])
+        self._mount = (np.asarray(leg.mount_xyz, dtype=float), _rpy_np(*leg.mount_rpy))
+        self._joints = []
+        for j in leg.joints:
+            axis = np.asarray(j.axis, dtype=float)
+            axis = axis / np.linalg.norm(axis)
+            self._joints.append(_Joint(np.asarray(j.xyz, dtype=float), _rpy_np(*j.rpy), axis, _skew(axis),
+                                       np.outer(axis, axis)))
+        self._toe = np.asarray(leg.toe, dtype=float)
+        self._closed = _YawPitchPitch.detect(leg, self._mount, self._joints)
+        self._ca: tuple[Any, Any] | None = None  # CasADi fk/jacobian functions, built on first use
 
-    # -- the chain, written once ----------------------------------------------------------------
-    def _chain(self, q: Any) -> tuple[Any, Any]:
-        """Return (toe position, Jacobian d toe / d q) in the body frame."""
-        ops = _ops_for(q)
-        t, rmat = self._mount
-        pos: Any = ops.const_vec(t)
-        rot: Any = ops.mat3([[float(rmat[i, k]) for k in range(3)] for i in range(3)])
+    @property
+    def closed_form(self) -> bool:
+        """True when IK is solved in closed form (a yaw-pitch-pitch chain)."""
+        return self._closed is not None
+
+    # -- numpy chain ------------------------------------------------------------------------------
+    def _chain(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(toe (..., 3), Jacobian d toe / d q (..., 3, n)) in the body frame."""
+        q = np.asarray(q, dtype=float)
+        batch = q.shape[:-1]
+        t, rm = self._mount
+        pos = np.broadcast_to(t, batch + (3,))
+        rot = np.broadcast_to(rm, batch + (3, 3))
         origins, axes = [], []
-        for k, (joint, (xyz, rfix)) in enumerate(zip(self.leg.joints, self._fixed)):
-            pos = pos + ops.matvec(rot, ops.const_vec(xyz))
-            rot = ops.matmul(rot, ops.mat3([[float(rfix[i, m]) for m in range(3)] for i in range(3)]))
-            axis_body = ops.matvec(rot, ops.const_vec(joint.axis))
+        eye = np.eye(3)
+        for k, jt in enumerate(self._joints):
+            pos = pos + rot @ jt.xyz
+            rot = rot @ jt.rfix
             origins.append(pos)
-            axes.append(axis_body)
-            rot = ops.matmul(rot, _axis_matrix(ops, joint.axis, ops.entry(q, k)))
-        toe = pos + ops.matvec(rot, ops.const_vec(self.leg.toe))
-        cols = [ops.cross(a, toe - o) for a, o in zip(axes, origins)]
-        return toe, ops.columns(cols)
+            axes.append(rot @ jt.axis)
+            c, s = np.cos(q[..., k])[..., None, None], np.sin(q[..., k])[..., None, None]
+            rot = rot @ (c * eye + s * jt.skew + (1.0 - c) * jt.outer)
+        toe = pos + rot @ self._toe
+        jac = np.stack([_cross(a, toe - o) for a, o in zip(axes, origins)], axis=-1)
+        return toe, jac
 
-    # -- numeric --------------------------------------------------------------------------------
+    # -- CasADi chain (planner only) --------------------------------------------------------------
+    def _chain_casadi(self, q: Any) -> tuple[Any, Any]:
+        import casadi as ca
+
+        t, rm = self._mount
+        pos: Any = ca.DM(t)
+        rot: Any = ca.DM(rm)
+        origins, axes = [], []
+        for k, jt in enumerate(self._joints):
+            pos = pos + ca.mtimes(rot, ca.DM(jt.xyz))
+            rot = ca.mtimes(rot, ca.DM(jt.rfix))
+            origins.append(pos)
+            axes.append(ca.mtimes(rot, ca.DM(jt.axis)))
+            c, s = ca.cos(q[k]), ca.sin(q[k])
+            rot = ca.mtimes(rot, c * ca.DM(np.eye(3)) + s * ca.DM(jt.skew) + (1 - c) * ca.DM(jt.outer))
+        toe = pos + ca.mtimes(rot, ca.DM(self._toe))
+        return toe, ca.horzcat(*[ca.cross(a, toe - o) for a, o in zip(axes, origins)])
+
+    def _casadi_functions(self) -> tuple[Any, Any]:
+        if self._ca is None:
+            import casadi as ca
+
+            q = ca.SX.sym("q", self.n)
+            p, jac = self._chain_casadi(q)
+            self._ca = (ca.Function(f"fk_{self.leg.name}", [q], [p]), ca.Function(f"jac_{self.leg.name}", [q], [jac]))
+        return self._ca
+
+    # -- public -----------------------------------------------------------------------------------
     def fk(self, q: Any) -> Any:
         """Toe position in the body frame [m]; numpy (..., n) -> (..., 3), or CasADi symbolic."""
-        if isinstance(q, (ca.SX, ca.MX)):
-            return self._fk_fun(q)
-        return self._chain(np.asarray(q, dtype=float))[0]
+        if _is_casadi(q):
+            return self._casadi_functions()[0](q)
+        return self._chain(q)[0]
 
     def jacobian(self, q: Any) -> Any:
         """d toe / d q in the body frame; numpy (..., n) -> (..., 3, n), or CasADi 3xn."""
-        if isinstance(q, (ca.SX, ca.MX)):
-            return self._jac_fun(q)
-        return self._chain(np.asarray(q, dtype=float))[1]
+        if _is_casadi(q):
+            return self._casadi_functions()[1](q)
+        return self._chain(q)[1]
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
         q = np.asarray(q, dtype=float)
         return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
 
+    def ik_batch(self, targets: np.ndarray, seed: np.ndarray | None = None, *,
+                 tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles for many body-frame targets (B, 3) at once -> (q (B, n), reached (B,) bool).
+
+        Where a target cannot be reached within the joint limits, q is the closest the solver got
+        (within limits) and ``reached`` is False. ``seed`` (n,) or (B, n) picks the branch nearest
+        to it (default: the joint-limit-clipped zero posture)."""
+        targets = np.atleast_2d(np.asarray(targets, dtype=float))
+        B = targets.shape[0]
+        ref = np.clip(np.zeros(self.n), self.lower, self.upper) if seed is None else np.asarray(seed, dtype=float)
+        ref = np.broadcast_to(ref, (B, self.n))
+        if self._closed is None:
+            return self._numeric_batch(targets, [ref, np.clip(np.zeros(self.n), self.lower, self.upper)], tol=tol)
+        qs, resid = self._closed.branches(targets)  # (B, 4, n), (B, 4)
+        qs = _wrap_into(qs, self.lower, self.upper)
+        inside = np.all((qs >= self.lower - 1e-9) & (qs <= self.upper + 1e-9), axis=-1)
+        qc = np.clip(qs, self.lower, self.upper)
+        err = np.linalg.norm(self._chain(qc)[0] - targets[:, None, :], axis=-1)  # (B, 4)
+        good = inside & (err < tol)
+        # prefer exact in-limit branches, nearest the seed; otherwise the branch whose clipped pose gets closest
+        score = np.where(good, np.linalg.norm(qc - ref[:, None, :], axis=-1), np.inf)
+        pick = np.where(good.any(axis=1), np.argmin(score, axis=1), np.argmin(err + resid, axis=1))
+        rows = np.arange(B)
+        return qc[rows, pick], good[rows, pick]
+
+    def _numeric_batch(self, targets: np.ndarray, seeds: list[np.ndarray], *, tol: float,
+                       max_iter: int = 100) -> tuple[np.ndarray, np.ndarray]:
+        """Damped least squares, clamped to the joint limits, from every seed at once (B, K)."""
+        B, n = targets.shape[0], self.n
+        q = np.clip(np.stack([np.broadcast_to(s, (B, n)) for s in seeds], axis=1), self.lower, self.upper)  # (B, K, n)
+        tgt = targets[:, None, :]
+        lam = np.full(q.shape[:2], 1e-3)
+        p, jac = self._chain(q)
+        err = np.linalg.norm(tgt - p, axis=-1)
+        eye = np.eye(n)
+        for _ in range(max_iter):
+            active = (err >= tol) & (lam <= 1e6)
+            if not active.any():
+                break
+            jt = np.swapaxes(jac, -1, -2)
+            step = np.linalg.solve(jt @ jac + lam[..., None, None] * eye, (jt @ (tgt - p)[..., None]))[..., 0]
+            q_new = np.clip(q + step, self.lower, self.upper)
+            p_new, jac_new = self._chain(q_new)
+            err_new = np.linalg.norm(tgt - p_new, axis=-1)
+            better = active & (err_new < err)
+            q = np.where(better[..., None], q_new, q)
+            p = np.where(better[..., None], p_new, p)
+            jac = np.where(better[..., None, None], jac_new, jac)
+            err = np.where(better, err_new, err)
+            lam = np.where(better, np.maximum(lam / 3, 1e-9), np.where(active, lam * 10, lam))
+        done = err < tol
+        best = np.where(done.any(axis=1), np.argmax(done, axis=1), np.argmin(err, axis=1))  # first seed that converged
+        rows = np.arange(B)
+        return q[rows, best], done[rows, best]
+
+    def ik_numeric(self, target_body: Sequence[float], seeds: Sequence[Sequence[float]] | None = None,
+                   tol: float = 1e-6, max_iter: int = 100) -> tuple[np.ndarray, float]:
+        """The numeric fallback for any chain: (q within limits, distance left to the target [m])."""
+        target = np.asarray(target_body, dtype=float)
+        cand = [np.asarray(s, dtype=float) for s in (seeds or [])]
+        cand += [np.clip(np.zeros(self.n), self.lower, self.upper), 0.5 * (self.lower + self.upper)]
+        rng = np.random.default_rng(0)
+        cand += [rng.uniform(self.lower, self.upper) for _ in range(6)]
+        q, _ = self._numeric_batch(target[None], cand, tol=tol, max_iter=max_iter)
+        return q[0], float(np.linalg.norm(target - self._chain(q[0])[0]))
+
     def ik(self, target_body: Sequence[float], seeds: Sequence[Sequence[float]] | None = None,
            tol: float = 1e-6, max_iter: int = 100) -> np.ndarray:
         """Joint angles [rad] within limits that put the toe at ``target_body`` [m, body frame].
 
-        Damped least squares from several seeds, clamped to the joint limits. Raises
-        :class:`KinematicsError` with the closest distance reached when no seed converges.
+        Closed form for a yaw-pitch-pitch chain (the branch nearest the first seed), else damped
+        least squares from several seeds. Raises :class:`KinematicsError` with the closest distance
+        reached when the target is out of reach within the joint limits.
         """
         target = np.asarray(target_body, dtype=float)
-        mid = 0.5 * (self.lower + self.upper)
-        candidates = [np.asarray(s, dtype=float) for s in (seeds or [])]
-        candidates += [np.clip(np.zeros(self.n), self.lower, self.upper), mid]
-        rng = np.random.default_rng(0)
-        candidates += [rng.uniform(self.lower, self.upper) for _ in range(6)]
-        best_err, best_q = np.inf, None
-        for q in candidates:
-            q = np.clip(q, self.lower, self.upper)
-            lam = 1e-3
-            for _ in range(max_iter):
-                p, jac = self._chain(q)
-                e = target - p
-                err = float(np.linalg.norm(e))
-                if err < tol:
-                    break
-                step = np.linalg.solve(jac.T @ jac + lam * np.eye(self.n), jac.T @ e)
-                q_new = np.clip(q + step, self.lower, self.upper)
-                if np.linalg.norm(target - self._chain(q_new)[0]) < err:
-                    q, lam = q_new, max(lam / 3, 1e-9)
-                else:
-                    lam *= 10
-                    if lam > 1e6:
-                        break
-            err = float(np.linalg.norm(target - self._chain(q)[0]))
-            if err < best_err:
-                best_err, best_q = err, q
-            if err < tol:
-                return q
+        if self._closed is not None:
+            seed = np.asarray(seeds[0], dtype=float) if seeds else None
+            q, ok = self.ik_batch(target[None], seed, tol=tol)
+            if ok[0]:
+                return q[0]
+        q, err = self.ik_numeric(target, seeds, tol=tol, max_iter=max_iter)
+        if err < tol:
+            return q
         raise KinematicsError(
             f"leg {self.leg.name}: target {np.round(target, 4).tolist()} m (body frame) is out of reach "
-            f"within the joint limits; the closest toe position found is {best_err * 1000:.1f} mm away"
-            + (f" at q = {np.round(best_q, 3).tolist()} rad" if best_q is not None else "")
+            f"within the joint limits; the closest toe position found is {err * 1000:.1f} mm away"
+            f" at q = {np.round(q, 3).tolist()} rad"
         )
 
 
 def toe_world(com_world: Any, rpy: Any, com_body: Sequence[float], toe_body: Any) -> Any:
     """World position of a body-frame point: com + R(rpy)·(p_body - com_b)."""
-    ops = _ops_for(rpy)
     rot = rpy_to_matrix(rpy)
-    return com_world + ops.matvec(rot, toe_body - ops.const_vec(com_body))
+    if _is_casadi(rpy) or _is_casadi(toe_body):
+        import casadi as ca
+
+        return com_world + ca.mtimes(rot, toe_body - ca.DM(list(com_body)))
+    return com_world + np.einsum("...ij,...j->...i", rot, np.asarray(toe_body) - np.asarray(com_body, dtype=float))
 
 
 class RobotKinematics:
@@ -250,12 +365,16 @@ class RobotKinematics:
     def __getitem__(self, leg_name: str) -> LegKinematics:
         return self.legs[leg_name]
 
+    def to_body(self, com_world: Any, rpy: Any, p_world: Any) -> np.ndarray:
+        """Body-frame coordinates of world points; broadcasts over leading axes."""
+        rot = rpy_to_matrix(np.asarray(rpy, dtype=float))
+        d = np.asarray(p_world, dtype=float) - np.asarray(com_world, dtype=float)
+        return np.einsum("...ji,...j->...i", rot, d) + np.asarray(self.robot.com)
+
     def ik_world(self, leg_name: str, com_world: Sequence[float], rpy: Sequence[float],
                  p_world: Sequence[float], seeds: Sequence[Sequence[float]] | None = None) -> np.ndarray:
         """Joint angles that put ``leg_name``'s toe at a world point, for a given body pose."""
-        rot = rpy_to_matrix(np.asarray(rpy, dtype=float))
-        p_body = rot.T @ (np.asarray(p_world, dtype=float) - np.asarray(com_world, dtype=float)) + np.asarray(self.robot.com)
-        return self.legs[leg_name].ik(p_body, seeds=seeds)
+        return self.legs[leg_name].ik(self.to_body(com_world, rpy, p_world), seeds=seeds)
 
     def fk_world(self, leg_name: str, com_world: Sequence[float], rpy: Sequence[float], q: Sequence[float]) -> np.ndarray:
         toe_b = self.legs[leg_name].fk(np.asarray(q, dtype=float))

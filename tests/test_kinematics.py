@@ -79,16 +79,63 @@ def test_out_of_reach_target_raises_with_distance(kin):
         kin["LF"].ik([2.0, 2.0, 0.0])
 
 
+def test_closed_form_is_used_for_yaw_pitch_pitch(kin):
+    assert all(kin[leg].closed_form for leg in kin.robot.leg_names)
+
+
+@pytest.mark.parametrize("leg", ["LF", "LM", "LR", "RF", "RM", "RR"])
+def test_closed_form_ik_round_trip_and_agrees_with_numeric(kin, leg):
+    """Seeded random configurations within the limits: the closed form returns an in-limit posture
+    whose FK is the target, the same posture as the numeric fallback seeded nearby, and the branch
+    nearest its seed (the configuration itself)."""
+    lk = kin[leg]
+    rng = np.random.default_rng(11)
+    qs = _random_q(lk, rng, 50)
+    toes = lk.fk(qs)
+    q_cf, ok = lk.ik_batch(toes, seed=qs)
+    assert ok.all()
+    assert np.all(q_cf >= lk.lower) and np.all(q_cf <= lk.upper)
+    np.testing.assert_allclose(lk.fk(q_cf), toes, atol=1e-9)
+    np.testing.assert_allclose(q_cf, qs, atol=1e-7)  # the seed's own branch
+    for q, toe in zip(qs[:10], toes[:10]):
+        q_num, err = lk.ik_numeric(toe, seeds=[q + rng.normal(0, 0.05, lk.n)])
+        assert err < 1e-6
+        np.testing.assert_allclose(lk.ik(toe, seeds=[q]), q_num, atol=1e-4)
+
+
+def test_numeric_fallback_matches_closed_form_without_seed(kin):
+    lk = kin["RM"]
+    rng = np.random.default_rng(5)
+    for q in _random_q(lk, rng, 10):
+        toe = lk.fk(q)
+        q_num, err = lk.ik_numeric(toe)
+        assert err < 1e-6 and lk.within_limits(q_num)
+        np.testing.assert_allclose(lk.fk(lk.ik(toe, seeds=[q_num])), toe, atol=1e-9)
+
+
 def test_joint_limits_are_respected_by_ik(kin):
+    """A toe reachable only with the knee bent the forbidden way is refused, naming the distance
+    left; a toe with one in-limit branch gets exactly that branch."""
     lk = kin["LM"]
-    # a point only reachable with the knee bent the forbidden way: mirror a valid pose's knee
-    q = np.array([0.0, 0.2, -1.0])
-    q_bad = np.array([0.0, 0.2, 1.5])  # knee above its +30 deg limit
+    q_bad = np.array([0.0, 0.2, 1.5])  # knee above its +30 deg limit; its mirror branch needs hip pitch > 100 deg
     target = lk.fk(q_bad)
-    try:
-        q_ik = lk.ik(target)
-    except KinematicsError:
-        return
-    assert lk.within_limits(q_ik)
-    np.testing.assert_allclose(lk.fk(q_ik), target, atol=1e-6)
-    assert not np.allclose(q_ik, q)
+    sols, resid = lk._closed.branches(target[None])
+    assert not any(lk.within_limits(s) for s in sols[0][resid[0] == 0])
+    with pytest.raises(KinematicsError, match=r"leg LM: target .* out of reach within the joint limits.* mm away"):
+        lk.ik(target)
+    q_ok = np.array([0.3, 0.2, -1.0])
+    np.testing.assert_allclose(lk.ik(lk.fk(q_ok)), q_ok, atol=1e-9)
+    q_batch, ok = lk.ik_batch(np.stack([target, lk.fk(q_ok)]))
+    assert ok.tolist() == [False, True] and lk.within_limits(q_batch[0])
+
+
+def test_importing_kinematics_does_not_import_casadi():
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from silvia.robot import load_robot; from silvia.kinematics import RobotKinematics; "
+            "k = RobotKinematics(load_robot('silvia')); k['LF'].ik(k['LF'].fk(np.array([0.1, 0.2, -1.0]))); "
+            "print('casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
