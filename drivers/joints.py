@@ -197,7 +197,7 @@ class TelemetryFrame:
                         error_bits=s.hardware_error, joint=j.name)
         for j in self.joints.values():
             if j.fighting or j.pair_mismatch:
-                raise PairFightError(f"{text}; calibrate the pair's zero offsets (servo map zero_offset_rad)",
+                raise PairFightError(f"{text}; calibrate the pair's zero offsets (`silvia calibrate pairs`)",
                                      joint=j.name, servo_ids=j.servo_ids)
 
 
@@ -559,7 +559,7 @@ class JointBus:
         return ServoTelemetry(
             servo_id=sid, raw_position=s.raw_position, position_rad=j.raw_to_rad(k, s.raw_position),
             velocity_rad_s=d * s.raw_velocity * VELOCITY_UNIT_RPM * RPM_TO_RAD_S, current_a=current,
-            torque_nm=self.map.torque_constant_nm_per_a * current, voltage_v=s.raw_voltage * VOLTAGE_UNIT_V,
+            torque_nm=self.map.torque_constant(sid) * current, voltage_v=s.raw_voltage * VOLTAGE_UNIT_V,
             temperature_c=float(s.temperature), hardware_error=s.hardware_error, age_s=now - s.t,
             fresh=s.cycle == self._cycle)
 

@@ -6,11 +6,16 @@ field (for example ``servos.joints.LF_knee.direction[1]``).
 
 Joint angle from a servo's raw Present Position (pulses, 4096 per revolution)::
 
-    q = direction · (raw − 2048) · 2π / 4096 − zero_offset_rad        [rad]
+    q = direction · (raw − 2048) · 2π / 4096 − zero_offset        [rad]
 
 and the inverse for a goal::
 
-    raw = 2048 + direction · (q + zero_offset_rad) · 4096 / 2π        [pulses]
+    raw = 2048 + direction · (q + zero_offset) · 4096 / 2π        [pulses]
+
+The zero offsets and the per-servo torque constants are calibrated values: they come from the
+calibration in use (:mod:`silvia.calibration_data`, :meth:`ServoMap.with_calibration`), not from
+the robot description, so calibrating never changes the description's sha256. Without a
+calibration they are 0 and the description's ``torque_constant_nm_per_a``.
 
 ``direction = −1`` marks the mirrored servo of a pair; the firmware's Drive Mode reverse bit is
 not used, so a servo's raw value always means the same thing on the wire.
@@ -21,10 +26,11 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from drivers.dynamixel.tables import BAUD_CODES, MX106_MODEL_NUMBER, POSITION_CENTER, PULSES_PER_REV
+from silvia.calibration_data import Calibration
 from silvia.errors import ConfigError
 from silvia.yamlio import Validator, load_yaml_file
 
@@ -51,7 +57,7 @@ _SERVOS_KEYS = (
     "operating_mode", "drive_mode", "temperature_limit_c", "torque_constant_nm_per_a",
     "position_gains", "monitor", "joints",
 )
-_JOINT_KEYS = ("servos", "direction", "zero_offset_rad")
+_JOINT_KEYS = ("servos", "direction")
 _MONITOR_KEYS = ("num_retry", "loss_window_s", "pair_disagreement_rad", "fight_current_a",
                  "temperature_spread_c")
 
@@ -101,7 +107,8 @@ class JointServos:
     name: str
     servo_ids: tuple[int, int]
     directions: tuple[int, int]
-    zero_offsets_rad: tuple[float, float]
+    zero_offsets_rad: tuple[float, float] = (0.0, 0.0)         # from the calibration in use
+    torque_constants_nm_per_a: tuple[float, float] | None = None   # None: the map's nominal value
 
     def raw_to_rad(self, k: int, raw: int) -> float:
         """Joint angle [rad] seen by servo ``k`` (0 or 1) at raw position ``raw`` [pulses]."""
@@ -168,6 +175,36 @@ class ServoMap:
                 return j, j.servo_ids.index(servo_id)
         raise KeyError(f"servo id {servo_id} is not in the servo map")
 
+    def torque_constant(self, servo_id: int) -> float:
+        """K_t [N·m/A] of one servo: calibrated if the map carries a calibration, else nominal."""
+        j, k = self.joint_of_servo(servo_id)
+        return self.torque_constant_nm_per_a if j.torque_constants_nm_per_a is None else j.torque_constants_nm_per_a[k]
+
+    def with_calibration(self, calibration: Calibration) -> "ServoMap":
+        """This map with the zero offsets and torque constants of a calibration.
+
+        The calibration must list the same joints with the same servo ids (else ConfigError naming
+        the calibration file and field).
+        """
+        joints = []
+        for j in self.joints:
+            if j.name not in calibration.joints:
+                raise ConfigError(f"the calibration has no joint {j.name}", source=calibration.source, field="joints")
+            c = calibration.joints[j.name]
+            if c.servo_ids != j.servo_ids:
+                raise ConfigError(f"servo ids {list(c.servo_ids)} differ from the servo map's {list(j.servo_ids)}",
+                                  source=calibration.source, field=f"joints.{j.name}.servos")
+            joints.append(replace(j, zero_offsets_rad=c.zero_offsets_rad,
+                                  torque_constants_nm_per_a=c.torque_constants_nm_per_a))
+        return replace(self, joints=tuple(joints))
+
+    def with_zero_offsets(self, offsets: Mapping[str, tuple[float, float]]) -> "ServoMap":
+        """This map with some joints' zero offsets replaced [rad, per servo]."""
+        for n in offsets:
+            self.joint(n)
+        return replace(self, joints=tuple(replace(j, zero_offsets_rad=tuple(offsets[j.name]))
+                                          if j.name in offsets else j for j in self.joints))
+
     def describe_servo(self, servo_id: int) -> str:
         """``"id 7 (LM_hip_yaw, servo 1 of 2)"`` for messages; ``"id 99 (not in the map)"`` otherwise."""
         try:
@@ -203,6 +240,10 @@ def _pair(v: Validator, key: str) -> Sequence[Any]:
 
 
 def _parse_joint(name: str, v: Validator) -> JointServos:
+    if v.has("zero_offset_rad"):
+        raise v.child("zero_offset_rad").error(
+            "zero offsets are calibrated values and live in the calibration file (silvia-calibration/1), not "
+            "in the robot description: remove this field and run `silvia calibrate pairs`")
     v.reject_unknown(_JOINT_KEYS)
     ids_v = v.child("servos")
     ids_v.sequence(length=2)
@@ -224,12 +265,7 @@ def _parse_joint(name: str, v: Validator) -> JointServos:
         if isinstance(c.data, bool) or c.data not in (1, -1):
             raise c.error(f"direction must be 1 or -1, got {c.data!r}")
         dirs.append(int(c.data))
-    offsets = tuple(float(x) for x in v.vector("zero_offset_rad", 2, default=(0.0, 0.0)))
-    for k, off in enumerate(offsets):
-        if abs(off) >= math.pi:
-            raise v.child("zero_offset_rad").child(k).error(f"zero offset must be within ±π rad, got {off:g}")
-    return JointServos(name=name, servo_ids=(ids[0], ids[1]), directions=(dirs[0], dirs[1]),
-                       zero_offsets_rad=(offsets[0], offsets[1]))
+    return JointServos(name=name, servo_ids=(ids[0], ids[1]), directions=(dirs[0], dirs[1]))
 
 
 def _parse_bus(v: Validator) -> BusSettings:
@@ -316,10 +352,14 @@ def parse_servo_map(servos: Any, *, source: str | None = None,
                     torque_constant_nm_per_a=kt, source=source)
 
 
-def load_servo_map(robot_path: str | os.PathLike[str]) -> ServoMap:
-    """Read the servo map from a robot description file, checked against the robot's joints."""
+def load_servo_map(robot_path: str | os.PathLike[str], calibration: Calibration | None = None) -> ServoMap:
+    """Read the servo map from a robot description file, checked against the robot's joints.
+
+    With ``calibration`` the map carries its zero offsets and torque constants.
+    """
     src = str(robot_path)
     data = load_yaml_file(robot_path)
     if "servos" not in data:
         raise ConfigError("no 'servos:' section (the servo map) in the robot description", source=src, field="servos")
-    return parse_servo_map(data["servos"], source=src, expected_joints=robot_joint_names(data, source=src))
+    smap = parse_servo_map(data["servos"], source=src, expected_joints=robot_joint_names(data, source=src))
+    return smap if calibration is None else smap.with_calibration(calibration)

@@ -38,8 +38,9 @@ def servo_params_from_map(data: Mapping[str, Any], *, source: str | None = None,
 
     The map is parsed by :func:`drivers.servo_map.parse_servo_map` (errors name the field). Each
     joint becomes one shaft named after the joint, with each servo's direction as its mounting
-    sign; the hidden zero-offset error is set so that the map's ``zero_offset_rad`` is exactly
-    right (zero_offset_error = direction * zero_offset_rad).
+    sign; the hidden zero-offset error is set so that the map's zero offsets (0 without a
+    calibration) are exactly right (zero_offset_error = direction * zero_offset); change it per
+    servo with ``overrides`` to give calibration something to find.
     """
     if "servos" not in data:
         raise ConfigError("no 'servos:' section (the servo map) in the robot description",

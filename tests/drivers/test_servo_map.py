@@ -36,8 +36,7 @@ def test_silvia_map_has_18_joints_and_36_distinct_servos(robot_yaml: Path) -> No
 
 
 def test_raw_and_radian_conversions_round_trip_with_direction_and_offset(robot: dict[str, Any]) -> None:
-    robot["servos"]["joints"]["LF_knee"]["zero_offset_rad"] = [0.1, -0.05]
-    j = _parse(robot).joint("LF_knee")
+    j = _parse(robot).with_zero_offsets({"LF_knee": (0.1, -0.05)}).joint("LF_knee")
     for q in (-1.0, 0.0, 0.3, 1.2):
         raw0, raw1 = j.rad_to_raw(0, q), j.rad_to_raw(1, q)
         assert j.raw_to_rad(0, raw0) == pytest.approx(q, abs=2 * math.pi / 4096)
