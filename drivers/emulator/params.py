@@ -81,6 +81,14 @@ class ServoParams:
     model_number: int = 321
     firmware_version: int = 45
 
+    # -- measurement noise (off by default) ----------------------------------------------------
+    #: Gaussian noise on Present Position [counts, standard deviation], drawn at every physics step.
+    position_noise_counts: float = 0.0
+    #: Gaussian noise on Present Current, relative to the true current (0.02 = 2 %).
+    current_noise_fraction: float = 0.0
+    #: Seed of this servo's noise generator (with its id), so noisy runs are repeatable.
+    noise_seed: int = 0
+
     def __post_init__(self) -> None:
         if not 0 <= self.id <= 252:
             raise ValueError(f"servo id must be 0..252, got {self.id}")
@@ -93,6 +101,8 @@ class ServoParams:
                      "backdrive_damping_nm_s_per_rad"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"servo {self.id}: {name} must be > 0, got {getattr(self, name)}")
+        if self.position_noise_counts < 0 or self.current_noise_fraction < 0:
+            raise ValueError(f"servo {self.id}: noise levels must be >= 0")
         if self.reference_p_gain <= 0:
             raise ValueError(f"servo {self.id}: reference_p_gain must be > 0")
 

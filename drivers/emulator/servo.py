@@ -14,6 +14,7 @@ one turn (0..4095) at power-on, REBOOT and torque enable in Position Control mod
 from __future__ import annotations
 
 import math
+import random
 import struct
 from dataclasses import dataclass
 
@@ -81,6 +82,7 @@ class EmulatedServo:
         self.turn_offset = 0            # whole turns removed from the continuous count [pulses]
         self.stuck_temperature_c: float | None = None
         self.registered: tuple[int, bytes] | None = None
+        self._noise = random.Random(params.noise_seed * 1000 + params.id)
         self.snap_turns()
         self.refresh_present(0.0)
 
@@ -435,7 +437,13 @@ class EmulatedServo:
     def _publish(self, c: "Control", sim_time_s: float) -> None:
         r = c.reverse
         position = 2048 + r * (_pulses(self.encoder_rad) - self.turn_offset - 2048) + c.homing
-        cur = max(-2047, min(2047, round(r * self.current_a / CURRENT_UNIT_A)))
+        current = self.current_a
+        p = self.params
+        if p.position_noise_counts > 0:
+            position += round(self._noise.gauss(0.0, p.position_noise_counts))
+        if p.current_noise_fraction > 0:
+            current *= 1.0 + self._noise.gauss(0.0, p.current_noise_fraction)
+        cur = max(-2047, min(2047, round(r * current / CURRENT_UNIT_A)))
         vel = round(r * self.velocity_rad_s / _VEL_UNIT_RAD_S)
         pwm = max(-885, min(885, round(r * self.torque_nm / c.stall_nm * 885))) if c.stall_nm > 0 else 0
         moving = 1 if abs(vel) > c.moving_threshold else 0
