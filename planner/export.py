@@ -2,21 +2,49 @@
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 
 import numpy as np
 
 from planner.solve import Candidate, PlanResult
 from silvia import __version__
+from silvia.kinematics import RobotKinematics
+from silvia.margin import MarginResult, characteristic_length, round_margin
 from silvia.plan import LegRound, Plan, PlanParameters, Round
 from silvia.scenario import Scenario
 
 __all__ = ["plan_from_candidate"]
 
 
-def plan_from_candidate(scenario: Scenario, result: PlanResult, cand: Candidate) -> Plan:
+_RECORDED_ELSEWHERE = {
+    "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "max_jt_inf", "rounds", "step_limits",
+    "goal_tolerance", "force_threshold", "move_threshold", "min_support_legs", "min_support_force", "min_margin",
+}
+
+
+def _other_settings(s: object) -> dict:  # type: ignore[type-arg]
+    """Every planner setting not already a named plan parameter, as plain YAML data."""
+    out = {}
+    for f in dataclasses.fields(s):  # type: ignore[arg-type]
+        if f.name in _RECORDED_ELSEWHERE:
+            continue
+        v = getattr(s, f.name)
+        if dataclasses.is_dataclass(v):
+            v = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
+        out[f.name] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def plan_from_candidate(scenario: Scenario, result: PlanResult, cand: Candidate,
+                        kin: RobotKinematics | None = None, margins_out: list[MarginResult] | None = None) -> Plan:
+    """The plan of one candidate, with every round's support margin (silvia.margin).
+
+    ``margins_out``, when given, receives each round's :class:`MarginResult` (for the verifier)."""
     s = result.settings
     robot = scenario.robot
+    kin = kin if kin is not None else RobotKinematics(robot)
+    length = characteristic_length([leg.mount_xyz for leg in robot.legs], robot.com)
     legs = list(robot.leg_names)
     rounds = []
     for j in range(cand.p.shape[0]):
@@ -26,7 +54,11 @@ def plan_from_candidate(scenario: Scenario, result: PlanResult, cand: Candidate)
             nq = len(robot.leg(leg).joints)
             lr[leg] = LegRound(cand.p[j, i].copy(), cand.f[j, i].copy(), surf, "stance" if surf else "swing",
                                cand.q[j, i, :nq].copy())
-        rounds.append(Round(j, cand.com[j].copy(), cand.rpy[j].copy(), lr))
+        rnd = Round(j, cand.com[j].copy(), cand.rpy[j].copy(), lr)
+        m = round_margin(robot, scenario.surfaces, rnd, s.s_mu, s.s_tau, kin, length)
+        if margins_out is not None:
+            margins_out.append(m)
+        rounds.append(dataclasses.replace(rnd, margin=m.margin, margin_weakest=m.weakest))
     params = PlanParameters(
         s_mu=s.s_mu, s_tau=s.s_tau, tau_max=robot.tau_max, switchability=s.switchability,
         torque_model=s.torque_model, reach_model=s.reach_model,
@@ -34,6 +66,8 @@ def plan_from_candidate(scenario: Scenario, result: PlanResult, cand: Candidate)
         step_limits={"body": list(s.step_limits.body), "rotation": list(s.step_limits.rotation),
                      "foot": s.step_limits.foot},
         goal_tolerance=s.goal_tolerance, force_threshold=s.force_threshold, move_threshold=s.move_threshold,
+        min_support_legs=s.min_support_legs, min_support_force=s.min_support_force,
+        min_margin=s.margin_limit(robot), margin_length=length, settings=_other_settings(s),
     )
     solver = {
         "planner": f"silvia {__version__} (CasADi + IPOPT, {s.complementarity.method} complementarity homotopy)",
@@ -49,6 +83,7 @@ def plan_from_candidate(scenario: Scenario, result: PlanResult, cand: Candidate)
         "max_friction_use": round(cand.max_friction_use, 6),
         "max_torque_use": round(cand.max_torque_use, 6),
         "tipping_rounds": cand.sequence.tipping_rounds(),
+        "min_margin": round(min(float(r.margin) for r in rounds), 6),  # type: ignore[arg-type]
         "alternatives": [
             {"sequence": c.sequence.name, "lifted": [list(x) for x in c.sequence.lifted], "cost": float(c.cost)}
             for c in result.candidates if c is not cand

@@ -19,6 +19,7 @@ import multiprocessing as mp
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +31,7 @@ from planner.sequence import ContactSequence, contact_sequence
 from silvia.errors import KinematicsError
 from silvia.scenario import PlannerSettings, Scenario
 
-__all__ = ["Candidate", "PlanResult", "StartResult", "plan_transition", "solve_start"]
+__all__ = ["Candidate", "PlanResult", "Progress", "StartResult", "plan_transition", "solve_start"]
 
 log = logging.getLogger(__name__)
 
@@ -238,20 +239,43 @@ def _run_start(start: int) -> StartResult:
 
 
 def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: list[int], *,
-               relax: frozenset[str] = frozenset(), workers: int | None = None) -> list[StartResult]:
-    """Solve several starts, in parallel processes when there is more than one."""
+               relax: frozenset[str] = frozenset(), workers: int | None = None,
+               on_result: Callable[[StartResult], None] | None = None) -> list[StartResult]:
+    """Solve several starts, in parallel processes when there is more than one.
+
+    ``on_result`` is called in this process with each result, in start order, as it arrives."""
     workers = min(len(starts), workers or os.cpu_count() or 1)
+    done: list[StartResult] = []
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
-        return [solve_start(problem, settings, k, relax=relax) for k in starts]
+        for k in starts:
+            done.append(solve_start(problem, settings, k, relax=relax))
+            if on_result is not None:
+                on_result(done[-1])
+        return done
     problem.solver()  # build before forking, so every child inherits it
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(problem, settings, relax)) as pool:
-        return list(pool.map(_run_start, starts))
+        for res in pool.map(_run_start, starts):
+            done.append(res)
+            if on_result is not None:
+                on_result(res)
+    return done
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What a long solve reports as it goes (``plan_transition(progress=...)``)."""
+
+    done: int
+    total: int
+    converged: int
+    best_cost: float | None  # lowest cost among converged starts so far
 
 
 def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose: bool = True,
-                    problem: TransitionProblem | None = None) -> PlanResult:
+                    problem: TransitionProblem | None = None,
+                    progress: Callable[[Progress], None] | None = None) -> PlanResult:
     """Plan with the scenario's settings. Returns every distinct sequence found, best first."""
     settings = scenario.planner
     structure = ProblemStructure.from_settings(settings)
@@ -261,7 +285,18 @@ def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose:
         problem.solver()
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()
-    results = run_starts(problem, settings, list(range(settings.starts)), workers=workers)
+    tally: dict[str, Any] = {"done": 0, "ok": 0, "best": None}
+
+    def report(res: StartResult) -> None:
+        tally["done"] += 1
+        if res.success and res.x is not None:
+            tally["ok"] += 1
+            cost = float(problem.evaluate(res.x, problem.parameters(settings, 1.0, 0.0))["cost"])
+            tally["best"] = cost if tally["best"] is None else min(tally["best"], cost)
+        progress(Progress(tally["done"], settings.starts, tally["ok"], tally["best"]))  # type: ignore[misc]
+
+    results = run_starts(problem, settings, list(range(settings.starts)), workers=workers,
+                         on_result=report if progress is not None else None)
     candidates = [to_candidate(problem, settings, r) for r in results if r.success]
     candidates.sort(key=lambda c: c.cost)
     distinct: dict[tuple[tuple[str, ...], ...], Candidate] = {}

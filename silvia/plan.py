@@ -5,7 +5,13 @@ scenario copied in (with sha256 of their source files), the parameters, the sequ
 statistics and the rounds. Round 0 is the initial stance. Per round: ``com`` (world), ``rpy``
 (R = Rz(yaw)·Ry(pitch)·Rx(roll); body origin = com - R·com_b) and per leg ``p`` (toe, world, m),
 ``f`` (contact force on the toe, world, N), ``surface`` (name or null), ``state`` (stance|swing),
-``q`` (joint angles, rad).
+``q`` (joint angles, rad), and the round's ``margin`` (support margin, :mod:`silvia.margin`, in
+units of m·g; ``margin_weakest`` names the disturbance direction that limits it).
+
+``parameters`` hold every planner setting in effect when the plan was made (after command-line
+overrides): the verifier reads its limits there. ``scenario.file_as_written`` is the scenario
+file as the user wrote it, before overrides, kept for the record (round 0 is checked against its
+initial stance).
 """
 
 from __future__ import annotations
@@ -41,6 +47,8 @@ class Round:
     com: np.ndarray  # (3,) m
     rpy: np.ndarray  # (3,) rad
     legs: dict[str, LegRound]
+    margin: float | None = None  # support margin [m·g] (silvia.margin); None: not computed
+    margin_weakest: str | None = None  # the disturbance direction that limits it ("+Mx", ...)
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,11 @@ class PlanParameters:
     goal_tolerance: float  # m
     force_threshold: float  # fraction of m g
     move_threshold: float  # m
+    min_support_legs: int = 0  # every round j >= 1 kept this many loaded legs (0: off)
+    min_support_force: float = 0.05  # of m g: the load that counted a leg as support
+    min_margin: float = 0.0  # support margin every round had to keep (the limit in effect)
+    margin_length: float = 1.0  # m, L of the support margin (moments are in units of m·g·L)
+    settings: dict[str, Any] = field(default_factory=dict)  # every other planner setting in effect
 
 
 @dataclass
@@ -104,7 +117,9 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             **plan.scenario_source,
             "surfaces": [_surface_dict(s) for s in plan.surfaces],
             "goal": {leg: {"p": _floats(p), "surface": plan.goal_surfaces.get(leg)} for leg, p in plan.goal.items()},
-            "description": plan.scenario_data,
+            "note": "file_as_written is the scenario file as written, before command-line overrides; "
+                    "the settings the planner used are under parameters",
+            "file_as_written": plan.scenario_data,
         },
         "parameters": {
             "s_mu": pr.s_mu, "s_tau": pr.s_tau, "tau_max": pr.tau_max, "switchability": pr.switchability,
@@ -112,6 +127,9 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             "rounds": pr.rounds, "mass": plan.robot.mass, "gravity": plan.robot.gravity,
             "step_limits": pr.step_limits, "goal_tolerance": pr.goal_tolerance,
             "force_threshold": pr.force_threshold, "move_threshold": pr.move_threshold,
+            "min_support": {"legs": pr.min_support_legs, "force": pr.min_support_force},
+            "min_margin": pr.min_margin, "margin_length": pr.margin_length,
+            **pr.settings,
         },
         "sequence": plan.sequence,
         "lifted": plan.lifted,
@@ -121,6 +139,8 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                 "round": r.index,
                 "com": _floats(r.com),
                 "rpy": _floats(r.rpy),
+                "margin": None if r.margin is None else round(float(r.margin), 6),
+                "margin_weakest": r.margin_weakest,
                 "legs": {
                     leg: {"p": _floats(lr.p), "f": _floats(lr.f, 6), "surface": lr.surface, "state": lr.state,
                           "q": _floats(lr.q)}
@@ -139,6 +159,13 @@ def write_plan(plan: Plan, path: str | Path) -> Path:
 
 def _finite_vec(v: Validator, key: str, n: int | None) -> np.ndarray:
     return np.array(v.vector(key, n), dtype=float)
+
+
+_PARAMETER_FIELDS = {
+    "s_mu", "s_tau", "tau_max", "switchability", "torque_model", "reach_model", "max_jt_inf", "rounds", "mass",
+    "gravity", "step_limits", "goal_tolerance", "force_threshold", "move_threshold", "min_support", "min_margin",
+    "margin_length",
+}
 
 
 def load_plan(path: str | Path) -> Plan:
@@ -171,6 +198,11 @@ def load_plan(path: str | Path) -> Plan:
         goal_tolerance=pv.number("goal_tolerance", positive=True),
         force_threshold=pv.number("force_threshold", positive=True),
         move_threshold=pv.number("move_threshold", positive=True),
+        min_support_legs=pv.child("min_support").integer("legs", minimum=0),
+        min_support_force=pv.child("min_support").number("force", positive=True),
+        min_margin=pv.number("min_margin", nonnegative=True),
+        margin_length=pv.number("margin_length", positive=True),
+        settings={k: val for k, val in pv.mapping().items() if k not in _PARAMETER_FIELDS},
     )
     for key, expect in (("mass", robot.mass), ("gravity", robot.gravity)):
         got = pv.number(key, positive=True)
@@ -197,14 +229,18 @@ def load_plan(path: str | Path) -> Plan:
                 raise lv.error("a stance foot must name the surface it stands on", "surface")
             nq = len(robot.leg(leg).joints)
             legs[leg] = LegRound(_finite_vec(lv, "p", 3), _finite_vec(lv, "f", 3), surf, state, _finite_vec(lv, "q", nq))
-        rounds.append(Round(idx, _finite_vec(r, "com", 3), _finite_vec(r, "rpy", 3), legs))
+        rm = r.mapping()
+        margin = r.number("margin", nonnegative=True) if rm.get("margin") is not None else None
+        weakest = rm.get("margin_weakest")
+        rounds.append(Round(idx, _finite_vec(r, "com", 3), _finite_vec(r, "rpy", 3), legs, margin,
+                            None if weakest is None else str(weakest)))
     if len(rounds) != params.rounds + 1:
         raise rounds_v.error(f"expected {params.rounds + 1} rounds (0..{params.rounds}), got {len(rounds)}")
     lifted_raw = v.raw("lifted", [])
     return Plan(
         robot=robot, surfaces=tuple(surfaces), goal=goal, goal_surfaces=goal_s, parameters=params,
         sequence=v.string("sequence"), lifted=[list(x) for x in lifted_raw], rounds=rounds,
-        solver=dict(v.raw("solver", {})), scenario_data=dict(sv.raw("description", {})),
+        solver=dict(v.raw("solver", {})), scenario_data=dict(sv.raw("file_as_written", sv.mapping().get("description") or {})),
         scenario_source={k: sv.mapping().get(k) for k in ("name", "source", "sha256")},
         robot_source={k: rv.mapping().get(k) for k in ("source", "sha256")},
         created=str(v.raw("created", "")), source=str(p),

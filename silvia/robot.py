@@ -15,7 +15,7 @@ import numpy as np
 
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "bundled_robot_path", "load_robot", "robot_from_dict"]
+__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "ToeContact", "bundled_robot_path", "load_robot", "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 ROBOT_SCHEMA = "silvia-robot/1"
@@ -55,6 +55,14 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class ToeContact:
+    """How the toes touch a surface, and the least support margin (silvia.margin) a plan may use."""
+
+    model: str  # "point": a point contact, force only (no moment), inside the friction cone
+    min_margin: float  # fraction of m·g (docs/planner.md, "Support margin")
+
+
+@dataclass(frozen=True)
 class Robot:
     name: str
     mass: float  # kg
@@ -65,6 +73,7 @@ class Robot:
     max_jt_inf: float  # m, the paper's max||J^T||_inf (used by the bound torque model)
     nominal_height: float  # m
     nominal_toe_in_mount: tuple[float, float, float]  # m
+    toe_contact: ToeContact = ToeContact("point", 0.1)
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
     sha256: str | None = None
@@ -125,6 +134,8 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     ns = v.child("nominal_stance")
     nominal_height = ns.number("height", positive=True)
     nominal_toe = _vec3(ns, "toe_in_mount")
+    tc = v.child("toe_contact")
+    toe_contact = ToeContact(tc.string("model", choices=["point"]), tc.number("min_margin", nonnegative=True))
 
     legs_v = v.child("legs")
     legs_map = legs_v.mapping()
@@ -155,6 +166,6 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
         legs.append(Leg(str(leg_name), _vec3(mount, "xyz"), _vec3(mount, "rpy", (0.0, 0.0, 0.0)), tuple(joints), _vec3(lv, "toe")))
     return Robot(
         name=name, mass=mass, com=com, gravity=gravity, legs=tuple(legs), tau_max=tau_max,
-        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe,
+        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe, toe_contact=toe_contact,
         data=copy.deepcopy(data), source=source, sha256=sha256,
     )

@@ -164,6 +164,11 @@ class PlannerSettings:
     goal_tolerance: float  # m, verifier: final toe within this of the goal
     force_threshold: float  # fraction of m g: a foot carrying less is unloaded
     move_threshold: float  # m: a foot moving more than this in a round counts as lifted
+    min_margin: float | None = None  # least support margin of every round; None: the robot's toe_contact.min_margin
+
+    def margin_limit(self, robot: Robot) -> float:
+        """The support margin every round of a plan must keep (these settings, else the robot's)."""
+        return robot.toe_contact.min_margin if self.min_margin is None else self.min_margin
 
 
 @dataclass(frozen=True)
@@ -199,6 +204,10 @@ def bundled_scenarios() -> list[str]:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a bundled scenario by name (``parallel-wall``) or a scenario YAML by path."""
     p = Path(name_or_path)
+    if p.is_dir():
+        found = sorted(x.name for x in p.glob("*.yaml"))[:5]
+        raise ConfigError(f"{p} is a folder; give a scenario YAML file" + (f" such as {p / found[0]}" if found else ""),
+                          source=str(p))
     if not p.is_file():
         if p.suffix or "/" in str(name_or_path):
             raise ConfigError(f"scenario file not found: {p}", source=str(p))
@@ -221,7 +230,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 _PLANNER_KEYS = [
     "rounds", "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "reach_radius",
     "max_jt_inf", "step_limits", "weights", "foot_step_cost", "starts", "seed", "complementarity",
-    "goal_tolerance", "force_threshold", "move_threshold", "min_support", "goal_constraint",
+    "goal_tolerance", "force_threshold", "move_threshold", "min_support", "goal_constraint", "min_margin",
 ]
 
 
@@ -263,6 +272,7 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         goal_tolerance=v.number("goal_tolerance", positive=True),
         force_threshold=v.number("force_threshold", positive=True, maximum=0.5),
         move_threshold=v.number("move_threshold", positive=True),
+        min_margin=v.number("min_margin", nonnegative=True) if v.has("min_margin") else None,
     )
     return settings
 
@@ -329,6 +339,71 @@ def surfaces_from(sv: Validator) -> dict[str, Surface]:
     return surfaces
 
 
+def chain_reach(leg: Any) -> float:
+    """Upper bound [m] on a toe's distance from its first joint's origin: the sum of the link lengths."""
+    return float(sum(np.linalg.norm(j.xyz) for j in leg.joints[1:]) + np.linalg.norm(leg.toe))
+
+
+def _hip_in_body(leg: Any) -> np.ndarray:
+    """First joint's origin in the body frame [m]."""
+    return np.asarray(leg.mount_xyz) + _rpy_matrix(leg.mount_rpy) @ np.asarray(leg.joints[0].xyz)
+
+
+def _rpy_matrix(rpy: Any) -> np.ndarray:
+    """R = Rz(yaw)·Ry(pitch)·Rx(roll), the robot description's convention."""
+    from scipy.spatial.transform import Rotation
+
+    r, p, y = (float(x) for x in rpy)
+    return Rotation.from_euler("ZYX", [y, p, r]).as_matrix()
+
+
+def _geometry_problems(robot: Robot, surfaces: dict[str, Surface], com: Any, rpy: Any, initial: dict[str, FootState],
+                       goal: dict[str, FootState], settings: PlannerSettings, tol: float = 1e-4) -> list[str]:
+    """What makes a scenario impossible before any solve, each naming the leg, the distance and the limit.
+
+    Toes inside an (unbounded) surface; initial toes farther from their hip than the chain reaches
+    (the initial body pose is given); goal toes that no body pose can reach: two goal toes farther
+    apart than their hips' distance plus both reaches, or a goal toe farther from every hip position
+    the step limits allow than the chain reaches. These are necessary conditions only: a scenario
+    that passes can still be infeasible, but one that fails is certainly so.
+    """
+    out = []
+    for stage, feet in (("initial", initial), ("goal", goal)):
+        for leg, fs in feet.items():
+            for s in surfaces.values():
+                d = float(s.distance(np.asarray(fs.p)))
+                if s.bounds is None and d < -tol:
+                    out.append(f"{stage}.feet.{leg}.p: toe is {-d * 1000:.1f} mm inside surface {s.name!r} "
+                               "(toes may touch a surface, not enter it)")
+    R = _rpy_matrix(rpy)
+    c0 = np.asarray(com, dtype=float)
+    hips = {leg.name: _hip_in_body(leg) - np.asarray(robot.com) for leg in robot.legs}
+    reach = {leg.name: chain_reach(leg) for leg in robot.legs}
+    for leg, fs in initial.items():
+        d = float(np.linalg.norm(np.asarray(fs.p) - (c0 + R @ hips[leg])))
+        if d > reach[leg] + tol:
+            out.append(f"initial.feet.{leg}.p: toe is {d:.3f} m from the {leg} hip in the initial body pose; "
+                       f"the leg reaches at most {reach[leg]:.3f} m")
+    names = list(goal)
+    for a, leg_a in enumerate(names):
+        for leg_b in names[a + 1:]:
+            d = float(np.linalg.norm(np.asarray(goal[leg_a].p) - np.asarray(goal[leg_b].p)))
+            lim = float(np.linalg.norm(hips[leg_a] - hips[leg_b])) + reach[leg_a] + reach[leg_b]
+            if d > lim + tol:
+                out.append(f"goal.feet: {leg_a} and {leg_b} goal toes are {d:.3f} m apart; with their hips "
+                           f"{np.linalg.norm(hips[leg_a] - hips[leg_b]):.3f} m apart no body pose reaches both "
+                           f"(at most {lim:.3f} m)")
+    box = np.asarray(settings.step_limits.body) * settings.rounds  # the COM moves at most this far, per axis
+    for leg, fs in goal.items():
+        g = np.asarray(fs.p)
+        nearest = np.clip(g, c0 - box, c0 + box)
+        d = float(np.linalg.norm(g - nearest)) - float(np.linalg.norm(hips[leg]))
+        if d > reach[leg] + tol:
+            out.append(f"goal.feet.{leg}.p: toe is at least {d:.3f} m from the {leg} hip in any body pose the step "
+                       f"limits allow in {settings.rounds} rounds; the leg reaches at most {reach[leg]:.3f} m")
+    return out
+
+
 def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None = None,
                        sha256: str | None = None) -> Scenario:
     v = Validator(data, source=source)
@@ -346,6 +421,11 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
     goal.reject_unknown(["feet"])
     goal_feet = _foot_states(goal.child("feet"), robot, surfaces)
     settings = planner_settings_from(v.child("planner"))
+    problems = _geometry_problems(robot, surfaces, com, rpy, initial_feet, goal_feet, settings)
+    if problems:
+        where = f"{source}: " if source else ""
+        raise ConfigError(where + "the scenario cannot be planned, before any solve:\n  " + "\n  ".join(problems)
+                          + "\nfix the toe positions (or the surfaces) in the scenario file")
     return Scenario(
         name=v.string("name"), description=str(v.raw("description", "")), robot=robot,
         surfaces=tuple(surfaces.values()), initial_com=(com[0], com[1], com[2]),

@@ -14,6 +14,7 @@ import numpy as np
 
 from silvia.errors import KinematicsError
 from silvia.kinematics import RobotKinematics
+from silvia.margin import MarginResult, round_margin
 from silvia.plan import Plan
 
 __all__ = ["Tolerances", "Violation", "verify_plan", "violations_as_dicts"]
@@ -33,6 +34,7 @@ class Tolerances:
     joint_rad: float = 1e-6
     swing_force_n: float = 1e-9
     step: float = 1e-6
+    margin: float = 1e-3  # recorded and recomputed support margins agree to this (units of m·g)
 
 
 @dataclass(frozen=True)
@@ -48,10 +50,16 @@ class Violation:
         return f"round {self.round}{who}: {self.check}: {self.detail}"
 
 
-def verify_plan(plan: Plan, tol: Tolerances = Tolerances()) -> list[Violation]:
-    """Every violation of the plan's physics; an empty list means the plan holds."""
+def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinematics | None = None,
+                margins: list[MarginResult] | None = None) -> list[Violation]:
+    """Every violation of the plan's physics; an empty list means the plan holds.
+
+    ``kin`` may pass kinematics already built for the plan's robot (it is rebuilt otherwise);
+    ``margins`` the rounds' support margins just computed by :func:`silvia.margin.round_margin`
+    in this process (the planner's selection does that once; they are recomputed otherwise).
+    """
     robot = plan.robot
-    kin = RobotKinematics(robot)
+    kin = kin if kin is not None and kin.robot == robot else RobotKinematics(robot)
     prm = plan.parameters
     mg = robot.mass * robot.gravity
     eq_force_tol = prm.force_threshold * mg * len(robot.legs)
@@ -148,9 +156,56 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances()) -> list[Violation]:
             if prm.switchability and j >= 2 and lr.state == "stance" and prev.legs[leg].state == "stance":
                 bad(j, leg, "switchability", f"loaded in rounds {j - 1} and {j} with switchability on", np.nan)
 
+    # the support margin of every round, recomputed; at least the limit the plan was made with
+    for r in plan.rounds:
+        m = (margins[r.index] if margins is not None and len(margins) == len(plan.rounds)
+             else round_margin(robot, plan.surfaces, r, prm.s_mu, prm.s_tau, kin, prm.margin_length))
+        if r.margin is None:
+            bad(r.index, None, "margin", f"support margin not recorded (recomputed: {m.margin:.3f})", np.nan)
+        elif abs(r.margin - m.margin) > tol.margin:
+            bad(r.index, None, "margin", f"recorded support margin {r.margin:.4f} but it is {m.margin:.4f}",
+                abs(r.margin - m.margin))
+        if m.margin < prm.min_margin - tol.margin:
+            bad(r.index, None, "margin", f"support margin {m.margin:.3f} is below the plan's limit {prm.min_margin:g}"
+                f" (weakest against {m.weakest})", prm.min_margin - m.margin)
+
+    # the top-level sequence agrees with the rounds (the executor schedules lifts from it)
+    if len(plan.lifted) != len(plan.rounds) - 1:
+        bad(0, None, "sequence", f"'lifted' lists {len(plan.lifted)} rounds, the plan has {len(plan.rounds) - 1}",
+            np.nan)
+    moved_names = []
+    for prev, r in zip(plan.rounds, plan.rounds[1:]):
+        moved = [leg for leg in robot.leg_names
+                 if np.linalg.norm(r.legs[leg].p - prev.legs[leg].p) > prm.move_threshold]
+        moved_names.append(str(len(moved)) if moved else "")
+        said = plan.lifted[r.index - 1] if r.index - 1 < len(plan.lifted) else []
+        for leg in said:
+            if leg not in r.legs:
+                bad(r.index, leg, "sequence", f"'lifted' names unknown leg {leg!r}", np.nan)
+            elif r.legs[leg].state == "stance":
+                bad(r.index, leg, "sequence", f"'lifted' says lift {leg} in round {r.index}, but it is a stance "
+                    "foot there (support: " + " ".join(k for k, v in r.legs.items() if v.state == "stance") + ")",
+                    np.nan)
+        if sorted(said) != sorted(moved):
+            bad(r.index, None, "sequence", f"'lifted' says {sorted(said)} move in round {r.index}; the toes that move "
+                f"more than {prm.move_threshold * 1000:.0f} mm are {sorted(moved)}", np.nan)
+    name = "-".join(x for x in moved_names if x) or "0"
+    if plan.sequence != name:
+        bad(0, None, "sequence", f"'sequence' is {plan.sequence!r}, the rounds give {name!r}", np.nan)
+
     # round 0 is the scenario's initial stance; the last round reaches the goal
-    initial = (plan.scenario_data.get("initial") or {}).get("feet") or {}
+    init_data = plan.scenario_data.get("initial") or {}
+    initial = init_data.get("feet") or {}
     first = plan.rounds[0]
+    for key, got, unit in (("com", first.com, "m"), ("rpy", first.rpy, "rad")):
+        want = init_data.get(key, [0.0, 0.0, 0.0] if key == "rpy" else None)
+        if want is None:
+            bad(0, None, "initial stance", f"the copied scenario has no initial {key}", np.nan)
+            continue
+        e = float(np.max(np.abs(got - np.asarray(want, dtype=float))))
+        lim = tol.position_m if unit == "m" else tol.joint_rad * 100
+        if e > lim:
+            bad(0, None, "initial stance", f"round 0 body {key} is {e:.4g} {unit} from the scenario's initial {key}", e)
     for leg, foot in initial.items():
         if leg in first.legs and isinstance(foot, dict) and "p" in foot:
             e = float(np.linalg.norm(first.legs[leg].p - np.asarray(foot["p"], dtype=float)))

@@ -24,6 +24,16 @@ limits:
   tau_max: 27.0            # N·m per joint: a pair of MX-106 (the paper's figure)
   max_jt_inf: 0.9635       # m: the paper's max||J^T||_inf, used by the 'bound' torque model
 
+# Toe contact: SiLVIA's toes are rubber-capped points (force, no moment). min_margin is the least
+# support margin (docs/planner.md, "Support margin": the largest push, as a fraction of m·g along
+# any axis, or twist m·g·L about any axis, L = 0.278 m, the hips' largest distance from the COM)
+# that every round of a plan must keep; `silvia plan` refuses plans below it unless asked
+# (--min-margin). 0.1 tolerates a push of 10 % of the weight, or a centre of mass 2.8 cm off
+# where the model puts it (a moment m·g·0.028 m), on top of S_mu and S_tau.
+toe_contact:
+  model: point
+  min_margin: 0.1
+
 # Nominal stance: toe positions in each leg's mount frame for standing on flat ground at
 # body height `height` (m). Used for the sphere reach model's centre and as an IK seed.
 nominal_stance:

@@ -1,0 +1,162 @@
+"""Which of the solver's local minima `silvia plan` may recommend and write.
+
+The multi-start search returns distinct contact sequences ranked by cost. Cost does not see how
+robust a stance is: on the nominal parallel wall the cheapest plans stand on LM and RM alone
+(support margin zero, the rounds in which the paper's robot fell). So every candidate is turned
+into its plan, checked by :func:`silvia.verify.verify_plan` (exact physics, nothing from the
+solver), and given the support margin of each round (:mod:`silvia.margin`). Then:
+
+- candidates that fail verification are dropped (reported as ``rejected``);
+- candidates with a round below the margin limit in effect (``--min-margin``, else the robot's
+  ``toe_contact.min_margin``) are kept aside as ``below``: not recommended, not written;
+- the rest are re-ranked: those that also keep the robot's own limit first, then by cost;
+- mirror images (the same sequence reflected left-right or front-back at the same cost, which a
+  symmetric site produces) are merged into one entry that lists them; only the first of them is
+  exported and verified (the others are the same plan reflected; ``--sequence`` writes them).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.export import plan_from_candidate
+from planner.solve import Candidate, PlanResult
+from silvia.kinematics import RobotKinematics
+from silvia.plan import Plan
+from silvia.robot import Robot
+from silvia.scenario import Scenario
+from silvia.verify import verify_plan
+
+__all__ = ["Ranked", "Selection", "mirror_maps", "select_candidates"]
+
+log = logging.getLogger(__name__)
+
+_SAME_COST = 1e-5  # relative: mirror images of a symmetric site cost the same to solver precision
+
+
+@dataclass
+class Ranked:
+    """A verified candidate, its plan and its support margins."""
+
+    candidate: Candidate
+    plan: Plan
+    margins: list[float]  # per round 0..M, units of m·g
+    weakest: list[str | None]  # per round: the disturbance direction that limits it
+    mirrors: list[Candidate] = field(default_factory=list)  # mirror-image duplicates merged here
+
+    @property
+    def min_margin(self) -> float:
+        return min(self.margins)
+
+    @property
+    def weakest_round(self) -> int:
+        return int(np.argmin(self.margins))
+
+    def rounds_below(self, limit: float) -> list[int]:
+        return [j for j, m in enumerate(self.margins) if m < limit - 1e-9]
+
+
+@dataclass
+class Selection:
+    status: str  # "solved" | "unsafe" (plans exist, all below the margin limit) | "infeasible"
+    ranked: list[Ranked]  # recommendable, best first (ranked[0] is the recommendation)
+    below: list[Ranked]  # verified, but a round below the margin limit: not recommended, not written
+    rejected: list[tuple[str, list[str]]]  # (sequence, violations): failed exact verification
+    limit: float  # margin limit in effect
+    robot_limit: float  # the robot's own toe_contact.min_margin
+
+    @property
+    def best(self) -> Ranked | None:
+        return self.ranked[0] if self.ranked else None
+
+
+def mirror_maps(robot: Robot, tol: float = 1e-6) -> list[dict[str, str]]:
+    """Leg permutations of the robot's reflections (y -> -y, x -> -x, both), from the mount positions."""
+    mounts = {leg.name: np.asarray(leg.mount_xyz) for leg in robot.legs}
+    maps = []
+    for flip in (np.array([1.0, -1.0, 1.0]), np.array([-1.0, 1.0, 1.0]), np.array([-1.0, -1.0, 1.0])):
+        m = {}
+        for a, pa in mounts.items():
+            match = [b for b, pb in mounts.items() if np.linalg.norm(pb - flip * pa) < tol]
+            if len(match) != 1:
+                break
+            m[a] = match[0]
+        else:
+            maps.append(m)
+    return maps
+
+
+def _key(lifted: tuple[tuple[str, ...], ...], perm: dict[str, str] | None = None) -> tuple[frozenset[str], ...]:
+    return tuple(frozenset(perm[x] if perm else x for x in legs) for legs in lifted)
+
+
+def _mirror_groups(cands: list[Candidate], maps: list[dict[str, str]]) -> list[list[Candidate]]:
+    """Candidates (best first) grouped with their mirror images: a reflected sequence at the same cost."""
+    groups: list[list[Candidate]] = []
+    for c in cands:
+        for g in groups:
+            o = g[0]
+            if (abs(c.cost - o.cost) <= _SAME_COST * max(1.0, abs(o.cost))
+                    and any(_key(c.sequence.lifted) == _key(o.sequence.lifted, m) for m in maps)):
+                g.append(c)
+                break
+        else:
+            groups.append([c])
+    return groups
+
+
+def _verified(scenario: Scenario, result: PlanResult, kin: RobotKinematics
+              ) -> tuple[list[Ranked], list[tuple[str, list[str]]]]:
+    """Export, verify and measure the first member of each mirror group."""
+    kept, rejected = [], []
+    for group in _mirror_groups(list(result.candidates), mirror_maps(scenario.robot)):
+        cand = group[0]
+        margins: list = []  # type: ignore[type-arg]
+        plan = plan_from_candidate(scenario, result, cand, kin, margins)
+        # physics first, with no margin limit: a fragile plan is "below", not "rejected"
+        physics = dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))
+        violations = verify_plan(physics, kin=kin, margins=margins)
+        if violations:
+            rejected.append((cand.sequence.name, [str(v) for v in violations]))
+            continue
+        kept.append(Ranked(cand, plan, [m.margin for m in margins], [m.weakest for m in margins], group[1:]))
+    return kept, rejected
+
+
+def select_candidates(scenario: Scenario, result: PlanResult) -> Selection:
+    """Verify, measure, filter, re-rank and merge the candidates of ``result`` (module docstring).
+
+    ``result.candidates`` is left as the recommendable candidates, best first, so that code that
+    reads it (JSON output, export) sees only plans `silvia plan` stands behind.
+    """
+    robot = scenario.robot
+    limit = result.settings.margin_limit(robot)
+    robot_limit = robot.toe_contact.min_margin
+    kin = RobotKinematics(robot)
+    kept, rejected = _verified(scenario, result, kin)
+    ok = [r for r in kept if r.min_margin >= limit - 1e-9]
+    below = [r for r in kept if r.min_margin < limit - 1e-9]
+    ok.sort(key=lambda r: (r.min_margin < robot_limit - 1e-9, r.candidate.cost))
+    below.sort(key=lambda r: r.candidate.cost)
+    ranked = ok
+    result.candidates = [r.candidate for r in ranked]
+    if ranked:
+        status = "solved"
+    elif below:
+        status = "unsafe"
+    else:
+        status = "infeasible"
+    if result.status == "solved" and not kept:
+        from planner.diagnose import Diagnosis
+
+        result.diagnosis = Diagnosis([], {}, False, "the planner's solutions all fail exact verification "
+                                     "(see 'rejected' below); the planning model is not conservative here")
+    if status != "solved":
+        result.status = "infeasible"
+    log.info("%d candidates: %d recommendable, %d below margin %g, %d failed verification",
+             len(kept) + len(rejected), len(ranked), len(below), limit, len(rejected))
+    return Selection(status, ranked, below, rejected, limit, robot_limit)
