@@ -27,6 +27,7 @@ def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]
 
     plan_cmd.add_command(sub)
     verify_cmd.add_command(sub)
+    from silvia.commands import show_cmd; show_cmd.add_command(sub)  # noqa: E702
 
     from drivers.commands import emulator_cmd, scan_cmd
 

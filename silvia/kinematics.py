@@ -180,6 +180,24 @@ class LegKinematics:
             return self._fk_fun(q)
         return self._chain(np.asarray(q, dtype=float))[0]
 
+    def chain_points(self, q: Any) -> np.ndarray:
+        """Mount origin, each joint origin and the toe, body frame [m]: (..., n + 2, 3), numpy.
+
+        The same chain as :meth:`fk` (for drawing a leg as links); not for CasADi symbols.
+        """
+        q = np.asarray(q, dtype=float)
+        t, rmat = self._mount
+        pos = np.broadcast_to(t, q.shape[:-1] + (3,)).copy()
+        rot = np.broadcast_to(rmat, q.shape[:-1] + (3, 3)).copy()
+        points = [pos]
+        for k, (joint, (xyz, rfix)) in enumerate(zip(self.leg.joints, self._fixed)):
+            pos = pos + _NumpyOps.matvec(rot, xyz)
+            rot = rot @ rfix
+            points.append(pos)
+            rot = rot @ _axis_matrix(_NumpyOps, joint.axis, q[..., k])
+        points.append(pos + _NumpyOps.matvec(rot, np.asarray(self.leg.toe, dtype=float)))
+        return np.stack(points, axis=-2)
+
     def jacobian(self, q: Any) -> Any:
         """d toe / d q in the body frame; numpy (..., n) -> (..., 3, n), or CasADi 3xn."""
         if isinstance(q, (ca.SX, ca.MX)):
