@@ -21,14 +21,22 @@ __all__ = ["main"]
 
 
 
+COMMAND_MODULES = (
+    "plan_cmd",
+    "verify_cmd",
+    "show_cmd",
+    "emulator_cmd",
+    "scan_cmd",
+)
+"""Modules of silvia/commands/, one subcommand each, in the order ``silvia --help`` lists them."""
+
+
 def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Each module adds its own subcommand; the handler is stored as ``func`` on the parser."""
-    from silvia.commands import emulator_cmd, plan_cmd, scan_cmd, verify_cmd
+    import importlib
 
-    plan_cmd.add_command(sub)
-    verify_cmd.add_command(sub)
-    emulator_cmd.add_command(sub)
-    scan_cmd.add_command(sub)
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"silvia.commands.{name}").add_command(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:
