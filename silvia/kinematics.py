@@ -252,15 +252,18 @@ class LegKinematics:
         """
         q = np.asarray(q, dtype=float)
         t, rmat = self._mount
-        pos = np.broadcast_to(t, q.shape[:-1] + (3,)).copy()
-        rot = np.broadcast_to(rmat, q.shape[:-1] + (3, 3)).copy()
+        batch = q.shape[:-1]
+        pos = np.broadcast_to(t, batch + (3,))
+        rot = np.broadcast_to(rmat, batch + (3, 3))
         points = [pos]
-        for k, (joint, (xyz, rfix)) in enumerate(zip(self.leg.joints, self._fixed)):
-            pos = pos + _NumpyOps.matvec(rot, xyz)
-            rot = rot @ rfix
+        eye = np.eye(3)
+        for k, jt in enumerate(self._joints):
+            pos = pos + rot @ jt.xyz
+            rot = rot @ jt.rfix
             points.append(pos)
-            rot = rot @ _axis_matrix(_NumpyOps, joint.axis, q[..., k])
-        points.append(pos + _NumpyOps.matvec(rot, np.asarray(self.leg.toe, dtype=float)))
+            c, s = np.cos(q[..., k])[..., None, None], np.sin(q[..., k])[..., None, None]
+            rot = rot @ (c * eye + s * jt.skew + (1.0 - c) * jt.outer)
+        points.append(pos + rot @ self._toe)
         return np.stack(points, axis=-2)
 
     def jacobian(self, q: Any) -> Any:

@@ -7,6 +7,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from silvia.exit_codes import EXIT_NEGATIVE, EXIT_OK
+
 __all__ = ["add_command", "run"]
 
 logger = logging.getLogger(__name__)
@@ -39,5 +41,5 @@ def run(args: argparse.Namespace) -> int:
             subprocess.Popen(["rerun", str(out)], start_new_session=True)
         except OSError as e:
             print(f"silvia show: could not start the rerun viewer ({e}); open the file with: rerun {out}")
-            return 1
-    return 0
+            return EXIT_NEGATIVE
+    return EXIT_OK
