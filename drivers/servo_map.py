@@ -48,7 +48,7 @@ DRIVE_MODE_REVERSE_BIT = 0x01
 
 _SERVOS_KEYS = (
     "model_number", "min_firmware", "baud_rate", "return_delay_time_us", "status_return_level",
-    "operating_mode", "drive_mode", "temperature_limit_c", "torque_constant_nm_per_a",
+    "operating_mode", "drive_mode", "temperature_limit_c", "torque_constant_nm_per_a", "stall_torque_nm",
     "position_gains", "monitor", "joints",
 )
 _JOINT_KEYS = ("servos", "direction", "zero_offset_rad")
@@ -130,6 +130,7 @@ class ServoMap:
     model_number: int = MX106_MODEL_NUMBER
     min_firmware: int = 39
     torque_constant_nm_per_a: float = 1.615   # N·m/A per servo, at the output shaft
+    stall_torque_nm: float = 8.4              # N·m per servo at full PWM (885), 12 V (e-Manual)
     source: str | None = None
 
     def __post_init__(self) -> None:
@@ -293,6 +294,7 @@ def parse_servo_map(servos: Any, *, source: str | None = None,
     model = v.integer("model_number", MX106_MODEL_NUMBER, minimum=0, maximum=65535)
     min_fw = v.integer("min_firmware", 39, minimum=0, maximum=255)
     kt = v.number("torque_constant_nm_per_a", 1.615, positive=True)
+    stall = v.number("stall_torque_nm", 8.4, positive=True)
     bus = _parse_bus(v)
     monitor = _parse_monitor(v)
     jv = v.child("joints")
@@ -313,7 +315,7 @@ def parse_servo_map(servos: Any, *, source: str | None = None,
         order = {n: i for i, n in enumerate(expected_joints)}
         joints = tuple(sorted(joints, key=lambda j: order[j.name]))
     return ServoMap(joints=joints, bus=bus, monitor=monitor, model_number=model, min_firmware=min_fw,
-                    torque_constant_nm_per_a=kt, source=source)
+                    torque_constant_nm_per_a=kt, stall_torque_nm=stall, source=source)
 
 
 def load_servo_map(robot_path: str | os.PathLike[str]) -> ServoMap:

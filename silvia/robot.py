@@ -15,7 +15,7 @@ import numpy as np
 
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "bundled_robot_path", "load_robot", "robot_from_dict"]
+__all__ = ["LEG_NAMES", "Joint", "Leg", "MotionLimits", "Robot", "bundled_robot_path", "load_robot", "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 ROBOT_SCHEMA = "silvia-robot/1"
@@ -55,6 +55,16 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class MotionLimits:
+    """The ``motion:`` section: limits of executed trajectories (silvia.execution)."""
+
+    swing_clearance_m: float  # m, lift of a swing toe along its surface normal
+    joint_velocity_rad_s: float  # rad/s, every joint
+    joint_acceleration_rad_s2: float  # rad/s^2, every joint
+    min_leg_singular_value_m: float  # m, a loaded leg's Jacobian must not be closer to singular
+
+
+@dataclass(frozen=True)
 class Robot:
     name: str
     mass: float  # kg
@@ -65,6 +75,7 @@ class Robot:
     max_jt_inf: float  # m, the paper's max||J^T||_inf (used by the bound torque model)
     nominal_height: float  # m
     nominal_toe_in_mount: tuple[float, float, float]  # m
+    motion: MotionLimits | None = None  # None: the description has no ``motion:`` section
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
     sha256: str | None = None
@@ -126,6 +137,11 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     nominal_height = ns.number("height", positive=True)
     nominal_toe = _vec3(ns, "toe_in_mount")
 
+    motion = None
+    if v.has("motion"):
+        mv = v.child("motion")
+        motion = MotionLimits(*(mv.number(f, positive=True) for f in (
+            "swing_clearance_m", "joint_velocity_rad_s", "joint_acceleration_rad_s2", "min_leg_singular_value_m")))
     legs_v = v.child("legs")
     legs_map = legs_v.mapping()
     missing = [n for n in names if n not in legs_map]
@@ -155,6 +171,6 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
         legs.append(Leg(str(leg_name), _vec3(mount, "xyz"), _vec3(mount, "rpy", (0.0, 0.0, 0.0)), tuple(joints), _vec3(lv, "toe")))
     return Robot(
         name=name, mass=mass, com=com, gravity=gravity, legs=tuple(legs), tau_max=tau_max,
-        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe,
+        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe, motion=motion,
         data=copy.deepcopy(data), source=source, sha256=sha256,
     )

@@ -1,0 +1,161 @@
+"""Before anything moves: the checks a plan must pass before a single byte goes to the bus.
+
+:func:`check_plan_for_execution` collects every reason (never the first only) and raises
+:class:`PlanRejected`, a :class:`~silvia.errors.ConfigError` (exit code 2), listing them. It is
+the same for a plan read from a file and for a freshly solved one.
+
+A plan embeds the robot description it was made for (``robot.description``). The robot in use is
+compared with it by a fingerprint of the canonical data (numbers as floats, keys sorted), not by
+the file's sha256, so a copied description and a reformatted or commented file compare equal,
+while any changed number (a link length, a limit, a servo id, a zero offset) does not.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from drivers.servo_map import ServoMap, parse_servo_map
+from silvia.errors import ConfigError
+from silvia.plan import Plan
+from silvia.robot import Robot
+from silvia.verify import verify_plan
+
+__all__ = [
+    "PlanRejected",
+    "canonical_sha256",
+    "check_plan_for_execution",
+    "robot_fingerprint",
+    "servo_map_fingerprint",
+]
+
+log = logging.getLogger(__name__)
+
+
+class PlanRejected(ConfigError):
+    """A plan that must not be executed. ``reasons`` lists every problem found (exit code 2)."""
+
+    exit_code = 2
+
+    def __init__(self, reasons: list[str], *, source: str | None = None):
+        self.reasons = list(reasons)
+        lines = "\n".join(f"  - {r}" for r in self.reasons)
+        super().__init__(f"plan rejected, nothing was sent to the servos ({len(self.reasons)} "
+                         f"reason{'s' if len(self.reasons) != 1 else ''}):\n{lines}", source=source)
+
+
+def _canonical(x: Any) -> Any:
+    if isinstance(x, bool) or x is None or isinstance(x, str):
+        return x
+    if isinstance(x, (int, float, np.integer, np.floating)):
+        return float(x)
+    if isinstance(x, Mapping):
+        return {str(k): _canonical(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_canonical(v) for v in x]
+    return str(x)
+
+
+def canonical_sha256(data: Any) -> str:
+    """sha256 of ``data`` as sorted-key JSON with every number a float (YAML formatting ignored)."""
+    text = json.dumps(_canonical(data), sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def robot_fingerprint(robot: Robot) -> str:
+    """Fingerprint of a robot description without its ``servos:`` section (see :func:`servo_map_fingerprint`)."""
+    return canonical_sha256({k: v for k, v in robot.data.items() if k != "servos"})
+
+
+def servo_map_fingerprint(servo_map: ServoMap) -> str:
+    """Fingerprint of a parsed servo map (its source path excluded)."""
+    d = asdict(servo_map)
+    d.pop("source", None)
+    return canonical_sha256(d)
+
+
+def _nan_reasons(plan: Plan) -> list[str]:
+    out = []
+    for r in plan.rounds:
+        for name, arr in (("com", r.com), ("rpy", r.rpy)):
+            if not np.all(np.isfinite(arr)):
+                out.append(f"round {r.index}: {name} is not finite ({np.asarray(arr).tolist()})")
+        for leg, lr in r.legs.items():
+            for name in ("p", "f", "q"):
+                arr = np.asarray(getattr(lr, name), dtype=float)
+                if not np.all(np.isfinite(arr)):
+                    out.append(f"round {r.index} {leg}: {name} is not finite ({arr.tolist()})")
+    return out
+
+
+def _limit_reasons(plan: Plan, robot: Robot) -> list[str]:
+    out = []
+    for r in plan.rounds:
+        for leg in robot.legs:
+            lr = r.legs.get(leg.name)
+            if lr is None:
+                out.append(f"round {r.index}: no entry for leg {leg.name}")
+                continue
+            q = np.asarray(lr.q, dtype=float)
+            if q.shape != (len(leg.joints),):
+                out.append(f"round {r.index} {leg.name}: {q.size} joint angles, the robot's leg has {len(leg.joints)}")
+                continue
+            for k, j in enumerate(leg.joints):
+                lo, hi = j.limits
+                if np.isfinite(q[k]) and not (lo <= q[k] <= hi):
+                    out.append(f"round {r.index} {leg.name}: {j.name} = {math.degrees(q[k]):.2f} deg is outside "
+                               f"the robot's limits [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg")
+    return out
+
+
+def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> None:
+    """Raise :class:`PlanRejected` listing every reason this plan must not run on ``robot``.
+
+    Checks: the plan was made for this robot description and this servo map (fingerprints of
+    the canonical data); the servo map's joints are the robot's joints in order; no NaN or
+    infinity anywhere; every joint angle within the robot's limits; and ``silvia verify``
+    (exact physics, :func:`silvia.verify.verify_plan`) finds no violation.
+    """
+    reasons: list[str] = []
+    where = plan.source or "the plan"
+    mine, theirs = robot_fingerprint(robot), robot_fingerprint(plan.robot)
+    if mine != theirs:
+        reasons.append(
+            f"made for another robot description: the plan's robot (from {plan.robot_source.get('source')}, "
+            f"file sha256 {str(plan.robot_source.get('sha256'))[:12]}…, data {theirs[:12]}…) differs from the robot "
+            f"in use ({robot.source}, data {mine[:12]}…); plan again for this robot")
+    plan_servos = plan.robot.data.get("servos")
+    if plan_servos is None:
+        reasons.append("the plan's robot description has no servos: section, so its servo map cannot be compared")
+    else:
+        try:
+            theirs_map = parse_servo_map(plan_servos, source=f"{where} (robot.description)")
+            if servo_map_fingerprint(theirs_map) != servo_map_fingerprint(servo_map):
+                reasons.append(
+                    f"made for another servo map: the plan's servos: section (data {servo_map_fingerprint(theirs_map)[:12]}…) "
+                    f"differs from the servo map in use ({servo_map.source}, data {servo_map_fingerprint(servo_map)[:12]}…); "
+                    "plan again with this robot description")
+        except ConfigError as e:
+            reasons.append(f"the plan's servo map is invalid: {e}")
+    joint_order = tuple(j.name for leg in robot.legs for j in leg.joints)
+    if tuple(servo_map.joint_names) != joint_order:
+        reasons.append(f"the servo map's joints {list(servo_map.joint_names)} are not the robot's joints in leg order "
+                       f"{list(joint_order)}")
+    nan = _nan_reasons(plan)
+    reasons += nan
+    reasons += _limit_reasons(plan, robot)
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):  # NaNs are reported above
+            reasons += [f"silvia verify: {v}" for v in verify_plan(plan)]
+    except Exception as e:  # a malformed in-memory plan must still be refused, not crash the gate
+        reasons.append(f"silvia verify could not check the plan: {type(e).__name__}: {e}")
+    if reasons:
+        log.warning("plan %s rejected: %d reasons", where, len(reasons))
+        raise PlanRejected(reasons, source=plan.source)
