@@ -42,7 +42,7 @@ from silvia.scenario import Surface
 
 from .gate import PlanRejected
 from .stiffness import JointStiffness
-from .vjm import vjm_offsets
+from .vjm import body_stiffness, vjm_offsets
 
 __all__ = [
     "Phase",
@@ -90,6 +90,11 @@ class TrajectoryOptions:
     friction_tol_n: float = 1e-3
     joint_tol_rad: float = 1e-6
     settle_max_deviation_rad: float = 0.35  # the settle refuses to start farther from round 0
+    max_waypoint_step_rad: float = 0.6  # a larger joint step between IK waypoints is a branch jump
+    swing_path_tol_m: float = 5e-3  # a swing toe may leave its straight path by this much between waypoints
+    require_held_body: bool = True  # refuse samples where the contacts leave a body motion unsprung
+    held_body_rel_eig: float = 1e-6  # smallest/largest eigenvalue of the scaled body stiffness
+    held_body_length_m: float = 0.2  # m, scales rotations against translations in that test
 
 
 @dataclass(frozen=True)
@@ -312,6 +317,7 @@ class _Ctx:
     slices: dict[str, slice]
     lower: np.ndarray
     upper: np.ndarray
+    joint_names: tuple[str, ...]
     reasons: list[str] = field(default_factory=list)
 
 
@@ -336,96 +342,191 @@ def _goal(ctx: _Ctx, rpy: np.ndarray, q: np.ndarray, forces: np.ndarray) -> np.n
     return q + vjm_offsets(ctx.kin, rpy, q, fd, ctx.k)
 
 
+def _ik_batch(ctx: _Ctx, leg: str, com: np.ndarray, rot: np.ndarray, targets: np.ndarray, q_start: np.ndarray,
+              where: str, s: np.ndarray) -> np.ndarray:
+    """Joint angles (N, 3) of ``leg`` putting its toe at ``targets`` (N, 3, world) for body poses (com, rot).
+
+    The end posture is solved first (seeded with the start); all waypoints are then refined
+    together by damped Newton steps from the joint-space interpolation between the two ends, and
+    any waypoint that does not converge is solved alone, seeded with the previous waypoint.
+    """
+    lk = ctx.kin[leg]
+    p_body = np.einsum("nji,nj->ni", rot, targets - com) + np.asarray(ctx.robot.com)
+    tol = 1e-7
+    try:
+        q_end = lk.ik(p_body[-1], seeds=[q_start])
+    except KinematicsError as e:
+        raise PlanRejected([f"{where} at s = 1.00: {e}"], source=ctx.plan.source) from e
+    q = q_start + s[:, None] * (q_end - q_start)
+    eye = 1e-9 * np.eye(lk.n)
+    for _ in range(20):
+        e = p_body - lk.fk(q)
+        if np.linalg.norm(e, axis=1).max() < tol:
+            break
+        jac = lk.jacobian(q)
+        jt = jac.transpose(0, 2, 1)
+        step = np.linalg.solve(jt @ jac + eye, np.einsum("nij,nj->ni", jt, e)[..., None])[..., 0]
+        q = np.clip(q + step, lk.lower, lk.upper)
+    err = np.linalg.norm(p_body - lk.fk(q), axis=1)
+    q[0] = q_start
+    for i in np.nonzero(err > tol)[0]:
+        if i == 0:
+            continue
+        try:
+            q[i] = lk.ik(p_body[i], seeds=[q[i - 1]])
+        except KinematicsError as e:
+            raise PlanRejected([f"{where} at s = {s[i]:.2f}: {e}"], source=ctx.plan.source) from e
+    return q
+
+
 def _make_path(ctx: _Ctx, where: str, n_wp: int, com: tuple[np.ndarray, np.ndarray], rpy: tuple[np.ndarray, np.ndarray],
                forces: tuple[np.ndarray, np.ndarray], toes_of_s, seed: np.ndarray) -> tuple[_PhasePath, np.ndarray]:
-    """Waypoints by IK at s = sigma(u_k), u_k uniform; returns the path and the last posture."""
+    """Waypoints by IK at s = sigma(u_k), u_k uniform, starting exactly at ``seed``; returns the path
+    and the last posture. Refuses a joint step between waypoints larger than max_waypoint_step_rad
+    (inverse kinematics changed solution branch)."""
     u = np.linspace(0.0, 1.0, n_wp)
-    rows, q = [], seed
-    for uk in u:
-        s = float(min_jerk(uk))
-        c, r = com[0] + s * (com[1] - com[0]), rpy[0] + s * (rpy[1] - rpy[0])
-        f = forces[0] + s * (forces[1] - forces[0])
-        try:
-            q = _ik_all(ctx, c, r, toes_of_s(s), q)
-        except KinematicsError as e:
-            raise PlanRejected([f"{where} at s = {s:.2f}: {e}"], source=ctx.plan.source) from e
-        rows.append(np.concatenate([q, _goal(ctx, r, q, f)]))
-    return _PhasePath(u, np.array(rows), forces, com, rpy, ctx.robot.leg_names), q
+    s = min_jerk(u)
+    c = com[0] + s[:, None] * (com[1] - com[0])
+    r = rpy[0] + s[:, None] * (rpy[1] - rpy[0])
+    rot = rpy_to_matrix(r)
+    f = forces[0] + s[:, None, None] * (forces[1] - forces[0])  # (N, L, 3)
+    toes = [toes_of_s(float(x)) for x in s]
+    q = np.empty((n_wp, seed.size))
+    goal = np.empty_like(q)
+    for li, leg in enumerate(ctx.robot.leg_names):
+        sl = ctx.slices[leg]
+        q[:, sl] = _ik_batch(ctx, leg, c, rot, np.array([t[leg] for t in toes]), seed[sl], where, s)
+        jw = rot @ ctx.kin[leg].jacobian(q[:, sl])
+        goal[:, sl] = q[:, sl] - np.einsum("nji,nj->ni", jw, f[:, li]) / ctx.k[sl]
+    step = np.abs(np.diff(q, axis=0))
+    if step.size and step.max() > ctx.opt.max_waypoint_step_rad:
+        i, k = np.unravel_index(int(np.argmax(step)), step.shape)
+        raise PlanRejected([f"{where} at s = {s[i + 1]:.2f}: inverse kinematics jumps {ctx.joint_names[k]} by "
+                            f"{math.degrees(step[i, k]):.1f} deg between waypoints (another solution branch)"],
+                           source=ctx.plan.source)
+    return _PhasePath(u, np.hstack([q, goal]), forces, com, rpy, ctx.robot.leg_names), q[-1]
 
 
 def _check_path(ctx: _Ctx, where: str, tp: _Timed, contacts: dict[str, Surface], duration: float,
-                t0: float) -> None:
-    """Every sampled posture: limits, contacts held, swing toes outside surfaces, statics of the forces."""
+                t0: float, toes_of_s) -> None:
+    """Every sampled posture: limits, contacts held, swing toes outside surfaces, statics of the forces.
+
+    Evaluated on the spline itself (``check_oversampling`` points per waypoint interval), batched
+    over the samples. The first sample of each kind of violation is reported.
+    """
     opt, plan, robot = ctx.opt, ctx.plan, ctx.robot
     prm = plan.parameters
     tau_lim = prm.tau_max / prm.s_tau
     mg = robot.weight
     eq_tol = prm.force_threshold * mg * len(robot.legs)
     path = tp.path
-    n_check = (path.waypoints.shape[0] - 1) * opt.check_oversampling + 1
-    anchors = {leg: ctx.kin.fk_world(leg, path.c0, path.r0, path.waypoints[0, ctx.slices[leg]]) for leg in contacts}
+    n = path.n
+    u = np.linspace(0.0, 1.0, (path.waypoints.shape[0] - 1) * opt.check_oversampling + 1)
+    qq = np.array([path.eval(float(x)) for x in u])  # (N, 2n), the per-tick evaluator itself
+    s = min_jerk(u)
+    com = path.c0 + s[:, None] * path.dc
+    rot = rpy_to_matrix(path.r0 + s[:, None] * path.dr)  # (N, 3, 3)
+    forces = path.f0 + s[:, None, None] * path.df  # (N, L, 3)
+    intended = [toes_of_s(float(x)) for x in s]
     found: dict[str, str] = {}
 
-    def bad(key: str, u: float, text: str) -> None:
-        if key not in found:  # the first sample of each kind of violation is enough to refuse
-            found[key] = f"{where}, t = {t0 + u * duration:.3f} s ({u * 100:.0f} %): {text}"
+    def bad(key: str, mask: np.ndarray, text) -> None:
+        idx = np.nonzero(mask)[0]
+        if idx.size and key not in found:
+            i = int(idx[0])
+            found[key] = f"{where}, t = {t0 + u[i] * duration:.3f} s ({u[i] * 100:.0f} %): {text(i)}"
 
-    for u in np.linspace(0.0, 1.0, n_check):
-        u = float(u)
-        qq = path.eval(u)
-        s = float(min_jerk(u))
-        com, rpy = path.c0 + s * path.dc, path.r0 + s * path.dr
-        f = path.f0 + s * path.df
-        n = path.n
-        for label, q in (("expected", qq[:n]), ("goal", qq[n:])):
-            over = np.maximum(ctx.lower - q, q - ctx.upper)
-            for i in np.nonzero(over > opt.joint_tol_rad)[0]:
-                bad(f"limit {label} {i}", u, f"{label} {ctx.robot_joint_names[i]} = {math.degrees(q[i]):.2f} deg is "
-                    f"{math.degrees(over[i]):.2f} deg outside its limits")
-        rot = rpy_to_matrix(rpy)
-        ftot = f.sum(axis=0) + np.array([0.0, 0.0, -mg])
-        mtot = np.zeros(3)
-        for i, leg in enumerate(robot.leg_names):
-            sl = ctx.slices[leg]
-            q = qq[:n][sl]
-            toe = ctx.kin.fk_world(leg, com, rpy, q)
-            mtot += np.cross(toe - com, f[i])
-            if leg in contacts:
-                drift = float(np.linalg.norm(toe - anchors[leg]))
-                if drift > opt.contact_drift_m:
-                    bad(f"drift {leg}", u, f"{leg} contact toe drifts {drift * 1000:.2f} mm (tolerance "
-                        f"{opt.contact_drift_m * 1000:.2f} mm)")
-            else:
-                for srf in plan.surfaces:
-                    if srf.bounds is None and float(srf.distance(toe)) < -opt.contact_tol_m:
-                        bad(f"pen {leg} {srf.name}", u, f"swing toe {leg} is {-float(srf.distance(toe)) * 1000:.1f} mm "
-                            f"inside {srf.name}")
-            if not np.any(f[i]):
-                continue
-            if leg not in contacts:
-                bad(f"air {leg}", u, f"{leg} is loaded but not in contact")
-                continue
-            srf = contacts[leg]
-            fc = srf.rotation.T @ f[i]
-            fn, ft = fc[2], float(np.hypot(fc[0], fc[1]))
-            if fn < -opt.friction_tol_n or ft > srf.mu / prm.s_mu * max(fn, 0.0) + opt.friction_tol_n:
-                bad(f"friction {leg}", u, f"{leg} force leaves the friction cone mu/S_mu on {srf.name} "
-                    f"(tangential {ft:.2f} N, normal {fn:.2f} N)")
-            jw = rot @ ctx.kin[leg].jacobian(q)
-            tau = jw.T @ f[i]
-            for kk, jn in enumerate(robot.leg(leg).joint_names):
-                if abs(tau[kk]) > tau_lim + opt.torque_tol_nm:
-                    bad(f"torque {jn}", u, f"{jn} needs {tau[kk]:+.2f} N·m, limit tau_max/S_tau = {tau_lim:.2f} N·m")
-                if abs(tau[kk]) > ctx.sat[sl][kk]:
-                    bad(f"sat {jn}", u, f"{jn} needs {tau[kk]:+.2f} N·m, beyond the pair's stall torque "
-                        f"{ctx.sat[sl][kk]:.2f} N·m: the servo spring saturates")
-            smin = float(np.linalg.svd(jw, compute_uv=False)[-1])
-            if smin < ctx.limits.min_leg_singular_value_m:
-                bad(f"sing {leg}", u, f"loaded leg {leg} is near a singular posture (sigma_min(J) = {smin * 1000:.1f} mm, "
-                    f"minimum {ctx.limits.min_leg_singular_value_m * 1000:.1f} mm): its stiffness (J k^-1 J^T)^-1 is ill-posed")
-        if np.linalg.norm(ftot) > eq_tol or np.linalg.norm(mtot) > eq_tol:
-            bad("equilibrium", u, f"forces out of equilibrium by {np.linalg.norm(ftot):.3f} N, {np.linalg.norm(mtot):.3f} N·m")
+    for label, q in (("expected", qq[:, :n]), ("goal", qq[:, n:])):
+        over = np.maximum(ctx.lower - q, q - ctx.upper)
+        for k in range(n):
+            bad(f"limit {label} {k}", over[:, k] > opt.joint_tol_rad,
+                lambda i, k=k, q=q, over=over: f"{label} {ctx.joint_names[k]} = {math.degrees(q[i, k]):.2f} deg is "
+                f"{math.degrees(over[i, k]):.2f} deg outside its limits")
+    ftot = forces.sum(axis=1) + np.array([0.0, 0.0, -mg])
+    mtot = np.zeros_like(ftot)
+    stiff: dict[str, np.ndarray] = {}
+    toes: dict[str, np.ndarray] = {}
+    for li, leg in enumerate(robot.leg_names):
+        sl = ctx.slices[leg]
+        q = qq[:, :n][:, sl]
+        lk = ctx.kin[leg]
+        toe = np.einsum("nij,nj->ni", rot, lk.fk(q) - np.asarray(robot.com)) + com
+        toes[leg] = toe
+        f = forces[:, li]
+        mtot += np.cross(toe - com, f)
+        if leg in contacts:
+            drift = np.linalg.norm(toe - toe[0], axis=1)
+            bad(f"drift {leg}", drift > opt.contact_drift_m,
+                lambda i: f"{leg} contact toe drifts {drift[i] * 1000:.2f} mm (tolerance {opt.contact_drift_m * 1000:.2f} mm)")
+        else:
+            dev = np.linalg.norm(toe - np.array([t[leg] for t in intended]), axis=1)
+            bad(f"path {leg}", dev > opt.swing_path_tol_m,
+                lambda i: f"swing toe {leg} leaves its path by {dev[i] * 1000:.1f} mm (tolerance "
+                f"{opt.swing_path_tol_m * 1000:.1f} mm)")
+            for srf in plan.surfaces:
+                if srf.bounds is None:
+                    d = srf.distance(toe)
+                    bad(f"pen {leg} {srf.name}", d < -opt.contact_tol_m,
+                        lambda i, d=d, srf=srf: f"swing toe {leg} is {-d[i] * 1000:.1f} mm inside {srf.name}")
+        jw = rot @ lk.jacobian(q)  # (N, 3, 3)
+        smin = np.linalg.svd(jw, compute_uv=False)[:, -1]
+        loaded = np.any(f != 0.0, axis=1)
+        if leg in contacts:
+            comp = jw @ (jw.transpose(0, 2, 1) / ctx.k[sl][None, :, None])  # J k^-1 J^T
+            ok = smin >= ctx.limits.min_leg_singular_value_m
+            kk = np.zeros_like(comp)
+            kk[ok] = np.linalg.inv(comp[ok])
+            stiff[leg] = kk
+        if not loaded.any():
+            continue
+        bad(f"air {leg}", loaded & (leg not in contacts), lambda i: f"{leg} is loaded but not in contact")
+        if leg not in contacts:
+            continue
+        srf = contacts[leg]
+        fc = f @ srf.rotation  # contact frame (t1, t2, n)
+        fn, ft = fc[:, 2], np.hypot(fc[:, 0], fc[:, 1])
+        bad(f"friction {leg}", loaded & ((fn < -opt.friction_tol_n) | (ft > srf.mu / prm.s_mu * np.maximum(fn, 0.0) + opt.friction_tol_n)),
+            lambda i: f"{leg} force leaves the friction cone mu/S_mu on {srf.name} (tangential {ft[i]:.2f} N, normal {fn[i]:.2f} N)")
+        tau = np.einsum("nji,nj->ni", jw, f)  # J^T f
+        for k, jn in enumerate(robot.leg(leg).joint_names):
+            bad(f"torque {jn}", np.abs(tau[:, k]) > tau_lim + opt.torque_tol_nm,
+                lambda i, k=k, jn=jn: f"{jn} needs {tau[i, k]:+.2f} N·m, limit tau_max/S_tau = {tau_lim:.2f} N·m")
+            bad(f"sat {jn}", np.abs(tau[:, k]) > ctx.sat[sl][k],
+                lambda i, k=k, jn=jn: f"{jn} needs {tau[i, k]:+.2f} N·m, beyond the pair's stall torque "
+                f"{ctx.sat[sl][k]:.2f} N·m: the servo spring saturates")
+        bad(f"sing {leg}", loaded & (smin < ctx.limits.min_leg_singular_value_m),
+            lambda i: f"loaded leg {leg} is near a singular posture (sigma_min(J) = {smin[i] * 1000:.1f} mm, minimum "
+            f"{ctx.limits.min_leg_singular_value_m * 1000:.1f} mm): its stiffness (J k^-1 J^T)^-1 is ill-posed")
+    if opt.require_held_body:
+        why = _unheld_motion(ctx, com, toes, stiff, contacts)
+        bad("held", why != "", lambda i: why[i])
+    bad("equilibrium", (np.linalg.norm(ftot, axis=1) > eq_tol) | (np.linalg.norm(mtot, axis=1) > eq_tol),
+        lambda i: f"forces out of equilibrium by {np.linalg.norm(ftot[i]):.3f} N, {np.linalg.norm(mtot[i]):.3f} N·m")
     ctx.reasons.extend(found.values())
+
+
+def _unheld_motion(ctx: _Ctx, com: np.ndarray, toes: dict[str, np.ndarray], stiff: dict[str, np.ndarray],
+                   contacts: dict[str, Surface]) -> np.ndarray:
+    """Per sample, '' when the contacting legs' springs resist every body motion, else why not.
+
+    The body stiffness H = sum G_i^T K_i G_i (:func:`silvia.execution.vjm.body_stiffness`) of the
+    legs in contact must be positive definite: with two point contacts (or all on one line) the body
+    turns about their line without deflecting a spring, an unstable inverted pendulum.
+    """
+    legs = " ".join(contacts) or "no leg"
+    n_samples = com.shape[0]
+    if len(contacts) < 3:
+        why = (f"the body is held by {legs} only: it can turn about their line without deflecting a spring "
+               "and would tip (plan with a support of 3 or more legs, silvia plan --min-support 3)")
+        return np.array([why] * n_samples, dtype=object)
+    sc = np.diag([1.0, 1.0, 1.0] + [1.0 / ctx.opt.held_body_length_m] * 3)
+    out = np.array([""] * n_samples, dtype=object)
+    for i in range(n_samples):
+        h = body_stiffness({leg: toes[leg][i] for leg in contacts}, {leg: stiff[leg][i] for leg in contacts}, com[i])
+        ev = np.linalg.eigvalsh(sc @ (0.5 * (h + h.T)) @ sc)
+        if ev[0] <= ctx.opt.held_body_rel_eig * ev[-1]:
+            out[i] = f"the contacts {legs} leave a body motion unsprung (on one line, or near-singular legs): it would tip"
+    return out
 
 
 def _contacts_at_start(ctx: _Ctx, prev: Round) -> dict[str, Surface]:
@@ -453,12 +554,12 @@ def _round_phases(ctx: _Ctx, j: int, q_start: np.ndarray) -> tuple[list[_Timed],
     out: list[_Timed] = []
     t_acc = 0.0
 
-    def add(name: str, why: str, path: _PhasePath, contacts_here: dict[str, Surface]) -> None:
+    def add(name: str, why: str, path: _PhasePath, contacts_here: dict[str, Surface], toes_of_s) -> None:
         nonlocal t_acc
         tp = _Timed(name, why, path, 0.0, 1.0, False)
         d = _scale_time(tp, ctx.limits, ctx.opt)
         tp.t_end = d  # duration; RoundTrajectory assigns absolute times
-        _check_path(ctx, f"round {j} phase {name!r}", tp, contacts_here, d, t_acc)
+        _check_path(ctx, f"round {j} phase {name!r}", tp, contacts_here, d, t_acc, toes_of_s)
         t_acc += d
         out.append(tp)
 
@@ -467,7 +568,8 @@ def _round_phases(ctx: _Ctx, j: int, q_start: np.ndarray) -> tuple[list[_Timed],
     add("transfer", "every contacting toe is fixed while the body pose and the contact forces move linearly in s from "
         "round j-1 to round j: the sum of the forces and their moment about the COM are then linear in s too, so both "
         "rounds' equilibrium gives equilibrium at every s, and a convex combination of forces inside the convex "
-        "friction cones stays inside them; joint torques, limits and contact drift are checked at samples", path, contacts)
+        "friction cones stays inside them; joint torques, limits and contact drift are checked at samples", path, contacts,
+        lambda s: toes0)
 
     movers = [leg for leg in plan.robot.leg_names
               if cur.legs[leg].state == "swing" and np.linalg.norm(cur.legs[leg].p - prev.legs[leg].p) > ctx.opt.contact_tol_m]
@@ -496,7 +598,7 @@ def _round_phases(ctx: _Ctx, j: int, q_start: np.ndarray) -> tuple[list[_Timed],
             if max(np.linalg.norm(b[leg] - a[leg]) for leg in movers) <= 1e-9:
                 continue
             path, q = _make_path(ctx, f"round {j} phase {name!r}", nwp, *hold, line(a, b), q)
-            add(name, f"{name}: {why_swing}", path, stance_now)
+            add(name, f"{name}: {why_swing}", path, stance_now, line(a, b))
     return out, q
 
 
@@ -516,8 +618,8 @@ def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: Ser
         i += len(leg.joints)
     ctx = _Ctx(plan, robot, RobotKinematics(robot), np.asarray(stiffness.k, dtype=float),
                np.asarray(stiffness.saturation_torque_nm, dtype=float), robot.motion, options, slices,
-               np.concatenate([leg.lower for leg in robot.legs]), np.concatenate([leg.upper for leg in robot.legs]))
-    ctx.robot_joint_names = names  # type: ignore[attr-defined]
+               np.concatenate([leg.lower for leg in robot.legs]), np.concatenate([leg.upper for leg in robot.legs]),
+               names)
     return ctx
 
 
@@ -547,7 +649,7 @@ def build_round_trajectories(plan: Plan, stiffness: JointStiffness, robot: Robot
         except PlanRejected as e:
             ctx.reasons.extend(e.reasons)
             break
-        out.append(RoundTrajectory(j, timed, ctx.robot_joint_names, ctx.limits, options, robot.leg_names))  # type: ignore[attr-defined]
+        out.append(RoundTrajectory(j, timed, ctx.joint_names, ctx.limits, options, robot.leg_names))
     if ctx.reasons:
         raise PlanRejected(ctx.reasons, source=plan.source)
     log.info("built %d round trajectories, %.1f s in all", len(out), sum(t.duration_s for t in out))
@@ -574,7 +676,7 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
         raise PlanRejected([f"round 0: {e}"], source=plan.source) from e
     g0 = _goal(ctx, r0.rpy, q0, _forces(plan, r0))
     dev = np.abs(present - q0)
-    far = [f"{ctx.robot_joint_names[i]} is {math.degrees(dev[i]):.1f} deg from the plan's initial stance"  # type: ignore[attr-defined]
+    far = [f"{ctx.joint_names[i]} is {math.degrees(dev[i]):.1f} deg from the plan's initial stance"
            for i in np.nonzero(dev > options.settle_max_deviation_rad)[0]]
     if far:
         raise PlanRejected(far + [f"the robot must stand within {math.degrees(options.settle_max_deviation_rad):.0f} deg "
@@ -588,4 +690,4 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
     tp = _Timed("settle", "the planned round-0 stance with its planned forces (checked by silvia verify); the goals "
                 "move from the adopted posture to the round-0 VJM goals so the springs take up the planned load",
                 path, 0.0, 1.0, False)
-    return RoundTrajectory(0, [tp], ctx.robot_joint_names, ctx.limits, options, robot.leg_names)  # type: ignore[attr-defined]
+    return RoundTrajectory(0, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)  # type: ignore[attr-defined]
