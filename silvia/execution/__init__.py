@@ -14,6 +14,7 @@ from .trajectory import (
     min_jerk,
     settle_trajectory,
 )
+from .timing import SamplingTiming, measure_sampling
 from .vjm import LegVjm, RoundVjm, VjmReport, body_stiffness, vjm_goals, vjm_offsets, vjm_report
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "PlanRejected",
     "RoundTrajectory",
     "RoundVjm",
+    "SamplingTiming",
     "TrajectoryOptions",
     "TrajectorySample",
     "VjmReport",
@@ -31,6 +33,7 @@ __all__ = [
     "canonical_sha256",
     "check_plan_for_execution",
     "joint_stiffness",
+    "measure_sampling",
     "min_jerk",
     "nominal_servo_stiffness",
     "robot_fingerprint",
