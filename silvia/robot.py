@@ -15,7 +15,8 @@ import numpy as np
 
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "MotionLimits", "Robot", "bundled_robot_path", "load_robot", "robot_from_dict"]
+__all__ = ["LEG_NAMES", "Joint", "Leg", "MotionLimits", "Robot", "ToeContact", "bundled_robot_path", "load_robot",
+           "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 ROBOT_SCHEMA = "silvia-robot/1"
@@ -65,6 +66,14 @@ class MotionLimits:
 
 
 @dataclass(frozen=True)
+class ToeContact:
+    """How the toes touch a surface, and the least support margin (silvia.margin) a plan may use."""
+
+    model: str  # "point": a point contact, force only (no moment), inside the friction cone
+    min_margin: float  # fraction of m·g (docs/planner.md, "Support margin")
+
+
+@dataclass(frozen=True)
 class Robot:
     name: str
     mass: float  # kg
@@ -75,6 +84,7 @@ class Robot:
     max_jt_inf: float  # m, the paper's max||J^T||_inf (used by the bound torque model)
     nominal_height: float  # m
     nominal_toe_in_mount: tuple[float, float, float]  # m
+    toe_contact: ToeContact = ToeContact("point", 0.1)
     motion: MotionLimits | None = None  # None: the description has no ``motion:`` section
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
@@ -136,6 +146,8 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     ns = v.child("nominal_stance")
     nominal_height = ns.number("height", positive=True)
     nominal_toe = _vec3(ns, "toe_in_mount")
+    tc = v.child("toe_contact")
+    toe_contact = ToeContact(tc.string("model", choices=["point"]), tc.number("min_margin", nonnegative=True))
 
     motion = None
     if v.has("motion"):
@@ -171,6 +183,7 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
         legs.append(Leg(str(leg_name), _vec3(mount, "xyz"), _vec3(mount, "rpy", (0.0, 0.0, 0.0)), tuple(joints), _vec3(lv, "toe")))
     return Robot(
         name=name, mass=mass, com=com, gravity=gravity, legs=tuple(legs), tau_max=tau_max,
-        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe, motion=motion,
+        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe, toe_contact=toe_contact,
+        motion=motion,
         data=copy.deepcopy(data), source=source, sha256=sha256,
     )
