@@ -4,7 +4,7 @@ Imports core, planner and drivers; never silvia.sim (the robot body sits behind 
 """
 
 from .gate import PlanRejected, canonical_sha256, check_plan_for_execution, robot_fingerprint, servo_map_fingerprint
-from .stiffness import JointStiffness, joint_stiffness, nominal_servo_stiffness
+from .stiffness import JointStiffness, joint_stiffness, nominal_servo_stiffness, stiffness_from_calibration
 from .trajectory import (
     Phase,
     RoundTrajectory,
@@ -39,6 +39,7 @@ __all__ = [
     "robot_fingerprint",
     "servo_map_fingerprint",
     "settle_trajectory",
+    "stiffness_from_calibration",
     "vjm_goals",
     "vjm_offsets",
     "vjm_report",

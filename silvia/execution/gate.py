@@ -75,9 +75,17 @@ def robot_fingerprint(robot: Robot) -> str:
 
 
 def servo_map_fingerprint(servo_map: ServoMap) -> str:
-    """Fingerprint of a parsed servo map (its source path excluded)."""
+    """Fingerprint of a parsed servo map: ids, directions, bus settings, gains, nominal constants.
+
+    Its source path and the calibrated values (zero offsets, per-servo torque constants, which a
+    calibration file applies, silvia.calibration_data) are left out: calibrating does not change
+    what a plan was made for. The calibration in use is recorded separately by its sha256.
+    """
     d = asdict(servo_map)
     d.pop("source", None)
+    for j in d["joints"]:
+        j.pop("zero_offsets_rad", None)
+        j.pop("torque_constants_nm_per_a", None)
     return canonical_sha256(d)
 
 

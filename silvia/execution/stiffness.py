@@ -22,9 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.servo_map import ServoMap
+from silvia.calibration_data import Calibration, resolve_stiffness
 from silvia.errors import ConfigError
 
-__all__ = ["JointStiffness", "joint_stiffness", "nominal_servo_stiffness"]
+__all__ = ["JointStiffness", "joint_stiffness", "nominal_servo_stiffness", "stiffness_from_calibration"]
 
 PWM_FULL_SCALE = 885          # MX(2.0) PWM Limit(36) maximum: 100 % duty (e-Manual)
 P_GAIN_DIVISOR = 128.0        # K_P = Position P Gain(84) / 128 (e-Manual)
@@ -76,3 +77,18 @@ def joint_stiffness(servo_map: ServoMap, calibrated: Mapping[str, float] | None 
             raise ConfigError(f"stiffness of {n} must be a finite number > 0 N·m/rad, got {v!r}",
                               source=source, field=f"stiffness.{n}")
     return JointStiffness(names, k, source or "calibration", sat)
+
+
+def stiffness_from_calibration(servo_map: ServoMap, calibration: Calibration | None) -> JointStiffness:
+    """k per joint from a ``silvia-calibration/1`` calibration; nominal for joints it did not measure.
+
+    ``source`` says which file it came from and which joints fell back to the nominal value.
+    """
+    if calibration is None:
+        return joint_stiffness(servo_map)
+    nominal = 2.0 * nominal_servo_stiffness(servo_map)
+    k, fallback = resolve_stiffness(calibration, servo_map.joint_names, nominal)
+    src = f"calibration {calibration.source or '(in memory)'}"
+    if fallback:
+        src += f"; nominal {nominal:.1f} N·m/rad for {'all joints' if len(fallback) == len(k) else list(fallback)}"
+    return joint_stiffness(servo_map, k, source=src)

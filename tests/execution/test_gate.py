@@ -48,10 +48,15 @@ def test_plan_for_another_robot_description(wall_plan, robot, servo_map):
 
 def test_plan_for_another_servo_map(wall_plan, robot, servo_map):
     servos = copy.deepcopy(robot.data["servos"])
-    servos["joints"]["LF_knee"]["zero_offset_rad"] = [0.01, 0.0]
+    servos["joints"]["LF_knee"]["direction"] = [-1, 1]  # the mirrored servo of the pair swapped
     other = parse_servo_map(servos, source="other.yaml", expected_joints=servo_map.joint_names)
     reasons = _reasons(wall_plan, robot, other)
     assert reasons == [r for r in reasons if "another servo map" in r] and len(reasons) == 1
+
+
+def test_calibrated_zero_offsets_do_not_make_the_servo_map_foreign(wall_plan, robot, servo_map):
+    calibrated = servo_map.with_zero_offsets({"LF_knee": (0.01, -0.02)})
+    check_plan_for_execution(wall_plan, robot, calibrated)
 
 
 def test_joint_angle_outside_the_limits(wall_plan, robot, servo_map):

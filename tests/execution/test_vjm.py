@@ -109,3 +109,19 @@ def test_vjm_report_delta_wall_per_loaded_leg(wall_plan, stiffness):
         # the body sag the offsets compensate points down
         assert rv.sag_without_offsets_m is not None and rv.sag_without_offsets_m[2] < 0
     assert "delta_wall mm" in rep.table()
+
+
+def test_stiffness_from_a_calibration_falls_back_to_nominal_per_joint(servo_map, robot):
+    import dataclasses
+
+    from silvia.calibration_data import StiffnessFit, nominal_calibration
+    from silvia.execution import stiffness_from_calibration
+
+    cal = nominal_calibration(robot)
+    measured = dataclasses.replace(cal.joints["LF_knee"], stiffness=StiffnessFit(55.0, 0.99, 0.1, 0.05, 20, 0.1))
+    cal = dataclasses.replace(cal, joints={**cal.joints, "LF_knee": measured}, source="cal.yaml")
+    st = stiffness_from_calibration(servo_map, cal)
+    assert st.of("LF_knee") == 55.0
+    assert st.of("LF_hip_yaw") == pytest.approx(2 * nominal_servo_stiffness(servo_map))
+    assert "cal.yaml" in st.source and "LF_hip_yaw" in st.source and "LF_knee" not in st.source
+    assert stiffness_from_calibration(servo_map, None).source.startswith("nominal")
