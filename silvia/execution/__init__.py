@@ -13,6 +13,7 @@ from .trajectory import (
     build_round_trajectories,
     min_jerk,
     settle_trajectory,
+    spread_trajectory,
 )
 from .timing import SamplingTiming, measure_sampling
 from .vjm import LegVjm, RoundVjm, VjmReport, body_stiffness, vjm_goals, vjm_offsets, vjm_report
@@ -39,6 +40,7 @@ __all__ = [
     "robot_fingerprint",
     "servo_map_fingerprint",
     "settle_trajectory",
+    "spread_trajectory",
     "stiffness_from_calibration",
     "vjm_goals",
     "vjm_offsets",

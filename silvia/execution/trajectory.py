@@ -52,6 +52,7 @@ __all__ = [
     "build_round_trajectories",
     "min_jerk",
     "settle_trajectory",
+    "spread_trajectory",
 ]
 
 log = logging.getLogger(__name__)
@@ -287,9 +288,27 @@ class RoundTrajectory:
             out.append(hold)
         return RoundTrajectory(self.round, out, self.joint_names, self._limits, self._options, self.leg_names)
 
-    # helpers for checks and tests -----------------------------------------------------------
-    def _phase_paths(self) -> list[_Timed]:
-        return list(self._timed)
+    def resume(self, from_t: float) -> "RoundTrajectory":
+        """The rest of this trajectory, starting at rest at the state of ``from_t`` (a retry after an
+        abort that held the posture there). The interrupted phase is retimed with the minimum-jerk
+        law from its reached parameter to its end; the later phases follow unchanged.
+        """
+        from_t = min(max(float(from_t), 0.0), self.duration_s)
+        out: list[_Timed] = []
+        for tp in self._timed:
+            if tp.t_end <= from_t:
+                continue
+            if tp.t_start < from_t:
+                tau = (from_t - tp.t_start) / (tp.t_end - tp.t_start)
+                out.append(_Timed(f"resume {tp.name}", tp.why_safe, tp.path, tp.u_of(tau), tp.b, True))
+            else:
+                out.append(_Timed(tp.name, tp.why_safe, tp.path, tp.a, tp.b, tp.smooth, 0.0, tp.t_end - tp.t_start))
+        if not out:  # already at the end: hold it
+            last = self._timed[-1]
+            hold = _Timed("resume (nothing left)", "holds the end state", last.path, last.b, last.b, False)
+            hold.t_end = self._options.min_phase_s
+            out.append(hold)
+        return RoundTrajectory(self.round, out, self.joint_names, self._limits, self._options, self.leg_names)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -691,3 +710,105 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
                 "move from the adopted posture to the round-0 VJM goals so the springs take up the planned load",
                 path, 0.0, 1.0, False)
     return RoundTrajectory(0, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)  # type: ignore[attr-defined]
+
+
+def _spread_forces(ctx: _Ctx, r: Round, q: np.ndarray, contacts: dict[str, Surface]) -> np.ndarray:
+    """Forces (L, 3) over every contacting leg that balance gravity with the least peak torque use.
+
+    Linear program (scipy HiGHS): minimise t subject to force and moment equilibrium about the COM,
+    an octagonal friction pyramid inscribed in each cone mu/S_mu, and |J^T f| <= t tau_max/S_tau per
+    joint; then, at t <= 1.02 t*, the least total normal force (no needless squeeze).
+    """
+    from scipy.optimize import linprog
+
+    plan, robot = ctx.plan, ctx.robot
+    prm = plan.parameters
+    tau_lim = prm.tau_max / prm.s_tau
+    legs = [leg for leg in robot.leg_names if leg in contacts]
+    nv = 3 * len(legs) + 1
+    a_eq, b_eq = np.zeros((6, nv)), np.zeros(6)
+    b_eq[2] = robot.weight
+    a_ub, b_ub = [], []
+    rot = rpy_to_matrix(r.rpy)
+    normal_cost = np.zeros(nv)
+    for i, leg in enumerate(legs):
+        cols = slice(3 * i, 3 * i + 3)
+        p = r.legs[leg].p
+        a_eq[:3, cols] = np.eye(3)
+        rx = p - r.com
+        a_eq[3:, cols] = np.array([[0.0, -rx[2], rx[1]], [rx[2], 0.0, -rx[0]], [-rx[1], rx[0], 0.0]])
+        srf = contacts[leg]
+        t1, t2 = srf.tangents
+        n = np.asarray(srf.normal, dtype=float)
+        normal_cost[cols] = n
+        apothem = srf.mu / prm.s_mu * math.cos(math.pi / 8)
+        for k in range(8):
+            d = math.cos(k * math.pi / 4) * t1 + math.sin(k * math.pi / 4) * t2
+            row = np.zeros(nv)
+            row[cols] = d - apothem * n
+            a_ub.append(row)
+            b_ub.append(0.0)
+        row = np.zeros(nv)
+        row[cols] = -n
+        a_ub.append(row)
+        b_ub.append(0.0)
+        jw = rot @ ctx.kin[leg].jacobian(q[ctx.slices[leg]])
+        for kk in range(jw.shape[1]):
+            for sign in (1.0, -1.0):
+                row = np.zeros(nv)
+                row[cols] = sign * jw[:, kk]
+                row[-1] = -tau_lim
+                a_ub.append(row)
+                b_ub.append(0.0)
+    bounds = [(None, None)] * (nv - 1) + [(0.0, None)]
+    cost = np.zeros(nv)
+    cost[-1] = 1.0
+    first = linprog(cost, A_ub=np.array(a_ub), b_ub=np.array(b_ub), A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if first.status != 0:
+        raise PlanRejected([f"spread after round {r.index}: no force distribution over {' '.join(legs)} within the "
+                            f"friction and torque limits ({first.message})"], source=plan.source)
+    bounds[-1] = (0.0, 1.02 * first.x[-1] + 1e-9)
+    second = linprog(normal_cost, A_ub=np.array(a_ub), b_ub=np.array(b_ub), A_eq=a_eq, b_eq=b_eq, bounds=bounds,
+                     method="highs")
+    x = second.x if second.status == 0 else first.x
+    out = np.zeros((len(robot.leg_names), 3))
+    for i, leg in enumerate(legs):
+        out[robot.leg_names.index(leg)] = x[3 * i:3 * i + 3]
+    return out
+
+
+def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
+                      options: TrajectoryOptions = TrajectoryOptions()) -> RoundTrajectory:
+    """After the last round: shift the load onto every contacting leg (the legs placed in the last
+    round touch with zero force), with the least peak torque use (:func:`_spread_forces`).
+
+    One phase, ``spread``, starting at the end state of the last round trajectory. Body and toes
+    stay fixed, so the joint posture is constant and only the VJM goals move: with the posture
+    fixed, J is constant and the torques J^T f(s) are linear in s, so the two end distributions
+    (each in equilibrium, inside the cones and the torque limits) bound every instant.
+    """
+    ctx = _context(plan, stiffness, robot, servo_map, options)
+    last = plan.rounds[-1]
+    try:
+        q = _round_posture(ctx, len(plan.rounds) - 1)
+    except KinematicsError as e:
+        raise PlanRejected([f"round {last.index}: {e}"], source=plan.source) from e
+    contacts = {}
+    for leg, lr in last.legs.items():
+        srf = plan.surface(lr.surface) if lr.state == "stance" and lr.surface else _surface_at(plan, lr.p, options.contact_tol_m)
+        if srf is not None:
+            contacts[leg] = srf
+    f_end = _forces(plan, last)
+    f_spread = _spread_forces(ctx, last, q, contacts)
+    toes = {leg: last.legs[leg].p for leg in robot.leg_names}
+    path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
+                         (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread), lambda s: toes, q)
+    tp = _Timed("spread", "body and toes fixed, so the posture and J are constant: the torques J^T f are linear in s "
+                "and the forces move linearly between two distributions that both balance gravity inside the "
+                "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)
+    d = _scale_time(tp, ctx.limits, options)
+    tp.t_end = d
+    _check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, 0.0, lambda s: toes)
+    if ctx.reasons:
+        raise PlanRejected(ctx.reasons, source=plan.source)
+    return RoundTrajectory(last.index, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)

@@ -210,3 +210,44 @@ def test_a_saturating_servo_is_refused_with_phase_and_time(wall_plan, stiffness,
     with pytest.raises(PlanRejected) as ei:
         build_round_trajectories(wall_plan, weak, robot, servo_map)
     assert any("phase 'transfer', t = " in r and "saturates" in r for r in ei.value.reasons)
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.3, 0.8])
+def test_resume_continues_from_rest_to_the_end(wall_trajectories, fraction, robot):
+    tr = wall_trajectories[0]
+    t = fraction * tr.duration_s
+    rest = tr.resume(t)
+    assert np.allclose(rest.sample(0.0).goal_rad, tr.sample(t).goal_rad, atol=1e-9)
+    assert np.allclose(rest.sample(rest.duration_s).goal_rad, tr.sample(tr.duration_s).goal_rad, atol=1e-9)
+    eps = 1e-4
+    assert np.abs(rest.sample(eps).goal_rad - rest.sample(0.0).goal_rad).max() / eps < 1e-3
+    ts, ss = _dense(rest)
+    v = np.diff(np.array([s.goal_rad for s in ss]), axis=0) / DT
+    assert np.abs(v).max() <= robot.motion.joint_velocity_rad_s * 1.001
+    if fraction == 0.0:
+        assert [p.name for p in rest.phases] == [p.name for p in tr.phases]
+
+
+def test_spread_after_the_last_round_loads_every_contacting_leg(wall_plan, stiffness, robot, servo_map,
+                                                                wall_trajectories, kin):
+    from silvia.execution import spread_trajectory
+
+    sp = spread_trajectory(wall_plan, stiffness, robot, servo_map)
+    last = wall_plan.rounds[-1]
+    start, end = sp.sample(0.0), sp.sample(sp.duration_s)
+    assert np.allclose(start.goal_rad, wall_trajectories[-1].sample(1e9).goal_rad, atol=1e-9)
+    assert all(np.linalg.norm(end.expected_forces[leg]) > 5.0 for leg in robot.leg_names)
+    total = sum(end.expected_forces.values())
+    assert np.allclose(total, [0.0, 0.0, robot.weight], atol=1e-6)
+    moment = sum(np.cross(last.legs[leg].p - last.com, end.expected_forces[leg]) for leg in robot.leg_names)
+    assert np.allclose(moment, 0.0, atol=1e-6)
+
+    def peak(s):
+        return max(np.abs(kin.jacobian_world(leg, s.rpy, s.expected_rad[3 * n:3 * n + 3]).T @ s.expected_forces[leg]).max()
+                   for n, leg in enumerate(robot.leg_names))
+
+    assert peak(end) < 0.6 * peak(start)  # the braced robot is far from its torque limits afterwards
+    prm = wall_plan.parameters
+    for s in _dense(sp, 0.01)[1]:
+        assert peak(s) <= prm.tau_max / prm.s_tau + 1e-3
+        assert np.allclose(s.expected_rad, start.expected_rad)
