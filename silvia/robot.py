@@ -15,7 +15,8 @@ import numpy as np
 
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "ToeContact", "bundled_robot_path", "load_robot", "robot_from_dict"]
+__all__ = ["LEG_NAMES", "Joint", "Leg", "MotionLimits", "Robot", "ToeContact", "bundled_robot_path", "load_robot",
+           "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 ROBOT_SCHEMA = "silvia-robot/1"
@@ -55,6 +56,16 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class MotionLimits:
+    """The ``motion:`` section: limits of executed trajectories (silvia.execution)."""
+
+    swing_clearance_m: float  # m, lift of a swing toe along its surface normal
+    joint_velocity_rad_s: float  # rad/s, every joint
+    joint_acceleration_rad_s2: float  # rad/s^2, every joint
+    min_leg_singular_value_m: float  # m, a loaded leg's Jacobian must not be closer to singular
+
+
+@dataclass(frozen=True)
 class ToeContact:
     """How the toes touch a surface, and the least support margin (silvia.margin) a plan may use."""
 
@@ -74,6 +85,7 @@ class Robot:
     nominal_height: float  # m
     nominal_toe_in_mount: tuple[float, float, float]  # m
     toe_contact: ToeContact = ToeContact("point", 0.1)
+    motion: MotionLimits | None = None  # None: the description has no ``motion:`` section
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
     sha256: str | None = None
@@ -137,6 +149,11 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     tc = v.child("toe_contact")
     toe_contact = ToeContact(tc.string("model", choices=["point"]), tc.number("min_margin", nonnegative=True))
 
+    motion = None
+    if v.has("motion"):
+        mv = v.child("motion")
+        motion = MotionLimits(*(mv.number(f, positive=True) for f in (
+            "swing_clearance_m", "joint_velocity_rad_s", "joint_acceleration_rad_s2", "min_leg_singular_value_m")))
     legs_v = v.child("legs")
     legs_map = legs_v.mapping()
     missing = [n for n in names if n not in legs_map]
@@ -167,5 +184,6 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     return Robot(
         name=name, mass=mass, com=com, gravity=gravity, legs=tuple(legs), tau_max=tau_max,
         max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe, toe_contact=toe_contact,
+        motion=motion,
         data=copy.deepcopy(data), source=source, sha256=sha256,
     )

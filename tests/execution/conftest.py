@@ -1,8 +1,13 @@
-"""Fixtures of the executor tests: an emulated bus in lockstep with the loop.
+"""Fixtures of the execution tests.
 
-``LinearTrajectory`` is a test helper only (straight joint-space ramp, expected = goal): it lets
-the loop, the monitors and the stop path be tested on the bare emulator, without the robot body.
-The transition tests use the real trajectories (silvia.execution) and the body (silvia.sim).
+* one fresh parallel-wall plan (tripod sequence ``LF LR RM / LM RF RR``, about 1 s; the 3-3 plan
+  ``silvia plan --min-support 3`` finds) and the robot, servo map and nominal stiffness it is
+  executed with;
+* ``bare_rig``: the executor on the bare emulator in lockstep (no robot body), with
+  ``LinearTrajectory``, a test helper only (straight joint-space ramp, expected = goal), to test
+  the loop, the monitors and the stop path;
+* ``run_stack``: the whole stack (plan -> trajectories -> executor -> emulated servos -> robot
+  body) in lockstep, as ``silvia run --emulate --lockstep`` wires it.
 """
 
 from __future__ import annotations
@@ -12,6 +17,48 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from drivers.servo_map import load_servo_map
+from silvia.cli import main
+from silvia.plan import load_plan
+from silvia.robot import bundled_robot_path, load_robot
+
+@pytest.fixture(scope="session")
+def wall_plan_file(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("plans") / "parallel-wall.yaml"
+    rc = main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1", "-o", str(out)])
+    assert rc == 0 and out.exists()
+    return out
+
+
+@pytest.fixture()
+def wall_plan(wall_plan_file):
+    return load_plan(wall_plan_file)
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return load_robot("silvia")
+
+
+@pytest.fixture(scope="session")
+def servo_map():
+    return load_servo_map(bundled_robot_path("silvia"))
+
+
+@pytest.fixture(scope="session")
+def stiffness(servo_map):
+    from silvia.execution import joint_stiffness
+
+    return joint_stiffness(servo_map)
+
+
+@pytest.fixture(scope="session")
+def wall_trajectories(wall_plan_file, stiffness, robot, servo_map):
+    from silvia.execution import build_round_trajectories
+
+    return build_round_trajectories(load_plan(wall_plan_file), stiffness, robot, servo_map)
+
 
 ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
 
@@ -49,13 +96,6 @@ class LinearTrajectory:
 
     def reverse(self, until_t: float) -> "LinearTrajectory":
         return LinearTrajectory(self.sample(until_t).goal_rad, self.q0, max(until_t, 1e-3))
-
-
-@pytest.fixture
-def servo_map():
-    from drivers.servo_map import load_servo_map
-
-    return load_servo_map(ROBOT_YAML)
 
 
 @pytest.fixture
@@ -101,22 +141,6 @@ def bare_rig(tmp_path, servo_map, config):
 
 # -- the full stack: plan -> trajectories -> executor -> emulated servos -> robot body ------------
 WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what --min-support 3 finds)
-
-
-@pytest.fixture(scope="session")
-def wall_plan():
-    """The parallel-wall plan (fixed 3-3 sequence: one smooth solve, ~2 s), verified."""
-    from planner.export import plan_from_candidate
-    from planner.fixed import parse_sequence, plan_sequence
-    from silvia.scenario import load_scenario
-    from silvia.verify import verify_plan
-
-    sc = load_scenario("parallel-wall")
-    res = plan_sequence(sc, parse_sequence(WALL_SEQUENCE, sc.robot.leg_names))
-    assert res.status == "solved"
-    plan = plan_from_candidate(sc, res, res.best)
-    assert verify_plan(plan) == []
-    return plan
 
 
 @dataclass

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from silvia.plan import load_plan
 from tests.execution.conftest import run_stack
 
 FORCE_TOLERANCE = 0.15      # |f_reached - f_planned| / |f_planned| per loaded leg, end of each round
@@ -31,8 +32,8 @@ def _assert_standing(run):
 
 
 @pytest.fixture(scope="module")
-def nominal_run(wall_plan, tmp_path_factory):
-    return run_stack(wall_plan, tmp_path=tmp_path_factory.mktemp("nominal"))
+def nominal_run(wall_plan_file, tmp_path_factory):
+    return run_stack(load_plan(wall_plan_file), tmp_path=tmp_path_factory.mktemp("nominal"))
 
 
 def test_parallel_wall_transition_completes_with_planned_toes_and_forces(wall_plan, nominal_run):
