@@ -124,6 +124,7 @@ class Prepared:
     vjm: Any
     rate_hz: float
     telemetry_every: int
+    spread: Any = None               # after the last round: the load onto every contacting leg
 
 
 def _load_target(target: str) -> Any:
@@ -185,28 +186,33 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
                           source=plan.source)
     check_plan_for_execution(plan, robot_in_use, servo_map)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
-    calibrated = None
+    cal = None
     if calibration_path is not None:
-        from silvia.calibration_data import load_calibration   # the calibration helper's module
+        from silvia.calibration_data import load_calibration
 
-        cal = load_calibration(calibration_path)
-        calibrated = cal.stiffness_by_joint() if hasattr(cal, "stiffness_by_joint") else dict(cal.stiffness)
-        calibration = {"source": str(calibration_path), "sha256": file_sha256(calibration_path), "kind": "calibrated"}
-    trajectories, stiffness, vjm_report = _build_trajectories(plan, robot_in_use, servo_map, calibrated, vjm)
+        cal = load_calibration(calibration_path, robot=robot_in_use)
+        calibration = {"source": str(calibration_path), "sha256": file_sha256(calibration_path) if Path(
+            calibration_path).is_file() else None, "kind": "calibrated"}
+    trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm)
+    calibration["stiffness"] = getattr(stiffness, "source", None)
     return Prepared(plan=plan, robot=robot_in_use, servo_map=servo_map, config=config, trajectories=trajectories,
-                    stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every)
+                    stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every,
+                    spread=spread)
 
 
-def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibrated: Any, vjm: bool) -> tuple[list[Any], Any, Any]:
-    from silvia.execution.stiffness import joint_stiffness
-    from silvia.execution.trajectory import build_round_trajectories
+def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
+                        vjm: bool) -> tuple[list[Any], Any, Any, Any]:
+    from silvia.execution.stiffness import stiffness_from_calibration
+    from silvia.execution.trajectory import build_round_trajectories, spread_trajectory
     from silvia.execution.vjm import vjm_report
 
-    stiffness = joint_stiffness(servo_map, calibrated)
+    stiffness = stiffness_from_calibration(servo_map, calibration)
     trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map))
+    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map)
     if not vjm:
         trajectories = [WithoutOffsets(t) for t in trajectories]
-    return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None
+        spread = WithoutOffsets(spread)
+    return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None, spread
 
 
 class WithoutOffsets:
@@ -229,6 +235,9 @@ class WithoutOffsets:
 
     def reverse(self, until_t: float) -> "WithoutOffsets":
         return WithoutOffsets(self.inner.reverse(until_t))
+
+    def resume(self, from_t: float) -> "WithoutOffsets":
+        return WithoutOffsets(self.inner.resume(from_t))
 
 
 # -- sessions: the bus, the clock, and (emulated) the robot body ---------------------------------
@@ -357,8 +366,8 @@ class TerminalOperator:
         if self.on_abort != "ask":
             return self.on_abort
         while True:
-            a = self._ask("the posture is held (torque on). [r]etry the round, re[t]reat to where it started, "
-                          "or [s]tay holding and exit? ")
+            a = self._ask("the posture is held (torque on). [r]etry: go on from here, re[t]reat to where the round "
+                          "started, or [s]tay holding and exit? ")
             choice = {"r": "retry", "retry": "retry", "t": "retreat", "retreat": "retreat", "s": "stay",
                       "stay": "stay", "": "stay"}.get(a)
             if choice:
@@ -448,9 +457,13 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
         settle = WithoutOffsets(settle)
     motions: list[tuple[int, str, Any]] = [(0, "settle", settle)]
     motions += [(j, f"round {j}", t) for j, t in enumerate(prep.trajectories, start=1)]
+    if prep.spread is not None:
+        motions.append((len(prep.trajectories) + 1, "spread", prep.spread))
     final_fault = None
     for j, label, traj in motions:
-        if j > 0 and not operator.confirm_round(label, _describe_round(plan, j)):
+        if j > 0 and not operator.confirm_round(label, _describe_round(plan, j) if label != "spread" else
+                                                 "spread: body and toes stay; the load moves onto every contacting leg "
+                                                 "(the legs placed last touch with zero force)"):
             log.write("operator_choice", executor.clock.now(), choice="decline", label=label)
             log.sync()
             return TransitionResult(False, True, reports)
@@ -464,7 +477,7 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
             final_fault = outcome.fault
             choice = operator.after_abort(outcome)
             if choice == "retry":
-                outcome = executor.retry()[-1]
+                outcome = executor.retry()
                 done = outcome.completed
             elif choice == "retreat":
                 back = executor.retreat()
@@ -478,13 +491,15 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
                 else:
                     log.write("operator_choice", executor.clock.now(), choice="stop", label=label)
                     log.sync()
-                    reports.append(_report(prep, session, j, False, aborts, outcome))
+                    if 0 < j < len(plan.rounds):
+                        reports.append(_report(prep, session, j, False, aborts, outcome))
                     return TransitionResult(False, False, reports, final_fault)
             else:
                 executor.stay()
-                reports.append(_report(prep, session, j, False, aborts, outcome))
+                if 0 < j < len(plan.rounds):
+                    reports.append(_report(prep, session, j, False, aborts, outcome))
                 return TransitionResult(False, False, reports, final_fault)
-        if j > 0:
+        if 0 < j < len(plan.rounds):
             rep = _report(prep, session, j, True, aborts, outcome)
             reports.append(rep)
             log.write("round_summary", executor.clock.now(), **rep.as_dict())

@@ -12,7 +12,7 @@ State machine (one stop path, :meth:`Executor._stop`)::
                           |
                           +--abort (monitor fault, bus error, Ctrl+C)--> HOLDING
     HOLDING --retreat--> RUNNING (the executed part, reversed) --> IDLE (at the round's start)
-    HOLDING --retry----> retreat, then the round again from its start
+    HOLDING --retry----> RUNNING (the rest of the motion, from rest at the held posture)
     HOLDING --stay-----> HOLDING (the servos keep the last goal, torque on)
 
 Nothing here turns torque off: an abort sends :meth:`JointBus.hold` (the last commanded goals,
@@ -65,6 +65,8 @@ class _Trajectory(Protocol):
     def sample(self, t: float) -> _Sample: ...
 
     def reverse(self, until_t: float) -> "_Trajectory": ...
+
+    def resume(self, from_t: float) -> "_Trajectory": ...
 
 
 class _SafetySource(Protocol):
@@ -195,25 +197,17 @@ class Executor:
         out = self._stream(back, f"{ab.label} retreat")
         return out
 
-    def retry(self) -> list[RoundOutcome]:
-        """HOLDING -> retreat to the start of the aborted motion, then run it again from its start."""
+    def retry(self) -> RoundOutcome:
+        """HOLDING -> the rest of the aborted motion, from rest at the held posture
+        (``trajectory.resume``); to redo a round from its start, retreat first, then run it."""
         self._check_thread()
         ab = self._require_holding("retry")
         self.log.write("operator_choice", self.clock.now(), choice="retry", label=ab.label, from_s=ab.at_s)
         self.log.sync()
-        outs = []
-        if ab.at_s > 0:
-            self.state = ExecState.IDLE
-            self.aborted = None
-            back = self._stream(ab.trajectory.reverse(ab.at_s), f"{ab.label} retreat (for retry)")
-            outs.append(back)
-            if not back.completed:
-                return outs
-        else:
-            self.state = ExecState.IDLE
-            self.aborted = None
-        outs.append(self._stream(ab.trajectory, f"{ab.label} retry"))
-        return outs
+        rest = ab.trajectory.resume(ab.at_s)
+        self.state = ExecState.IDLE
+        self.aborted = None
+        return self._stream(rest, f"{ab.label} retry")
 
     def stay(self) -> None:
         """HOLDING -> HOLDING: the operator keeps the robot where it is (the goals are re-sent)."""
@@ -249,6 +243,7 @@ class Executor:
         frame: TelemetryFrame | None = None
         fault: Fault | None = None
         tt = 0.0
+        sent_t = 0.0                     # trajectory time of the last goal sent (what an abort holds)
         telemetry_count = 0
         t0 = self.clock.now()
         self.log.write("round_start", t0, label=label, duration_s=duration, rate_hz=self.rate_hz,
@@ -277,6 +272,7 @@ class Executor:
                     s = traj.sample(tt)
                     w_sample = perf()
                     self.bus.command(dict(zip(names, s.goal_rad.tolist())))
+                    sent_t = tt
                     w_cmd = perf()
                     if k % self.telemetry_every == 0 or k >= n_ticks:
                         frame = self.bus.read_telemetry()
@@ -312,6 +308,7 @@ class Executor:
                                                     "telemetry": w_tel - w_cmd, "monitors": w_mon - w_tel})
             if aborts:
                 fault = aborts[0]
+                tt = sent_t if k > 0 else 0.0
                 self._stop(traj, label, tt, fault, aborts, frame)
                 break
             if self.on_progress is not None and k % self._progress_every == 0:

@@ -49,11 +49,15 @@ def test_can_estop_aborts_in_the_tick_it_arrives_and_holds(bare_rig):
         robot_side.shutdown()
         operator_side.shutdown()
     assert not out.completed and out.fault.kind.value == "estop"
-    # simulated time from the e-stop frame to the abort: the same tick (<= one period), well within 50 ms
-    assert out.stopped_at_s - pressed["t"] <= 0.010 + 1e-9
+    # simulated time from the e-stop frame to the abort: the same tick, well within 50 ms
+    from silvia.execution.eventlog import read_event_log
+
+    abort = next(e for e in read_event_log(log_path) if e["event"] == "abort")
+    assert abort["t"] - pressed["t"] <= 1e-9
+    assert out.stopped_at_s == pytest.approx(0.49)      # no goal sent in the e-stop's tick: tick 49 is held
     frame = ex.hold_for(1.0)
     q = np.array([frame[n].position_rad for n in jb.map.joint_names])
-    assert np.max(np.abs(q - traj.sample(out.stopped_at_s - 0.01).goal_rad)) < 0.02   # last goal sent: tick 49
+    assert np.max(np.abs(q - traj.sample(out.stopped_at_s).goal_rad)) < 0.02
 
 
 def test_a_servo_that_stops_answering_aborts_naming_joint_and_id(bare_rig):

@@ -174,7 +174,7 @@ def test_retry_after_an_abort_completes_the_transition(wall_plan, tmp_path):
     _standing(run)
     assert run.result.completed, run.result.final_fault
     labels = [e["label"] for e in run.events if e["event"] == "round_end"]
-    assert labels == ["settle", "round 1", "round 1 retreat (for retry)", "round 1 retry", "round 2"]
+    assert labels == ["settle", "round 1", "round 1 retry", "round 2", "spread"]
     last = wall_plan.rounds[-1]
     st = run.states["after hold"]
     for leg in wall_plan.robot.leg_names:

@@ -59,7 +59,7 @@ def test_the_log_records_the_run(nominal_run):
     for kind in ("round_start", "phase", "telemetry", "round_end", "round_summary"):
         assert kind in kinds
     labels = [e["label"] for e in nominal_run.events if e["event"] == "round_end"]
-    assert labels == ["settle", "round 1", "round 2"]
+    assert labels == ["settle", "round 1", "round 2", "spread"]
 
 
 def test_without_vjm_offsets_the_forces_miss(wall_plan, nominal_run, tmp_path):
