@@ -333,9 +333,10 @@ class ScriptedOperator:
     abort_choices: list[str] = field(default_factory=list)
     default_choice: str = "stay"
     after_retreat_choice: str = "stop"
+    decline: tuple[str, ...] = ()        # motions to refuse ("round 2"): the run ends there, holding
 
     def confirm_round(self, label: str, description: str) -> bool:
-        return True
+        return label not in self.decline
 
     def after_abort(self, outcome: Any) -> str:
         return self.abort_choices.pop(0) if self.abort_choices else self.default_choice

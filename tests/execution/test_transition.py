@@ -63,7 +63,13 @@ def test_the_log_records_the_run(nominal_run):
 
 
 def test_without_vjm_offsets_the_forces_miss(wall_plan, nominal_run, tmp_path):
-    run = run_stack(wall_plan, tmp_path=tmp_path, vjm=False)
+    from silvia.commands.run_cmd import ScriptedOperator
+
+    # round 1 only: without offsets, round 2's wall legs press too little and slip once the ground
+    # legs lift (a fall), and a test that ends in a fall fails whatever it asserts
+    run = run_stack(wall_plan, tmp_path=tmp_path, vjm=False, operator=ScriptedOperator(decline=("round 2",)))
+    _assert_standing(run)
+    assert run.result.declined and [r.index for r in run.result.rounds] == [1]
     with_vjm = _force_misses(wall_plan, nominal_run)
     fell = [f"{label}: {st.fall}" for label, st in run.states.items() if st.fall is not None]
     reached = {}
@@ -78,15 +84,14 @@ def test_without_vjm_offsets_the_forces_miss(wall_plan, nominal_run, tmp_path):
     print("  forces at the end of each motion:", reached)
     worst_vjm = max(m for d in with_vjm.values() for m in d.values())
     worst_off = max([m for d in misses.values() for m in d.values()] or [np.inf])
-    # the offsets are what makes the forces: without them the transition fails or misses by far more
-    assert (not run.result.completed) or worst_off > 2 * worst_vjm
+    # the offsets are what makes the forces: without them the loaded legs miss by far more
+    assert worst_off > 10 * worst_vjm and worst_off > FORCE_TOLERANCE
 
 
-def test_with_the_hidden_stiffness_20_percent_off_the_forces_miss_more(wall_plan, nominal_run, tmp_path):
-    from drivers.servo_map import load_servo_map
+def test_with_the_hidden_stiffness_20_percent_off_the_forces_miss_more(wall_plan, nominal_run, tmp_path, servo_map):
     from silvia.execution.stiffness import nominal_servo_stiffness
 
-    smap = load_servo_map(wall_plan.robot.source) if wall_plan.robot.source else None
+    smap = servo_map
     k = nominal_servo_stiffness(smap)
     soft = {sid: {"stiffness_nm_per_rad": 0.8 * k} for sid in smap.servo_ids}
     run = run_stack(wall_plan, tmp_path=tmp_path, overrides=soft)
