@@ -18,6 +18,10 @@ State machine (one stop path, :meth:`Executor._stop`)::
 Nothing here turns torque off: an abort sends :meth:`JointBus.hold` (the last commanded goals,
 once more) and stops streaming.
 
+Timing: deadlines are absolute, so small late ticks do not drift the schedule; a tick more than a
+whole period late shifts the schedule by its lateness (a "slip": the trajectory's time stretches,
+so the motion never runs faster than planned) and is counted.
+
 Per tick: (1) the CAN safety state (an e-stop aborts before a new goal is sent), (2) the
 trajectory sample, (3) one sync write of every joint's goal (``JointBus.command``), (4) every
 ``telemetry_every`` ticks one telemetry sync read judged by :class:`Monitors`. Deadlines are
@@ -255,6 +259,13 @@ class Executor:
             deadline = t0 + k * self.period_s
             self.clock.wait_until(deadline)
             start = self.clock.now()
+            if start - deadline > self.period_s:
+                # the host fell more than a whole period behind: shift the schedule instead of
+                # firing late ticks back to back (the motion slows down, it never speeds up);
+                # counted as a slip in the statistics
+                t0 += start - deadline
+                stats.slips += 1
+                deadline = start
             w0 = perf()
             if self.on_tick is not None:
                 self.on_tick(k, start)

@@ -26,10 +26,12 @@ class StatsSummary:
     compute_s: dict[str, float]          # p50, p99, max of the whole tick's work
     parts_s: dict[str, dict[str, float]]  # per part: p50, p99, max
     overruns: int                        # ticks whose work ended after the next deadline (wall clock only)
+    slips: int = 0                       # times the schedule was shifted (a tick > one period late)
 
     def as_dict(self) -> dict[str, object]:
         return {"ticks": self.ticks, "rate_hz": self.rate_hz, "period_s": self.period_s, "jitter_s": self.jitter_s,
-                "compute_s": self.compute_s, "parts_s": self.parts_s, "overruns": self.overruns}
+                "compute_s": self.compute_s, "parts_s": self.parts_s, "overruns": self.overruns,
+                "slips": self.slips}
 
 
 def _pct(x: np.ndarray) -> dict[str, float]:
@@ -49,6 +51,7 @@ class TickStats:
     compute: list[float] = field(default_factory=list)
     parts: dict[str, list[float]] = field(default_factory=lambda: {p: [] for p in PARTS})
     overruns: int = 0
+    slips: int = 0                       # schedule shifts: a tick more than one period late
 
     def record(self, start: float, deadline: float, compute_s: float, parts: dict[str, float]) -> None:
         self.starts.append(start)
@@ -73,4 +76,4 @@ class TickStats:
         return StatsSummary(
             ticks=int(starts.size), rate_hz=float((starts.size - 1) / span) if span > 0 else float("nan"),
             period_s=_pct(periods), jitter_s=_pct(np.asarray(self.lateness)), compute_s=_pct(np.asarray(self.compute)),
-            parts_s={p: _pct(np.asarray(v)) for p, v in self.parts.items()}, overruns=self.overruns)
+            parts_s={p: _pct(np.asarray(v)) for p, v in self.parts.items()}, overruns=self.overruns, slips=self.slips)
