@@ -12,13 +12,13 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-## Plan the parallel-wall transition, check the plan, then bring up the emulated servo bus and
-## hold the plan's initial stance on it (plan execution itself comes with the executor).
+## Plan the parallel-wall transition, check the plan, execute it on the emulated robot (servos +
+## simulated body, in-process) and write the event log. (The daemon issue adds --record FILE.rrd.)
 demo: $(STAMP)
 	mkdir -p out
-	$(BIN)/silvia plan parallel-wall -o out/parallel-wall.plan.yaml
+	$(BIN)/silvia plan parallel-wall --min-support 3 -o out/parallel-wall.plan.yaml
 	$(BIN)/silvia verify out/parallel-wall.plan.yaml
-	$(BIN)/python scripts/demo_bus.py out/parallel-wall.plan.yaml
+	$(BIN)/silvia run out/parallel-wall.plan.yaml --emulate --yes --log out/parallel-wall.run.jsonl
 
 ## The whole test suite (what .ci/run calls).
 test: $(STAMP)
@@ -28,6 +28,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_planner.py
 	$(BIN)/python scripts/bench_bus.py
+	$(BIN)/python scripts/bench_stream.py
 
 ## The measured phase thresholds of the paper's sequences and max||J^T||_inf of the geometry.
 thresholds: $(STAMP)

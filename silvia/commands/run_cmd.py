@@ -425,8 +425,10 @@ def _describe_round(plan: Any, j: int) -> str:
     lines = [f"round {j} of {len(plan.rounds) - 1}: move {' '.join(moving) or '-'}; loaded at the end: "
              f"{' '.join(loaded)}; body to com {np.round(r.com, 3).tolist()} m"]
     for leg in moving:
+        to = r.legs[leg].surface or (plan.rounds[j + 1].legs[leg].surface if j + 1 < len(plan.rounds)
+                                     else plan.goal_surfaces.get(leg)) or "-"
         lines.append(f"  {leg}: {np.round(prev.legs[leg].p, 3).tolist()} ({prev.legs[leg].surface}) -> "
-                     f"{np.round(r.legs[leg].p, 3).tolist()} ({r.legs[leg].surface})")
+                     f"{np.round(r.legs[leg].p, 3).tolist()} ({to})")
     return "\n".join(lines)
 
 
@@ -584,7 +586,7 @@ class _LiveLine:
         hot = f"{pk.hottest_c:.0f}°C {pk.hottest_joint}" if math.isfinite(pk.hottest_c) else "-"
         text = (f"{p.label:<9} {p.phase:<22} {p.progress * 100:5.1f}%  hottest {hot}  torque {pk.torque_use * 100:4.0f}% "
                 f"{pk.torque_joint or ''}  tracking {pk.tracking_rad * 1e3:5.1f} mrad {pk.tracking_joint or ''}  "
-                f"{p.rate_hz:6.1f} Hz")
+                + (f"{p.rate_hz:6.1f} Hz" if math.isfinite(p.rate_hz) else "     - Hz"))
         self.out.write(("\r" + text + "\033[K") if self.tty else text + "\n")
         self.out.flush()
 
