@@ -3,10 +3,18 @@
 Every data file of the project (robot, scenario, servo map, calibration, plan) goes through
 :func:`load_yaml_file` (yaml.safe_load only) and :func:`atomic_write_text` (temporary file in
 the same folder, fsync, rename) so that a crash never leaves a half-written file.
+
+The loader is hardened for every file kind at once: a duplicate key is an error (YAML would
+silently keep the last one), and the file size, the nesting depth and the size of the document
+once aliases are expanded are limited (an "alias bomb" of a few hundred bytes expands to
+gigabytes the moment anything walks or prints it). The :class:`Validator` rejects unknown keys
+where asked, and non-finite or implausible numbers: no number in these files is above
+``MAX_MAGNITUDE`` in SI units, so a mass of 1e308 kg is bad input, not a robot.
 """
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
 import os
@@ -20,7 +28,12 @@ import yaml
 from silvia.errors import ConfigError
 
 __all__ = [
+    "MAX_ALIAS_EXPANSION",
+    "MAX_DEPTH",
+    "MAX_FILE_BYTES",
+    "MAX_MAGNITUDE",
     "Validator",
+    "parse_yaml_text",
     "atomic_write_text",
     "dump_yaml",
     "file_sha256",
@@ -28,8 +41,112 @@ __all__ = [
 ]
 
 
+MAX_FILE_BYTES = 16 * 1024 * 1024
+"""Largest data file read (a plan of 20 rounds is about 100 kB)."""
+MAX_DEPTH = 32
+"""Deepest nesting of mappings and lists (the deepest real file, a plan, nests 6)."""
+MAX_ALIAS_EXPANSION = 1_000_000
+"""Most nodes the document may have with every alias expanded."""
+MAX_MAGNITUDE = 1e9
+"""Largest absolute value of any number in a data file, in SI units."""
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses duplicate mapping keys (YAML keeps the last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            self.flatten_mapping(node)
+            seen: dict[Any, Any] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    hash(key)
+                except TypeError:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"a {type(key).__name__} cannot be a mapping key", key_node.start_mark) from None
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r} (first at line {seen[key].line + 1}); "
+                        "YAML would silently keep only the last one: remove one", key_node.start_mark)
+                seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+
+def _key_text(node: yaml.Node) -> str:
+    return str(node.value) if isinstance(node, yaml.ScalarNode) and len(str(node.value)) <= 60 else "?"
+
+
+def _check_graph(root: yaml.Node, source: str) -> None:
+    """Depth and alias-expanded size of a composed document, without expanding it."""
+    size: dict[int, int] = {}
+    on_path: set[int] = set()
+    # iterative post-order walk: (node, field path, depth, children pushed?)
+    stack: list[tuple[yaml.Node, str, int, bool]] = [(root, "", 0, False)]
+    while stack:
+        node, path, depth, done = stack.pop()
+        nid = id(node)
+        if done:
+            on_path.discard(nid)
+            kids = _children(node, path)
+            size[nid] = 1 + sum(size[id(k)] for k, _ in kids)
+            if size[nid] > MAX_ALIAS_EXPANSION:
+                raise ConfigError(f"the document expands to more than {MAX_ALIAS_EXPANSION:,} values once its "
+                                  "aliases (*name) are expanded; write the values out instead of nesting aliases",
+                                  source=source, field=path or None)
+            continue
+        if nid in size:
+            continue
+        if nid in on_path:
+            raise ConfigError("a recursive alias (a node that contains itself) is not data", source=source,
+                              field=path or None)
+        if depth > MAX_DEPTH:
+            raise ConfigError(f"nested deeper than {MAX_DEPTH} levels; no silvia file nests like this",
+                              source=source, field=path or None)
+        on_path.add(nid)
+        stack.append((node, path, depth, True))
+        for kid, kid_path in _children(node, path):
+            if id(kid) not in size:
+                stack.append((kid, kid_path, depth + 1, False))
+
+
+def _children(node: yaml.Node, path: str) -> list[tuple[yaml.Node, str]]:
+    if isinstance(node, yaml.SequenceNode):
+        return [(k, f"{path}[{i}]") for i, k in enumerate(node.value)]
+    if isinstance(node, yaml.MappingNode):
+        out = []
+        for k, v in node.value:
+            name = _key_text(k)
+            sub = f"{path}.{name}" if path else name
+            out += [(k, sub), (v, sub)]
+        return out
+    return []
+
+
+def parse_yaml_text(text: str, *, source: str) -> Any:
+    """``yaml.safe_load`` with the limits above; every problem is a ConfigError naming ``source``."""
+    loader = _StrictLoader(text)
+    try:
+        try:
+            node = loader.get_single_node()
+        except RecursionError:
+            raise ConfigError(f"nested deeper than {MAX_DEPTH} levels; no silvia file nests like this",
+                              source=source) from None
+        if node is None:
+            return None
+        _check_graph(node, source)
+        return loader.construct_document(node)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(e, "problem", None) or str(e)
+        raise ConfigError(f"malformed YAML{where}: {problem}", source=source) from e
+    finally:
+        loader.dispose()
+
+
 def load_yaml_file(path: str | os.PathLike[str], *, expect_schema: str | None = None) -> dict[str, Any]:
-    """Read a YAML mapping with ``yaml.safe_load``.
+    """Read a YAML mapping with ``yaml.safe_load`` (duplicate keys refused, size limits).
 
     With ``expect_schema`` (for example ``"silvia-robot/1"``) the file's ``schema`` (or
     ``format``) field must name that schema family and a supported major version.
@@ -40,16 +157,14 @@ def load_yaml_file(path: str | os.PathLike[str], *, expect_schema: str | None = 
     if p.is_dir():
         raise ConfigError(f"{p} is a folder, expected a YAML file", source=str(p))
     try:
+        nbytes = p.stat().st_size
+        if nbytes > MAX_FILE_BYTES:
+            raise ConfigError(f"file is {nbytes:,} bytes, more than the {MAX_FILE_BYTES:,} any silvia file needs; "
+                              "is this the right file?", source=str(p))
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"cannot read file: {e}", source=str(p)) from e
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(e, "problem", None) or str(e)
-        raise ConfigError(f"malformed YAML{where}: {problem}", source=str(p)) from e
+    data = parse_yaml_text(text, source=str(p))
     if not isinstance(data, dict):
         raise ConfigError(
             f"expected a YAML mapping at the top level, got {type(data).__name__}", source=str(p)
@@ -134,6 +249,9 @@ class Validator:
     def mapping(self) -> Mapping[str, Any]:
         if not isinstance(self.data, Mapping):
             raise self.error(f"expected a mapping, got {type(self.data).__name__}")
+        bad = [k for k in self.data if not isinstance(k, str)]
+        if bad:
+            raise self.error(f"keys must be names (text), got {_short(bad[0])}")
         return self.data
 
     def has(self, key: str) -> bool:
@@ -169,15 +287,44 @@ class Validator:
         """Refuse misspelt keys: an unknown field is an error, not silently ignored."""
         extra = [k for k in self.mapping() if k not in allowed]
         if extra:
-            raise self.error(f"unknown field(s) {extra}; allowed: {sorted(allowed)}")
+            hint = ""
+            close = difflib.get_close_matches(str(extra[0]), [str(a) for a in allowed], n=1)
+            if close:
+                hint = f" (did you mean {close[0]!r}?)"
+            raise self.error(f"unknown field(s) [{', '.join(_short(e) for e in extra)}]{hint}; allowed: {sorted(allowed)}",
+                             extra[0])
+
+    def name(self, key: str) -> str:
+        """A required name (non-empty text, at most 200 characters): what a list of names holds."""
+        c = self.child(key)
+        return c.as_name()
+
+    def as_name(self) -> str:
+        if not isinstance(self.data, str) or not self.data or len(self.data) > 200:
+            raise self.error(f"expected a name (non-empty text), got {_short(self.data)}")
+        return self.data
+
+    def names(self, *, min_length: int = 0, unique: bool = True) -> list[str]:
+        """A list of names (``leg_names``): each entry text, no duplicates."""
+        seq = self.sequence(min_length=min_length)
+        out = [Validator(x, source=self.source, path=self._field(i)).as_name() for i, x in enumerate(seq)]
+        if unique and len(set(out)) != len(out):
+            dup = sorted({n for n in out if out.count(n) > 1})
+            raise self.error(f"names must be unique, {dup} appear more than once")
+        return out
 
     # -- scalars ----------------------------------------------------------------------------
     @staticmethod
     def _to_float(value: Any) -> float | None:
         if isinstance(value, bool):
             return None
-        if isinstance(value, (int, float)):
-            return float(value)
+        if isinstance(value, int):
+            try:
+                return float(value)
+            except OverflowError:
+                return math.inf if value > 0 else -math.inf
+        if isinstance(value, float):
+            return value
         if isinstance(value, str) and value.strip().lower() in {".nan", "nan"}:
             return math.nan
         return None
@@ -186,9 +333,12 @@ class Validator:
                   minimum: float | None = None, maximum: float | None = None) -> float:
         x = self._to_float(self.data)
         if x is None:
-            raise self.error(f"expected a number, got {self.data!r}")
+            raise self.error(f"expected a number, got {_short(self.data)}")
         if not math.isfinite(x):
-            raise self.error(f"must be a finite number, got {x}")
+            raise self.error(f"must be a finite number, got {_short(self.data)}")
+        if abs(x) > MAX_MAGNITUDE:
+            raise self.error(f"{x:g} is not a plausible value (no quantity in these files exceeds "
+                             f"{MAX_MAGNITUDE:g} in SI units); check the units and the exponent")
         if positive and x <= 0:
             raise self.error(f"must be > 0, got {x:g}")
         if nonnegative and x < 0:
@@ -210,7 +360,9 @@ class Validator:
             return default
         c = self.child(key)
         if isinstance(c.data, bool) or not isinstance(c.data, int):
-            raise c.error(f"expected an integer, got {c.data!r}")
+            raise c.error(f"expected an integer, got {_short(c.data)}")
+        if abs(c.data) > 2**31 - 1:
+            raise c.error(f"{_short(c.data)} is not a plausible integer here (more than 2**31 - 1)")
         if minimum is not None and c.data < minimum:
             raise c.error(f"must be >= {minimum}, got {c.data}")
         if maximum is not None and c.data > maximum:
@@ -222,7 +374,7 @@ class Validator:
             return default
         c = self.child(key)
         if not isinstance(c.data, bool):
-            raise c.error(f"expected true or false, got {c.data!r}")
+            raise c.error(f"expected true or false, got {_short(c.data)}")
         return c.data
 
     def string(self, key: str, default: str | None = None, *, choices: Sequence[str] | None = None) -> str:
@@ -230,14 +382,23 @@ class Validator:
             return default
         c = self.child(key)
         if not isinstance(c.data, str) or not c.data:
-            raise c.error(f"expected a non-empty string, got {c.data!r}")
+            raise c.error(f"expected a non-empty string, got {_short(c.data)}")
         if choices is not None and c.data not in choices:
-            raise c.error(f"must be one of {list(choices)}, got {c.data!r}")
+            raise c.error(f"must be one of {list(choices)}, got {_short(c.data)}")
         return c.data
 
     def as_vector(self, n: int | None = None, **kw: Any) -> tuple[float, ...]:
         seq = self.sequence(length=n)
         return tuple(Validator(x, source=self.source, path=self._field(i)).as_number(**kw) for i, x in enumerate(seq))
+
+    def text(self, key: str, default: str = "", *, max_length: int = 10_000) -> str:
+        """Free text (a description); must be a string when present."""
+        if not self.has(key):
+            return default
+        c = self.child(key)
+        if not isinstance(c.data, str) or len(c.data) > max_length:
+            raise c.error(f"expected text of at most {max_length} characters, got {_short(c.data)}")
+        return c.data
 
     def vector(self, key: str, n: int | None = None, default: Sequence[float] | None = None, **kw: Any) -> tuple[float, ...]:
         if default is not None and not self.has(key):
@@ -250,3 +411,13 @@ class Validator:
         if abs(norm - 1.0) > 1e-6:
             raise self.child(key).error(f"must be a unit vector (norm 1), got norm {norm:.6g}")
         return (v[0], v[1], v[2])
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    """``repr`` for an error message, cut short: formatting a huge value must not be the error."""
+    if isinstance(value, (dict, list, tuple, set)):
+        return f"a {type(value).__name__} of {len(value)} entries"
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 64:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."

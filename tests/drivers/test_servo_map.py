@@ -66,7 +66,7 @@ def test_raw_and_radian_conversions_round_trip_with_direction_and_offset(robot: 
     (lambda s: s.update(drive_mode=1), "servos.drive_mode", "bit 0 (reverse direction) must be clear"),
     (lambda s: s.update(return_delay_time_us=3), "servos.return_delay_time_us", "multiple of 2"),
     (lambda s: s.update(torque_constant_nm_per_a=0), "servos.torque_constant_nm_per_a", "must be > 0"),
-    (lambda s: s.update(baudrate=1), "servos", "unknown field(s) ['baudrate']"),
+    (lambda s: s.update(baudrate=1), "servos.baudrate", "unknown field(s) ['baudrate'] (did you mean 'baud_rate'?)"),
 ])
 def test_invalid_maps_are_refused_naming_the_field(robot: dict[str, Any], mutate, field: str, message: str) -> None:
     bad = copy.deepcopy(robot)
