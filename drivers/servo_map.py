@@ -26,7 +26,8 @@ from typing import Any
 
 from drivers.dynamixel.tables import BAUD_CODES, MX106_MODEL_NUMBER, POSITION_CENTER, PULSES_PER_REV
 from silvia.errors import ConfigError
-from silvia.yamlio import Validator, load_yaml_file
+from silvia.robot import Robot, load_robot
+from silvia.yamlio import Validator
 
 __all__ = [
     "BusSettings",
@@ -37,6 +38,7 @@ __all__ = [
     "load_servo_map",
     "parse_servo_map",
     "robot_joint_names",
+    "servo_map_from_robot",
 ]
 
 RAD_PER_PULSE = 2.0 * math.pi / PULSES_PER_REV
@@ -316,10 +318,16 @@ def parse_servo_map(servos: Any, *, source: str | None = None,
                     torque_constant_nm_per_a=kt, source=source)
 
 
-def load_servo_map(robot_path: str | os.PathLike[str]) -> ServoMap:
-    """Read the servo map from a robot description file, checked against the robot's joints."""
-    src = str(robot_path)
-    data = load_yaml_file(robot_path)
-    if "servos" not in data:
-        raise ConfigError("no 'servos:' section (the servo map) in the robot description", source=src, field="servos")
-    return parse_servo_map(data["servos"], source=src, expected_joints=robot_joint_names(data, source=src))
+def servo_map_from_robot(robot: Robot) -> ServoMap:
+    """The servo map of a loaded robot description (its ``servos:`` data), checked against its joints."""
+    if "servos" not in robot.data:
+        raise ConfigError("no 'servos:' section (the servo map) in the robot description", source=robot.source,
+                          field="servos")
+    joints = tuple(j.name for leg in robot.legs for j in leg.joints)
+    return parse_servo_map(robot.data["servos"], source=robot.source, expected_joints=joints)
+
+
+def load_servo_map(robot: str | os.PathLike[str] | Robot = "silvia") -> ServoMap:
+    """The servo map of a robot (name, path or loaded Robot): the robot is loaded and validated by
+    :func:`silvia.robot.load_robot`, the one loader, then its ``servos:`` data is parsed."""
+    return servo_map_from_robot(robot if isinstance(robot, Robot) else load_robot(robot))

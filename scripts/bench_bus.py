@@ -15,7 +15,7 @@ The wire limit is computed from the packet sizes (10 bits per byte, Return Delay
 
 and checked against the bytes the emulator actually saw. Prints the median over repeated runs.
 
-    .venv/bin/python scripts/bench_bus.py [--runs 7] [--cycles 300] [--bauds 1000000 3000000 4000000]
+    PYTHONPATH=$PWD .venv/bin/python scripts/bench_bus.py [--runs 7] [--cycles 300] [--bauds 1000000 3000000 4000000]
 """
 
 from __future__ import annotations
@@ -26,16 +26,12 @@ import statistics
 import sys
 import time
 from multiprocessing.connection import Connection
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+from drivers.joints import TELEMETRY_LENGTH, JointBus
+from drivers.servo_map import load_servo_map
 
-from drivers.dynamixel.sdk_bus import DynamixelSdkBus  # noqa: E402
-from drivers.joints import TELEMETRY_LENGTH, JointBus  # noqa: E402
-from drivers.servo_map import load_servo_map  # noqa: E402
-
-ROBOT = ROOT / "silvia" / "robots" / "silvia.yaml"
+ROBOT = "silvia"          # resolved by silvia.robot.resolve_robot_path (run with PYTHONPATH=$PWD)
 TARGETS = {1_000_000: 0.80, 4_000_000: 0.60}
 
 

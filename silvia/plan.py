@@ -141,22 +141,53 @@ def _finite_vec(v: Validator, key: str, n: int | None) -> np.ndarray:
     return np.array(v.vector(key, n), dtype=float)
 
 
+def _surface_ref(v: Validator, names: set[str]) -> str | None:
+    """A leg's ``surface``: null or the name of one of the plan's surfaces."""
+    if not v.has("surface"):
+        return None
+    surf = v.name("surface")
+    if surf not in names:
+        raise v.error(f"unknown surface {surf!r}; the plan's surfaces are {sorted(names)}", "surface")
+    return surf
+
+
+def _lifted(v: Validator, legs: tuple[str, ...]) -> list[list[str]]:
+    """``lifted``: per round, the legs lifted (names of the robot's legs)."""
+    if not v.has("lifted"):
+        return []
+    lv = v.child("lifted")
+    out = []
+    for i in range(len(lv.sequence())):
+        entry = lv.child(i).names()
+        unknown = [x for x in entry if x not in legs]
+        if unknown:
+            raise lv.child(i).error(f"unknown leg(s) {unknown}; the robot's legs are {list(legs)}")
+        out.append(entry)
+    return out
+
+
+def _mapping(v: Validator, key: str) -> dict[str, Any]:
+    return dict(v.child(key).mapping()) if v.has(key) else {}
+
+
 def load_plan(path: str | Path) -> Plan:
     """Read and validate a plan file; every error names the field (``rounds[2].legs.LF.f``)."""
     p = Path(path)
     data = load_yaml_file(p, expect_schema=PLAN_FORMAT)
     v = Validator(data, source=str(p))
     rv = v.child("robot")
-    robot = robot_from_dict(rv.raw("description"), source=f"{p} (robot.description)")
+    robot = robot_from_dict(rv.raw("description"), source=str(p), field_prefix="robot.description")
     sv = v.child("scenario")
     surface_map = surfaces_from(sv.child("surfaces"))
     surfaces, names = list(surface_map.values()), set(surface_map)
     goal_v = sv.child("goal")
+    goal_v.reject_unknown(list(robot.leg_names))
     goal, goal_s = {}, {}
     for leg in robot.leg_names:
         gl = goal_v.child(leg)
+        gl.reject_unknown(["p", "surface"])
         goal[leg] = _finite_vec(gl, "p", 3)
-        goal_s[leg] = gl.mapping().get("surface")
+        goal_s[leg] = _surface_ref(gl, names)
     pv = v.child("parameters")
     sl = pv.child("step_limits")
     params = PlanParameters(
@@ -189,9 +220,7 @@ def load_plan(path: str | Path) -> Plan:
         for leg in robot.leg_names:
             lv = legs_v.child(leg)
             lv.reject_unknown(["p", "f", "surface", "state", "q"])
-            surf = lv.mapping().get("surface")
-            if surf is not None and surf not in names:
-                raise lv.error(f"unknown surface {surf!r}; the plan's surfaces are {sorted(names)}", "surface")
+            surf = _surface_ref(lv, names)
             state = lv.string("state", choices=["stance", "swing"])
             if state == "stance" and surf is None:
                 raise lv.error("a stance foot must name the surface it stands on", "surface")
@@ -200,12 +229,17 @@ def load_plan(path: str | Path) -> Plan:
         rounds.append(Round(idx, _finite_vec(r, "com", 3), _finite_vec(r, "rpy", 3), legs))
     if len(rounds) != params.rounds + 1:
         raise rounds_v.error(f"expected {params.rounds + 1} rounds (0..{params.rounds}), got {len(rounds)}")
-    lifted_raw = v.raw("lifted", [])
+    for key in ("name", "source", "sha256"):
+        if sv.has(key):
+            sv.text(key, max_length=4096)
+    for key in ("source", "sha256"):
+        if rv.has(key):
+            rv.text(key, max_length=4096)
     return Plan(
         robot=robot, surfaces=tuple(surfaces), goal=goal, goal_surfaces=goal_s, parameters=params,
-        sequence=v.string("sequence"), lifted=[list(x) for x in lifted_raw], rounds=rounds,
-        solver=dict(v.raw("solver", {})), scenario_data=dict(sv.raw("description", {})),
+        sequence=v.string("sequence"), lifted=_lifted(v, robot.leg_names), rounds=rounds,
+        solver=_mapping(v, "solver"), scenario_data=_mapping(sv, "description"),
         scenario_source={k: sv.mapping().get(k) for k in ("name", "source", "sha256")},
         robot_source={k: rv.mapping().get(k) for k in ("source", "sha256")},
-        created=str(v.raw("created", "")), source=str(p),
+        created=v.text("created"), source=str(p),
     )

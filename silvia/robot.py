@@ -7,19 +7,38 @@ chain in URDF semantics; see :mod:`silvia.kinematics` for the forward kinematics
 from __future__ import annotations
 
 import copy
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from silvia.errors import ConfigError
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "bundled_robot_path", "load_robot", "robot_from_dict"]
+__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "bundled_robot_path", "load_robot", "resolve_robot_path",
+           "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 ROBOT_SCHEMA = "silvia-robot/1"
 _ROBOTS_DIR = Path(__file__).parent / "robots"
+
+# The fields a robot file may have, per section: a misspelt key (``rpyy:``) is an error instead of
+# a silently dropped value. A new field is ONE entry in the list of its section.
+ROBOT_KEYS = ["schema", "name", "mass", "com", "gravity", "leg_names", "limits", "nominal_stance", "legs",
+              "servos"]
+LIMITS_KEYS = ["tau_max", "max_jt_inf"]
+NOMINAL_STANCE_KEYS = ["height", "toe_in_mount"]
+LEG_KEYS = ["mount", "joints", "toe"]
+MOUNT_KEYS = ["xyz", "rpy"]
+JOINT_KEYS = ["name", "xyz", "rpy", "axis", "limits"]
+# Plausible ranges: outside them a number is a typo or a unit error, not a robot.
+MAX_MASS_KG = 1000.0
+MAX_GRAVITY = 100.0
+MAX_TORQUE_NM = 1000.0
+MAX_LENGTH_M = 10.0
+MAX_ANGLE_RAD = 4 * 3.141592653589793
 
 
 @dataclass(frozen=True)
@@ -89,41 +108,57 @@ def bundled_robot_path(name: str) -> Path:
     return _ROBOTS_DIR / f"{name}.yaml"
 
 
-def load_robot(name_or_path: str | Path = "silvia") -> Robot:
-    """Load a bundled robot by name (``silvia``) or a robot YAML file by path."""
-    p = Path(name_or_path)
-    if not p.is_file() and not p.suffix:
-        candidate = bundled_robot_path(str(name_or_path))
-        if not candidate.exists():
-            from silvia.errors import ConfigError
+def resolve_robot_path(name_or_path: str | os.PathLike[str] = "silvia", *, field: str | None = None,
+                       source: str | None = None) -> Path:
+    """THE robot resolver: a bundled robot name (``silvia``) or a path to a robot YAML file.
 
-            known = sorted(x.stem for x in _ROBOTS_DIR.glob("*.yaml"))
-            raise ConfigError(f"unknown robot {str(name_or_path)!r}; bundled robots: {known}, or give a path to a YAML file")
-        p = candidate
+    ``field``/``source`` name where the reference came from (a scenario's ``robot:``), so that
+    a missing file is reported there.
+    """
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    if p.suffix in (".yaml", ".yml") or os.sep in str(name_or_path):
+        raise ConfigError(f"robot file not found: {p}", source=source, field=field)
+    candidate = bundled_robot_path(str(name_or_path))
+    if candidate.is_file():
+        return candidate
+    known = sorted(x.stem for x in _ROBOTS_DIR.glob("*.yaml"))
+    raise ConfigError(f"unknown robot {str(name_or_path)!r}; bundled robots: {known}, or give a path to a YAML file",
+                      source=source, field=field)
+
+
+def load_robot(name_or_path: str | os.PathLike[str] = "silvia") -> Robot:
+    """Load a bundled robot by name (``silvia``) or a robot YAML file by path."""
+    p = resolve_robot_path(name_or_path)
     data = load_yaml_file(p, expect_schema=ROBOT_SCHEMA)
     return robot_from_dict(data, source=str(p), sha256=file_sha256(p))
 
 
-def _vec3(v: Validator, key: str, default: tuple[float, float, float] | None = None) -> tuple[float, float, float]:
-    x = v.vector(key, 3, default=default)
+def _vec3(v: Validator, key: str, default: tuple[float, float, float] | None = None, *,
+          bound: float = MAX_LENGTH_M) -> tuple[float, float, float]:
+    x = v.vector(key, 3, default=default, minimum=-bound, maximum=bound)
     return (x[0], x[1], x[2])
 
 
-def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: str | None = None) -> Robot:
-    """Validate a parsed robot description. Errors name the field (``legs.LF.joints[1].limits``)."""
-    v = Validator(data, source=source)
+def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: str | None = None,
+                    field_prefix: str = "") -> Robot:
+    """Validate a parsed robot description. Errors name the field (``legs.LF.joints[1].limits``);
+    ``field_prefix`` places it inside another file (``robot.description`` of a plan)."""
+    v = Validator(data, source=source, path=field_prefix)
+    v.reject_unknown(ROBOT_KEYS)
     name = v.string("name")
-    mass = v.number("mass", positive=True)
+    mass = v.number("mass", positive=True, maximum=MAX_MASS_KG)
     com = _vec3(v, "com")
-    gravity = v.number("gravity", positive=True)
-    names = v.child("leg_names").sequence(min_length=1)
-    if len(set(names)) != len(names):
-        raise v.child("leg_names").error(f"leg names must be unique, got {list(names)}")
+    gravity = v.number("gravity", positive=True, maximum=MAX_GRAVITY)
+    names = v.child("leg_names").names(min_length=1)
     lim = v.child("limits")
-    tau_max = lim.number("tau_max", positive=True)
-    max_jt = lim.number("max_jt_inf", positive=True)
+    lim.reject_unknown(LIMITS_KEYS)
+    tau_max = lim.number("tau_max", positive=True, maximum=MAX_TORQUE_NM)
+    max_jt = lim.number("max_jt_inf", positive=True, maximum=MAX_LENGTH_M)
     ns = v.child("nominal_stance")
-    nominal_height = ns.number("height", positive=True)
+    ns.reject_unknown(NOMINAL_STANCE_KEYS)
+    nominal_height = ns.number("height", positive=True, maximum=MAX_LENGTH_M)
     nominal_toe = _vec3(ns, "toe_in_mount")
 
     legs_v = v.child("legs")
@@ -138,21 +173,26 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     joint_names: set[str] = set()
     for leg_name in names:
         lv = legs_v.child(str(leg_name))
+        lv.reject_unknown(LEG_KEYS)
         mount = lv.child("mount")
+        mount.reject_unknown(MOUNT_KEYS)
         joints_v = lv.child("joints")
         joints = []
         for k in range(len(joints_v.sequence(min_length=1))):
             jv = joints_v.child(k)
-            jname = jv.string("name")
+            jv.reject_unknown(JOINT_KEYS)
+            jname = jv.name("name")
             if jname in joint_names:
                 raise jv.error(f"joint name {jname!r} is used twice", "name")
             joint_names.add(jname)
             axis = jv.unit_vector("axis")
-            limits = jv.vector("limits", 2)
+            limits = jv.vector("limits", 2, minimum=-MAX_ANGLE_RAD, maximum=MAX_ANGLE_RAD)
             if not limits[0] < limits[1]:
                 raise jv.child("limits").error(f"expected [lower, upper] with lower < upper, got {list(limits)}")
-            joints.append(Joint(jname, _vec3(jv, "xyz"), _vec3(jv, "rpy", (0.0, 0.0, 0.0)), axis, (limits[0], limits[1])))
-        legs.append(Leg(str(leg_name), _vec3(mount, "xyz"), _vec3(mount, "rpy", (0.0, 0.0, 0.0)), tuple(joints), _vec3(lv, "toe")))
+            joints.append(Joint(jname, _vec3(jv, "xyz"), _vec3(jv, "rpy", (0.0, 0.0, 0.0), bound=MAX_ANGLE_RAD), axis,
+                                (limits[0], limits[1])))
+        legs.append(Leg(str(leg_name), _vec3(mount, "xyz"), _vec3(mount, "rpy", (0.0, 0.0, 0.0), bound=MAX_ANGLE_RAD),
+                        tuple(joints), _vec3(lv, "toe")))
     return Robot(
         name=name, mass=mass, com=com, gravity=gravity, legs=tuple(legs), tau_max=tau_max,
         max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe,

@@ -14,7 +14,7 @@ from typing import Any, Literal
 import numpy as np
 
 from silvia.errors import ConfigError
-from silvia.robot import Robot, load_robot
+from silvia.robot import MAX_LENGTH_M, Robot, load_robot, resolve_robot_path
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
 __all__ = [
@@ -214,7 +214,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     robot_path = Path(robot_ref)
     if not robot_path.is_absolute() and (p.parent / robot_path).is_file():
         robot_path = p.parent / robot_path
-    robot = load_robot(robot_path if robot_path.is_file() else robot_ref)
+    robot = load_robot(resolve_robot_path(robot_path if robot_path.is_file() else robot_ref, field="robot",
+                                          source=str(p)))
     return scenario_from_dict(data, robot, source=str(p), sha256=file_sha256(p))
 
 
@@ -243,7 +244,7 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         switchability=v.boolean("switchability"),
         torque_model=v.string("torque_model", choices=["full", "bound"]),  # type: ignore[arg-type]
         reach_model=v.string("reach_model", choices=["full", "sphere"]),  # type: ignore[arg-type]
-        reach_radius=v.number("reach_radius", positive=True),
+        reach_radius=v.number("reach_radius", positive=True, maximum=MAX_LENGTH_M),
         max_jt_inf=v.number("max_jt_inf", positive=True) if v.has("max_jt_inf") else None,
         step_limits=StepLimits((body[0], body[1], body[2]), (rot[0], rot[1], rot[2]), sl.number("foot", positive=True)),
         weights=Weights(
@@ -288,7 +289,7 @@ def _foot_states(v: Validator, robot: Robot, surfaces: dict[str, Surface], *, to
         fv = v.child(leg)
         fv.reject_unknown(["p", "surface"])
         p = fv.vector("p", 3)
-        sname = fv.mapping().get("surface")
+        sname = fv.name("surface") if fv.has("surface") else None
         if sname is not None:
             if sname not in surfaces:
                 raise fv.error(f"unknown surface {sname!r}; surfaces are {list(surfaces)}", "surface")
@@ -347,7 +348,7 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
     goal_feet = _foot_states(goal.child("feet"), robot, surfaces)
     settings = planner_settings_from(v.child("planner"))
     return Scenario(
-        name=v.string("name"), description=str(v.raw("description", "")), robot=robot,
+        name=v.string("name"), description=v.text("description"), robot=robot,
         surfaces=tuple(surfaces.values()), initial_com=(com[0], com[1], com[2]),
         initial_rpy=(rpy[0], rpy[1], rpy[2]), initial_feet=initial_feet, goal_feet=goal_feet,
         planner=settings, data=copy.deepcopy(data), source=source, sha256=sha256,

@@ -115,12 +115,61 @@ def _children(node: yaml.Node, path: str) -> list[tuple[yaml.Node, str]]:
         return [(k, f"{path}[{i}]") for i, k in enumerate(node.value)]
     if isinstance(node, yaml.MappingNode):
         out = []
+        seen: dict[tuple[str, str], yaml.Node] = {}
         for k, v in node.value:
             name = _key_text(k)
             sub = f"{path}.{name}" if path else name
+            if isinstance(k, yaml.ScalarNode) and k.tag != "tag:yaml.org,2002:merge":
+                first = seen.setdefault((k.tag, str(k.value)), k)
+                if first is not k:
+                    raise _DuplicateKey(sub, first.start_mark.line + 1, k.start_mark.line + 1)
             out += [(k, sub), (v, sub)]
         return out
     return []
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, field: str, first_line: int, line: int):
+        self.field, self.first_line, self.line = field, first_line, line
+        super().__init__(field)
+
+
+def _deep_path(text: str) -> str | None:
+    """Field path where nesting passes MAX_DEPTH, from the (non-recursive) event stream."""
+    stack: list[list[Any]] = []          # per open container: [kind, index or pending key, expecting key?]
+    path: list[str] = []
+    try:
+        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                if stack:
+                    top = stack[-1]
+                    path.append(f"[{top[1]}]" if top[0] == "seq" else f".{top[1]}")
+                if len(stack) > MAX_DEPTH:
+                    return "".join(path).lstrip(".") or None
+                stack.append(["seq", 0, False] if isinstance(ev, yaml.SequenceStartEvent) else ["map", "?", True])
+            elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                stack.pop()
+                if path:
+                    path.pop()
+                _advance(stack)
+            elif isinstance(ev, (yaml.ScalarEvent, yaml.AliasEvent)):
+                if stack and stack[-1][0] == "map" and stack[-1][2]:
+                    stack[-1][1] = getattr(ev, "value", "?")
+                    stack[-1][2] = False
+                else:
+                    _advance(stack)
+    except yaml.YAMLError:
+        return None
+    return None
+
+
+def _advance(stack: list[list[Any]]) -> None:
+    if stack:
+        top = stack[-1]
+        if top[0] == "seq":
+            top[1] += 1
+        else:
+            top[2] = True
 
 
 def parse_yaml_text(text: str, *, source: str) -> Any:
@@ -131,10 +180,14 @@ def parse_yaml_text(text: str, *, source: str) -> Any:
             node = loader.get_single_node()
         except RecursionError:
             raise ConfigError(f"nested deeper than {MAX_DEPTH} levels; no silvia file nests like this",
-                              source=source) from None
+                              source=source, field=_deep_path(text)) from None
         if node is None:
             return None
-        _check_graph(node, source)
+        try:
+            _check_graph(node, source)
+        except _DuplicateKey as e:
+            raise ConfigError(f"duplicate key at lines {e.first_line} and {e.line}; YAML would silently keep only "
+                              "the last one: remove one", source=source, field=e.field) from None
         return loader.construct_document(node)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)

@@ -49,7 +49,8 @@ SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
 _READ_WAIT_S = 0.001        # longest idle wait inside one SDK read poll
 PORT_HINT = ("find the adapter's port with `ls /dev/serial/by-id/` or `python -m serial.tools.list_ports`, "
              "check that you may open it (group dialout), or start `silvia emulator` and use the port it prints")
-DEFAULT_ROBOT = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
+DEFAULT_ROBOT = "silvia"
+"""The robot the emulated backend serves by default (a name for silvia.robot.resolve_robot_path)."""
 
 
 def check_baud(baud: int) -> int:

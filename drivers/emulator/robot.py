@@ -1,35 +1,24 @@
-"""Build the emulated bus of a robot from the ``servos:`` section (servo map) of its description."""
+"""Build the emulated bus of a robot from the ``servos:`` section (servo map) of its description.
+
+The robot is resolved and loaded by :func:`silvia.robot.load_robot` (the one loader); the servo
+map is parsed from the loaded description's data.
+"""
 
 from __future__ import annotations
 
 import os
-from dataclasses import replace
-from pathlib import Path
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from drivers.emulator.bus import BAUD_TO_CODE, BusEmulator
 from drivers.emulator.faults import FaultPlan, load_fault_plan
 from drivers.emulator.params import ServoParams
-from silvia.errors import ConfigError
 from drivers.servo_map import parse_servo_map, robot_joint_names
-from silvia.yamlio import load_yaml_file
+from silvia.errors import ConfigError
+from silvia.robot import Robot, load_robot, resolve_robot_path
 
 __all__ = ["emulator_for_robot", "resolve_robot_path", "servo_params_from_map"]
-
-_ROBOTS_DIR = Path(__file__).resolve().parents[2] / "silvia" / "robots"
-
-
-def resolve_robot_path(robot: str | os.PathLike[str]) -> Path:
-    """A robot name ("silvia" -> silvia/robots/silvia.yaml) or a path to a robot YAML."""
-    p = Path(robot)
-    if p.suffix in (".yaml", ".yml") or p.is_file():
-        return p
-    candidate = _ROBOTS_DIR / f"{robot}.yaml"
-    if candidate.exists():
-        return candidate
-    known = sorted(x.stem for x in _ROBOTS_DIR.glob("*.yaml"))
-    raise ConfigError(f"unknown robot {str(robot)!r}: not a file and not one of {known}")
 
 
 def servo_params_from_map(data: Mapping[str, Any], *, source: str | None = None,
@@ -55,7 +44,7 @@ def servo_params_from_map(data: Mapping[str, Any], *, source: str | None = None,
     return out, smap.bus.baud_rate
 
 
-def emulator_for_robot(robot: str | os.PathLike[str] = "silvia", baud: int | None = None,
+def emulator_for_robot(robot: str | os.PathLike[str] | Robot = "silvia", baud: int | None = None,
                        faults: FaultPlan | str | os.PathLike[str] | None = None, *,
                        overrides: Mapping[int, Mapping[str, Any]] | None = None,
                        defaults: ServoParams | None = None, **kwargs: Any) -> BusEmulator:
@@ -68,9 +57,12 @@ def emulator_for_robot(robot: str | os.PathLike[str] = "silvia", baud: int | Non
     servo mounted one tooth off). Other keyword arguments go to :class:`BusEmulator`
     (``realtime``, ``max_step_s`` ...).
     """
-    path = resolve_robot_path(robot)
-    data = load_yaml_file(path, expect_schema="silvia-robot/1")
-    params, map_baud = servo_params_from_map(data, source=str(path), defaults=defaults)
+    if baud is not None and baud not in BAUD_TO_CODE:
+        raise ConfigError(f"baud rate {baud} bit/s is not an MX-106(2.0) rate; use one of {sorted(BAUD_TO_CODE)}",
+                          field="baud")
+    loaded = robot if isinstance(robot, Robot) else load_robot(robot)
+    path = loaded.source
+    params, map_baud = servo_params_from_map(loaded.data, source=path, defaults=defaults)
     if overrides:
         known = {p.id for p in params}
         unknown = sorted(set(overrides) - known)

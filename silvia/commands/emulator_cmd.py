@@ -13,7 +13,8 @@ import sys
 import threading
 from types import FrameType
 
-from drivers.emulator import emulator_for_robot, load_fault_plan
+from drivers.emulator import BAUD_TO_CODE, emulator_for_robot, load_fault_plan
+from silvia.errors import ConfigError
 from silvia.exit_codes import EXIT_BAD_INPUT, EXIT_OK
 
 __all__ = ["add_command", "run"]
@@ -39,9 +40,9 @@ def add_command(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> a
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``silvia emulator``; returns the exit code (0 after a clean stop)."""
-    if args.baud is not None and args.baud <= 0:
-        from silvia.errors import ConfigError
-        raise ConfigError(f"--baud must be a positive bit rate, got {args.baud}", field="--baud")
+    if args.baud is not None and args.baud not in BAUD_TO_CODE:
+        raise ConfigError(f"{args.baud} bit/s is not an MX-106(2.0) baud rate; use one of {sorted(BAUD_TO_CODE)}",
+                          field="--baud")
     faults = load_fault_plan(args.faults) if args.faults else None
     emu = emulator_for_robot(args.robot, baud=args.baud, faults=faults)
     stop = threading.Event()

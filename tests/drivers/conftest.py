@@ -14,8 +14,9 @@ from pathlib import Path
 import pytest
 
 from drivers.bus import ServoBus
+from silvia.robot import resolve_robot_path
 
-ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
+ROBOT_YAML = resolve_robot_path("silvia")
 
 
 @pytest.fixture(autouse=True)

@@ -1,0 +1,10 @@
+# corpus: a list where a servo id was expected
+# expect-field: drop_replies.ids[0]
+schema: silvia-emulator-faults/1
+seed: 1
+drop_replies:
+  rate: 0.1
+  ids:
+  - [1]
+overheat:
+- {id: 3, at_s: 1.0}

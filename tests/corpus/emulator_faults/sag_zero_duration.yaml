@@ -1,0 +1,9 @@
+# corpus: zero-length sag
+# expect-field: voltage_sag[0].duration_s
+schema: silvia-emulator-faults/1
+seed: 1
+drop_replies: {rate: 0.01}
+overheat:
+- {id: 3, at_s: 1.0}
+voltage_sag:
+- {volts: 9.0, duration_s: 0.0}

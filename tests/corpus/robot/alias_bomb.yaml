@@ -1,0 +1,130 @@
+# corpus: an alias bomb
+# expect-field: bomb_g
+# SiLVIA robot description. Every physical number of the robot lives here; no code hides one.
+#
+# Units: SI (m, kg, N·m, rad). Body frame: x forward, y left, z up, origin at the geometric
+# centre of the hip plane. Legs are serial chains in URDF semantics:
+#   T = T(mount); for each joint: T = T · T(xyz, rpy) · Rot(axis, q); toe = T · toe
+# with T(xyz, rpy) = translation xyz and rotation Rz(yaw)·Ry(pitch)·Rx(roll).
+#
+# Geometry. The paper gives no link lengths, so this is a chosen, plausible SiLVIA: a
+# yaw-pitch-pitch leg with coxa 0.05 m, femur 0.22 m and tibia 0.26 m (reach 0.53 m from the
+# hip-yaw axis), corner hips at x = ±0.22 m, y = ±0.17 m and middle hips at y = ±0.20 m. These are
+# the numbers of the linear-programming probe in shared/reference/domain-notes.md, so its
+# feasibility table can be compared with the planner. Each leg's x axis points away from the body
+# (yaw +90° on the left, -90° on the right); positive hip pitch and knee lift the leg.
+# scripts/max_jt.py computes max||J^T||_inf of this geometry over the joint limits, for
+# comparison with the paper's constant stored below.
+schema: silvia-robot/1
+name: silvia
+mass: 10.0                 # kg, the whole robot (the paper: "around 10 kg")
+com: [0.0, 0.0, 0.0]       # centre of mass in the body frame, m
+gravity: 9.81              # m/s^2
+leg_names: [LF, LM, LR, RF, RM, RR]
+
+limits:
+  tau_max: 27.0            # N·m per joint: a pair of MX-106 (the paper's figure)
+  max_jt_inf: 0.9635       # m: the paper's max||J^T||_inf, used by the 'bound' torque model
+
+# Nominal stance: toe positions in each leg's mount frame for standing on flat ground at
+# body height `height` (m). Used for the sphere reach model's centre and as an IK seed.
+nominal_stance:
+  height: 0.21
+  toe_in_mount: [0.36, 0.0, -0.21]
+
+legs:
+  LF:
+    mount: {xyz: [0.22, 0.17, 0.0], rpy: [0.0, 0.0, 1.570796326795]}
+    joints:
+      - {name: LF_hip_yaw,   xyz: [0.0, 0.0, 0.0],  rpy: [0.0, 0.0, 0.0], axis: [0, 0, 1],  limits: [-1.047198, 1.047198]}
+      - {name: LF_hip_pitch, xyz: [0.05, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-1.745329, 1.745329]}
+      - {name: LF_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
+    toe: [0.26, 0.0, 0.0]
+  LM:
+    mount: {xyz: [0.0, 0.2, 0.0], rpy: [0.0, 0.0, 1.570796326795]}
+    joints:
+      - {name: LM_hip_yaw,   xyz: [0.0, 0.0, 0.0],  rpy: [0.0, 0.0, 0.0], axis: [0, 0, 1],  limits: [-1.047198, 1.047198]}
+      - {name: LM_hip_pitch, xyz: [0.05, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-1.745329, 1.745329]}
+      - {name: LM_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
+    toe: [0.26, 0.0, 0.0]
+  LR:
+    mount: {xyz: [-0.22, 0.17, 0.0], rpy: [0.0, 0.0, 1.570796326795]}
+    joints:
+      - {name: LR_hip_yaw,   xyz: [0.0, 0.0, 0.0],  rpy: [0.0, 0.0, 0.0], axis: [0, 0, 1],  limits: [-1.047198, 1.047198]}
+      - {name: LR_hip_pitch, xyz: [0.05, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-1.745329, 1.745329]}
+      - {name: LR_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
+    toe: [0.26, 0.0, 0.0]
+  RF:
+    mount: {xyz: [0.22, -0.17, 0.0], rpy: [0.0, 0.0, -1.570796326795]}
+    joints:
+      - {name: RF_hip_yaw,   xyz: [0.0, 0.0, 0.0],  rpy: [0.0, 0.0, 0.0], axis: [0, 0, 1],  limits: [-1.047198, 1.047198]}
+      - {name: RF_hip_pitch, xyz: [0.05, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-1.745329, 1.745329]}
+      - {name: RF_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
+    toe: [0.26, 0.0, 0.0]
+  RM:
+    mount: {xyz: [0.0, -0.2, 0.0], rpy: [0.0, 0.0, -1.570796326795]}
+    joints:
+      - {name: RM_hip_yaw,   xyz: [0.0, 0.0, 0.0],  rpy: [0.0, 0.0, 0.0], axis: [0, 0, 1],  limits: [-1.047198, 1.047198]}
+      - {name: RM_hip_pitch, xyz: [0.05, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-1.745329, 1.745329]}
+      - {name: RM_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
+    toe: [0.26, 0.0, 0.0]
+  RR:
+    mount: {xyz: [-0.22, -0.17, 0.0], rpy: [0.0, 0.0, -1.570796326795]}
+    joints:
+      - {name: RR_hip_yaw,   xyz: [0.0, 0.0, 0.0],  rpy: [0.0, 0.0, 0.0], axis: [0, 0, 1],  limits: [-1.047198, 1.047198]}
+      - {name: RR_hip_pitch, xyz: [0.05, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-1.745329, 1.745329]}
+      - {name: RR_knee,      xyz: [0.22, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], axis: [0, -1, 0], limits: [-2.617994, 0.523599]}
+    toe: [0.26, 0.0, 0.0]
+
+# Servo map: what the driver layer needs (parsed by drivers/servo_map.py; docs/drivers.md).
+# Each joint is driven by two MX-106(2.0) servos on one Protocol 2.0 bus. Joint angle from a
+# servo's raw position (pulses, 4096/rev):
+#   q = direction · (raw - 2048) · 2π/4096 - zero_offset_rad
+# direction -1 marks the mirrored servo of the pair; velocity and current are multiplied by it
+# too, so the joint torque is torque_constant · (d0·I0 + d1·I1), positive towards +q.
+# zero_offset_rad comes from calibration (pair offsets); the driver refuses to enable torque on
+# a pair whose two servos disagree by more than monitor.pair_disagreement_rad.
+servos:
+  model_number: 321                # MX-106(2.0)
+  min_firmware: 39                 # Protocol 2.0 on MX needs firmware 39 or later
+  baud_rate: 1000000               # bps; the Python SDK opens at most 4 Mbps
+  return_delay_time_us: 0          # the default 500 µs costs 18 ms per 36-servo sync read
+  status_return_level: 2           # 2: every instruction answered (write acknowledgements)
+  operating_mode: 3                # 3: position control
+  drive_mode: 0                    # direction is handled in software (see `direction`)
+  temperature_limit_c: 75          # firmware shutdown threshold, °C
+  torque_constant_nm_per_a: 1.615  # per servo, N·m/A (e-Manual, 12 V); calibration refines it
+  position_gains: {p: 850, i: 0, d: 0}   # control-table units (K = P/128 ...)
+  monitor:                         # how the joint layer judges the bus and the pairs
+    num_retry: 2                   # extra tries per transaction (each silent try costs ~34 ms)
+    loss_window_s: 0.25            # s without a good reply before a joint is reported lost
+    pair_disagreement_rad: 0.05    # |q0 - q1| above this: zero offsets wrong (torque refused)
+    fight_current_a: 1.0           # both currents above this with opposite sign: fighting
+    temperature_spread_c: 10.0     # pair temperatures further apart: a suspect (stuck) sensor
+  joints:
+    LF_hip_yaw: {servos: [1, 2], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LF_hip_pitch: {servos: [3, 4], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LF_knee: {servos: [5, 6], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LM_hip_yaw: {servos: [7, 8], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LM_hip_pitch: {servos: [9, 10], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LM_knee: {servos: [11, 12], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LR_hip_yaw: {servos: [13, 14], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LR_hip_pitch: {servos: [15, 16], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LR_knee: {servos: [17, 18], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RF_hip_yaw: {servos: [19, 20], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RF_hip_pitch: {servos: [21, 22], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RF_knee: {servos: [23, 24], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RM_hip_yaw: {servos: [25, 26], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RM_hip_pitch: {servos: [27, 28], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RM_knee: {servos: [29, 30], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RR_hip_yaw: {servos: [31, 32], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RR_hip_pitch: {servos: [33, 34], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    RR_knee: {servos: [35, 36], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+
+bomb_a: &a [x, x, x, x, x, x, x, x, x, x]
+bomb_b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]
+bomb_c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]
+bomb_d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c, *c]
+bomb_e: &e [*d, *d, *d, *d, *d, *d, *d, *d, *d, *d]
+bomb_f: &f [*e, *e, *e, *e, *e, *e, *e, *e, *e, *e]
+bomb_g: [*f, *f, *f, *f, *f, *f, *f, *f, *f, *f]

@@ -1,0 +1,140 @@
+# corpus: servos section as a list
+# expect-field: servos
+schema: silvia-robot/1
+name: silvia
+mass: 10.0
+com: [0.0, 0.0, 0.0]
+gravity: 9.81
+leg_names: [LF, LM, LR, RF, RM, RR]
+limits: {tau_max: 27.0, max_jt_inf: 0.9635}
+nominal_stance:
+  height: 0.21
+  toe_in_mount: [0.36, 0.0, -0.21]
+legs:
+  LF:
+    mount:
+      xyz: [0.22, 0.17, 0.0]
+      rpy: [0.0, 0.0, 1.570796326795]
+    joints:
+    - name: LF_hip_yaw
+      xyz: [0.0, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, 0, 1]
+      limits: [-1.047198, 1.047198]
+    - name: LF_hip_pitch
+      xyz: [0.05, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-1.745329, 1.745329]
+    - name: LF_knee
+      xyz: [0.22, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-2.617994, 0.523599]
+    toe: [0.26, 0.0, 0.0]
+  LM:
+    mount:
+      xyz: [0.0, 0.2, 0.0]
+      rpy: [0.0, 0.0, 1.570796326795]
+    joints:
+    - name: LM_hip_yaw
+      xyz: [0.0, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, 0, 1]
+      limits: [-1.047198, 1.047198]
+    - name: LM_hip_pitch
+      xyz: [0.05, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-1.745329, 1.745329]
+    - name: LM_knee
+      xyz: [0.22, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-2.617994, 0.523599]
+    toe: [0.26, 0.0, 0.0]
+  LR:
+    mount:
+      xyz: [-0.22, 0.17, 0.0]
+      rpy: [0.0, 0.0, 1.570796326795]
+    joints:
+    - name: LR_hip_yaw
+      xyz: [0.0, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, 0, 1]
+      limits: [-1.047198, 1.047198]
+    - name: LR_hip_pitch
+      xyz: [0.05, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-1.745329, 1.745329]
+    - name: LR_knee
+      xyz: [0.22, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-2.617994, 0.523599]
+    toe: [0.26, 0.0, 0.0]
+  RF:
+    mount:
+      xyz: [0.22, -0.17, 0.0]
+      rpy: [0.0, 0.0, -1.570796326795]
+    joints:
+    - name: RF_hip_yaw
+      xyz: [0.0, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, 0, 1]
+      limits: [-1.047198, 1.047198]
+    - name: RF_hip_pitch
+      xyz: [0.05, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-1.745329, 1.745329]
+    - name: RF_knee
+      xyz: [0.22, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-2.617994, 0.523599]
+    toe: [0.26, 0.0, 0.0]
+  RM:
+    mount:
+      xyz: [0.0, -0.2, 0.0]
+      rpy: [0.0, 0.0, -1.570796326795]
+    joints:
+    - name: RM_hip_yaw
+      xyz: [0.0, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, 0, 1]
+      limits: [-1.047198, 1.047198]
+    - name: RM_hip_pitch
+      xyz: [0.05, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-1.745329, 1.745329]
+    - name: RM_knee
+      xyz: [0.22, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-2.617994, 0.523599]
+    toe: [0.26, 0.0, 0.0]
+  RR:
+    mount:
+      xyz: [-0.22, -0.17, 0.0]
+      rpy: [0.0, 0.0, -1.570796326795]
+    joints:
+    - name: RR_hip_yaw
+      xyz: [0.0, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, 0, 1]
+      limits: [-1.047198, 1.047198]
+    - name: RR_hip_pitch
+      xyz: [0.05, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-1.745329, 1.745329]
+    - name: RR_knee
+      xyz: [0.22, 0.0, 0.0]
+      rpy: [0.0, 0.0, 0.0]
+      axis: [0, -1, 0]
+      limits: [-2.617994, 0.523599]
+    toe: [0.26, 0.0, 0.0]
+servos: [1, 2]
