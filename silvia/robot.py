@@ -17,8 +17,8 @@ import numpy as np
 from silvia.errors import ConfigError
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "bundled_robot_path", "load_robot", "resolve_robot_path",
-           "robot_from_dict"]
+__all__ = ["LEG_NAMES", "Joint", "Leg", "Robot", "ToeContact", "bundled_robot_path", "load_robot",
+           "resolve_robot_path", "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
 ROBOT_SCHEMA = "silvia-robot/1"
@@ -27,7 +27,8 @@ _ROBOTS_DIR = Path(__file__).parent / "robots"
 # The fields a robot file may have, per section: a misspelt key (``rpyy:``) is an error instead of
 # a silently dropped value. A new field is ONE entry in the list of its section.
 ROBOT_KEYS = ["schema", "name", "mass", "com", "gravity", "leg_names", "limits", "nominal_stance", "legs",
-              "servos"]
+              "servos", "toe_contact"]
+TOE_CONTACT_KEYS = ["model", "min_margin"]
 LIMITS_KEYS = ["tau_max", "max_jt_inf"]
 NOMINAL_STANCE_KEYS = ["height", "toe_in_mount"]
 LEG_KEYS = ["mount", "joints", "toe"]
@@ -74,6 +75,14 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class ToeContact:
+    """How the toes touch a surface, and the least support margin (silvia.margin) a plan may use."""
+
+    model: str  # "point": a point contact, force only (no moment), inside the friction cone
+    min_margin: float  # fraction of m·g (docs/planner.md, "Support margin")
+
+
+@dataclass(frozen=True)
 class Robot:
     name: str
     mass: float  # kg
@@ -84,6 +93,7 @@ class Robot:
     max_jt_inf: float  # m, the paper's max||J^T||_inf (used by the bound torque model)
     nominal_height: float  # m
     nominal_toe_in_mount: tuple[float, float, float]  # m
+    toe_contact: ToeContact = ToeContact("point", 0.1)
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
     sha256: str | None = None
@@ -160,6 +170,9 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     ns.reject_unknown(NOMINAL_STANCE_KEYS)
     nominal_height = ns.number("height", positive=True, maximum=MAX_LENGTH_M)
     nominal_toe = _vec3(ns, "toe_in_mount")
+    tc = v.child("toe_contact")
+    tc.reject_unknown(TOE_CONTACT_KEYS)
+    toe_contact = ToeContact(tc.string("model", choices=["point"]), tc.number("min_margin", nonnegative=True))
 
     legs_v = v.child("legs")
     legs_map = legs_v.mapping()
@@ -195,6 +208,6 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
                         tuple(joints), _vec3(lv, "toe")))
     return Robot(
         name=name, mass=mass, com=com, gravity=gravity, legs=tuple(legs), tau_max=tau_max,
-        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe,
+        max_jt_inf=max_jt, nominal_height=nominal_height, nominal_toe_in_mount=nominal_toe, toe_contact=toe_contact,
         data=copy.deepcopy(data), source=source, sha256=sha256,
     )
