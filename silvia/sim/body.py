@@ -405,11 +405,24 @@ class RobotBody:
                 stalls = 0
             best = min(best, merit)
             jac = self._jacobian(ev, idx, names, sliding, move_body)
+            if sliding:
+                slid = {leg: self.contacts[leg].slip_m + float(np.linalg.norm(self.contacts[leg].anchor - st))
+                        for leg, (_, st) in sliding.items()}
+                far = max(slid, key=slid.get)
+                if slid[far] > s.slip_fall_m:
+                    self._fall("slip", f"{far}'s toe slid {slid[far] * 1000:.1f} mm along "
+                               f"{self.contacts[far].surface.name} (limit {s.slip_fall_m * 1000:.0f} mm) and "
+                               "friction still cannot hold it", (far,))
+                    return False
             self._newton_update(jac, res, idx, names, sliding, move_body, ev)
             it += self._line_search(res, idx, names, sliding, move_body)
         else:
             self.iterations = it
-            self._no_equilibrium(ev)
+            if sliding:
+                self._fall("slip", f"the toes of {', '.join(sliding)} keep sliding: no equilibrium within "
+                           f"{s.max_iterations} iterations", tuple(sliding))
+            else:
+                self._no_equilibrium(ev)
             return False
         self.iterations = it
         for leg, (_, start) in sliding.items():
@@ -463,7 +476,8 @@ class RobotBody:
         scale = self._scale(len(res), move_body)
         a = jac / np.outer(scale, scale)
         bvec = res / scale
-        lam = 1e-9 * max(float(np.abs(np.trace(a))), 1.0)
+        # Levenberg damping: sliding toes on one plane leave directions with no stiffness at all
+        lam = (1e-6 if sliding else 1e-9) * max(float(np.abs(np.trace(a))), 1.0)
         try:
             dz = -np.linalg.solve(a - lam * np.eye(len(res)), bvec) / scale
         except np.linalg.LinAlgError:
