@@ -14,7 +14,9 @@ equilibrium:
   ik_tolerance_m: 1.0e-9           # m: a stance toe is on its contact point within this
 
 contacts:
-  release_force_n: 0.05            # N: a stance toe pulled off its surface harder than this lets go
+  release_force_n: 1.0             # N: a stance toe pulled off its surface harder than this lets go
+                                   # (above the ~0.5 N that one count of goal rounding makes, so a
+                                   # goal = present position does not lift toes)
   landing_depth_m: 1.0e-6          # m: a swing toe this far into a surface has landed on it (a toe
                                    # that just let go sits exactly on it and must not re-land)
   max_slide_per_iteration_m: 0.005 # m: how far a slipping toe moves per Newton iteration (damping)
@@ -26,6 +28,10 @@ fall:
   stability_margin: 1.0e-3         # N/m: the body's smallest stiffness (rotations per body length)
                                    # must stay above this, else it tips (two supports, a line)
   max_tilt_rad: 0.6                # rad: the body turned further than this from level: fall
+  max_step_rotation_rad: 0.1       # rad: a body turning more than this in ONE physics step (20 ms)
+  max_step_translation_m: 0.05     # m:   or moving more than this lost its support and went over,
+                                   # even if a lifted toe catches it (not checked on the step the
+                                   # robot is first let go onto its legs)
 
 gearbox:                           # a joint whose servos all have torque off holds by friction
   hold_stiffness_nm_per_rad: 200.0 # N·m/rad: stiffness of the held gear train below its friction

@@ -252,6 +252,7 @@ class RobotBody:
                     j = li * self.n + k
                     self.q[li, k] = self._shafts[j].angle_rad
                     self.springs.track(j, self.q[li, k])
+        was_supported = self.supported
         if self.supported and not self.body_fixed:
             idx = self._stance_idx()
             joints = (idx[:, None] * self.n + np.arange(self.n)).ravel()
@@ -273,6 +274,8 @@ class RobotBody:
             self.com, self.rot, self.q, self.contacts = saved
             return
         self._check_fall()
+        if self.fall is None and not was_supported and not self.supported:
+            self._check_jump(saved[0], saved[1], tuple(saved[3]))
         if self.fall is not None:
             self.com, self.rot, self.q, self.contacts = saved
             return
@@ -611,6 +614,17 @@ class RobotBody:
         if lam < s.stability_margin:
             self._fall("tipping", f"the stance is unstable (smallest stiffness {lam:.3g} N/m): the body "
                        "would tip over", tuple(self._stance_names()))
+
+    def _check_jump(self, com0: np.ndarray, rot0: np.ndarray, supports: tuple[str, ...]) -> None:
+        """A quasi-static body moves little per step; one that turns or drops far in one step lost
+        its support and went over (a real robot would be falling; a toe that catches it is luck)."""
+        s = self.settings
+        turn = math.acos(max(-1.0, min(1.0, (float(np.trace(self.rot @ rot0.T)) - 1.0) / 2.0)))
+        shift = float(np.linalg.norm(self.com - com0))
+        if turn > s.max_step_rotation_rad or shift > s.max_step_translation_m:
+            self._fall("tipping", f"the body turned {math.degrees(turn):.1f} degrees and moved {shift * 1000:.0f} mm "
+                       f"in one step (limits {math.degrees(s.max_step_rotation_rad):.0f} degrees, "
+                       f"{s.max_step_translation_m * 1000:.0f} mm): it lost its support", supports)
 
     def stability(self) -> float:
         """Smallest eigenvalue of the body's stiffness [N/m] (rotations scaled by the nominal

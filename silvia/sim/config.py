@@ -33,6 +33,8 @@ class SimSettings:
     reach_error_m: float
     stability_margin: float
     max_tilt_rad: float
+    max_step_rotation_rad: float
+    max_step_translation_m: float
     gearbox_hold_stiffness_nm_per_rad: float
 
 
@@ -50,7 +52,8 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
                        "slip_moment_tolerance_nm", "max_iterations", "max_step_m",
                        "max_step_rad", "ik_tolerance_m"])
     ct.reject_unknown(["release_force_n", "landing_depth_m", "max_slide_per_iteration_m", "friction_tolerance"])
-    fa.reject_unknown(["slip_distance_m", "reach_error_m", "stability_margin", "max_tilt_rad"])
+    fa.reject_unknown(["slip_distance_m", "reach_error_m", "stability_margin", "max_tilt_rad",
+                       "max_step_rotation_rad", "max_step_translation_m"])
     gb.reject_unknown(["hold_stiffness_nm_per_rad"])
     return SimSettings(
         force_tolerance_n=eq.number("force_tolerance_n", positive=True),
@@ -69,5 +72,7 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
         reach_error_m=fa.number("reach_error_m", positive=True),
         stability_margin=fa.number("stability_margin", nonnegative=True),
         max_tilt_rad=fa.number("max_tilt_rad", positive=True),
+        max_step_rotation_rad=fa.number("max_step_rotation_rad", positive=True),
+        max_step_translation_m=fa.number("max_step_translation_m", positive=True),
         gearbox_hold_stiffness_nm_per_rad=gb.number("hold_stiffness_nm_per_rad", positive=True),
     )
