@@ -16,7 +16,7 @@ from drivers.emulator.faults import FaultPlan, load_fault_plan
 from drivers.emulator.params import ServoParams
 from drivers.servo_map import parse_servo_map, robot_joint_names
 from silvia.errors import ConfigError
-from silvia.robot import Robot, load_robot, resolve_robot_path
+from silvia.robot import Robot, load_robot, resolve_robot_path, robot_from_dict
 
 __all__ = ["emulator_for_robot", "resolve_robot_path", "servo_params_from_map"]
 
@@ -45,13 +45,14 @@ def servo_params_from_map(data: Mapping[str, Any], *, source: str | None = None,
     return out, smap.bus.baud_rate
 
 
-def emulator_for_robot(robot: str | os.PathLike[str] | Robot = "silvia", baud: int | None = None,
+def emulator_for_robot(robot: str | os.PathLike[str] | Robot | Mapping[str, Any] = "silvia", baud: int | None = None,
                        faults: FaultPlan | str | os.PathLike[str] | None = None, *,
                        overrides: Mapping[int, Mapping[str, Any]] | None = None,
                        defaults: ServoParams | None = None, **kwargs: Any) -> BusEmulator:
     """An emulated bus with every servo of the robot's servo map, paired per joint.
 
-    ``baud``: wire timing in bit/s (None: none); the servos' Baud Rate code follows ``baud`` or
+    ``robot``: a robot name, a robot YAML path, or an already parsed robot description (a
+    mapping with its ``servos:`` section, e.g. ``Robot.data``). ``baud``: wire timing in bit/s (None: none); the servos' Baud Rate code follows ``baud`` or
     else the map's ``baud_rate``. ``faults``: a FaultPlan or a path to a faults YAML file.
     ``defaults``: ServoParams whose physical fields every servo starts from; ``overrides``: per
     servo id, ServoParams fields to change (e.g. ``{3: {"zero_offset_error_rad": 0.05}}`` for a
@@ -61,7 +62,10 @@ def emulator_for_robot(robot: str | os.PathLike[str] | Robot = "silvia", baud: i
     if baud is not None and baud not in BAUD_TO_CODE:
         raise ConfigError(f"baud rate {baud} bit/s is not an MX-106(2.0) rate; use one of {sorted(BAUD_TO_CODE)}",
                           field="baud")
-    loaded = robot if isinstance(robot, Robot) else load_robot(robot)
+    if isinstance(robot, Mapping):     # a robot description already parsed (e.g. the copy inside a plan)
+        loaded = robot_from_dict(dict(robot), source=str(robot.get("name", "robot description")))
+    else:
+        loaded = robot if isinstance(robot, Robot) else load_robot(robot)
     path = loaded.source
     params, map_baud = servo_params_from_map(loaded.data, source=path, defaults=defaults)
     if overrides:
