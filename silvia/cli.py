@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "show_cmd",
     "emulator_cmd",
     "scan_cmd",
+    "run_cmd",
 )
 """Modules of silvia/commands/, one subcommand each, in the order ``silvia --help`` lists them."""
 

@@ -1,16 +1,27 @@
-"""Fixtures of the execution tests: one fresh parallel-wall plan (tripod sequence, about 1 s) and
-the robot, servo map and nominal stiffness it is executed with."""
+"""Fixtures of the execution tests.
+
+- one fresh parallel-wall plan (tripod sequence, about 1 s) and the robot, servo map and nominal
+  stiffness it is executed with (the trajectory tests);
+- an emulated bus in lockstep with the loop (the executor tests). ``LinearTrajectory`` is a test
+  helper only (straight joint-space ramp, expected = goal): it lets the loop, the monitors and the
+  stop path be tested on the bare emulator, without the robot body. The transition tests use the
+  real trajectories (silvia.execution) and the body (silvia.sim).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from drivers.servo_map import load_servo_map
 from silvia.cli import main
 from silvia.plan import load_plan
 from silvia.robot import bundled_robot_path, load_robot
+
+ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
 
 
 @pytest.fixture(scope="session")
@@ -48,3 +59,143 @@ def wall_trajectories(wall_plan_file, stiffness, robot, servo_map):
     from silvia.execution import build_round_trajectories
 
     return build_round_trajectories(load_plan(wall_plan_file), stiffness, robot, servo_map)
+
+
+@dataclass(frozen=True)
+class LinPhase:
+    name: str
+    t_start: float
+    t_end: float
+    why_safe: str = "test ramp"
+
+
+@dataclass(frozen=True)
+class LinSample:
+    goal_rad: np.ndarray
+    expected_rad: np.ndarray
+    expected_forces: dict
+    phase: str
+    phase_progress: float
+    progress: float
+
+
+class LinearTrajectory:
+    """q0 -> q1 in duration_s (test helper, not a motion planner)."""
+
+    def __init__(self, q0, q1, duration_s: float) -> None:
+        self.q0, self.q1 = np.asarray(q0, float), np.asarray(q1, float)
+        self.duration_s = float(duration_s)
+        self.phases = (LinPhase("ramp", 0.0, self.duration_s),)
+
+    def sample(self, t: float) -> LinSample:
+        s = min(max(t / self.duration_s, 0.0), 1.0)
+        q = self.q0 + s * (self.q1 - self.q0)
+        return LinSample(q, q.copy(), {}, "ramp", s, s)
+
+    def reverse(self, until_t: float) -> "LinearTrajectory":
+        return LinearTrajectory(self.sample(until_t).goal_rad, self.q0, max(until_t, 1e-3))
+
+
+@pytest.fixture
+def config():
+    from silvia.execution.config import load_executor_config
+
+    return load_executor_config()
+
+
+@pytest.fixture
+def bare_rig(tmp_path, servo_map, config):
+    """(emulator, joint bus, lockstep clock, event log path, make_executor) on the bare emulator."""
+    from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+    from drivers.emulator import emulator_for_robot
+    from drivers.joints import JointBus
+    from silvia.execution.clock import LockstepClock
+    from silvia.execution.eventlog import EventLog
+    from silvia.execution.executor import Executor
+
+    emu = emulator_for_robot(ROBOT_YAML, realtime=False)
+    emu.start()
+    clock = LockstepClock(emu.advance)
+    bus = DynamixelSdkBus(emu.port, servo_map.bus.baud_rate, num_retry=1)
+    bus.open()
+    jb = JointBus(bus, servo_map, clock=clock.now)
+    jb.bring_up()
+    jb.enable_torque()
+    log_path = tmp_path / "run.jsonl"
+    logs = []
+
+    def make_executor(**kw):
+        log = EventLog(log_path)
+        logs.append(log)
+        kw.setdefault("torque_limit_nm", 15.0)
+        return Executor(jb, kw.pop("config", config), clock, log=log, **kw)
+
+    yield emu, jb, clock, log_path, make_executor
+    for log in logs:
+        log.close()
+    bus.close()
+    emu.stop()
+
+
+# -- the full stack: plan -> trajectories -> executor -> emulated servos -> robot body ------------
+WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what --min-support 3 finds)
+
+
+@pytest.fixture(scope="session")
+def wall_plan():
+    """The parallel-wall plan (fixed 3-3 sequence: one smooth solve, ~2 s), verified."""
+    from planner.export import plan_from_candidate
+    from planner.fixed import parse_sequence, plan_sequence
+    from silvia.scenario import load_scenario
+    from silvia.verify import verify_plan
+
+    sc = load_scenario("parallel-wall")
+    res = plan_sequence(sc, parse_sequence(WALL_SEQUENCE, sc.robot.leg_names))
+    assert res.status == "solved"
+    plan = plan_from_candidate(sc, res, res.best)
+    assert verify_plan(plan) == []
+    return plan
+
+
+@dataclass
+class StackRun:
+    result: object          # run_cmd.TransitionResult
+    executor: object
+    session: object
+    states: dict            # label -> BodyState at the end of that motion (or abort)
+    events: list            # the event log, in memory
+
+
+def run_stack(plan, *, tmp_path, vjm=True, overrides=None, faults=None, on_tick=None, operator=None,
+              rate_hz=None, telemetry_every=None, safety=None, hold_after_s=1.0, log_name="run.jsonl",
+              session_hook=None, payload_kg=0.0, executor_out=None):
+    """Run the transition on the emulated robot in lockstep; returns a StackRun (session closed)."""
+    from silvia.commands.run_cmd import ScriptedOperator, execute_transition, open_emulated_session, prepare
+    from silvia.execution.eventlog import EventLog, read_event_log
+    from silvia.execution.executor import Executor
+
+    prep = prepare(plan, vjm=vjm, rate_hz=rate_hz, telemetry_every=telemetry_every)
+    session = open_emulated_session(plan, prep.servo_map, lockstep=True, faults=faults, payload_kg=payload_kg,
+                                    emulator_kwargs={"overrides": overrides} if overrides else None)
+    log_path = tmp_path / log_name
+    log = EventLog(log_path)
+    states = {}
+    try:
+        if session_hook is not None:
+            session_hook(session)
+        ex = Executor(session.joint_bus, prep.config, session.clock, torque_limit_nm=plan.parameters.tau_max /
+                      plan.parameters.s_tau, log=log, safety=safety, rate_hz=prep.rate_hz,
+                      telemetry_every=prep.telemetry_every, on_tick=(lambda k, t: on_tick(session, k, t)) if on_tick else None,
+                      on_motion_end=lambda out: states.__setitem__(out.label, session.body_state()))
+        if executor_out is not None:
+            executor_out.append(ex)
+        result = execute_transition(prep, session, ex, operator or ScriptedOperator())
+        if hold_after_s:
+            ex.hold_for(hold_after_s / 2)
+            states["held half"] = session.body_state()
+            ex.hold_for(hold_after_s / 2)
+            states["after hold"] = session.body_state()
+    finally:
+        log.close()
+        session.close()
+    return StackRun(result, ex, session, states, list(read_event_log(log_path)))
