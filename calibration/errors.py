@@ -8,6 +8,7 @@ CalibrationError (SilviaError)
 from __future__ import annotations
 
 from silvia.errors import SilviaError
+from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE
 
 __all__ = ["CalibrationAborted", "CalibrationError", "CalibrationRefused"]
 
@@ -15,16 +16,16 @@ __all__ = ["CalibrationAborted", "CalibrationError", "CalibrationRefused"]
 class CalibrationError(SilviaError):
     """Root of the calibration routines' errors."""
 
-    exit_code = 2
+    exit_code = EXIT_BAD_INPUT
 
 
 class CalibrationAborted(CalibrationError):
     """A torque, temperature or servo-fault limit was passed; the robot holds its start posture."""
 
-    exit_code = 3
+    exit_code = EXIT_ABORTED
 
 
 class CalibrationRefused(CalibrationError):
     """Every measured joint was refused (the message lists each joint and why)."""
 
-    exit_code = 1
+    exit_code = EXIT_NEGATIVE

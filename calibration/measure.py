@@ -140,7 +140,7 @@ class Session:
         logger.error("calibration aborted: %s", why)
         back = "returned to the start posture"
         try:
-            self.joints.command(self.joints.goals_rad())          # hold: the goals as they are, torque on
+            self.joints.hold()                          # the last goals re-sent as they are, torque on
             start = {k: v for k, v in self.start_goals.items() if k in self.watched}
             now = self.joints.goals_rad()
             steps = max([1] + [math.ceil(abs(start[k] - now[k]) / _RAMP_STEP_RAD) for k in start])
