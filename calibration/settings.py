@@ -34,6 +34,10 @@ class StiffnessSettings:
     max_hysteresis_fraction: float
     max_follow_fraction: float
     min_torque_span_nm: float
+    preload_n: float
+    preload_k_guess_nm_per_rad: float
+    preload_mu: float
+    assumed_mu: float
 
 
 @dataclass(frozen=True)
@@ -112,7 +116,11 @@ def load_settings(path: str | os.PathLike[str] = DEFAULT_SETTINGS_PATH) -> Setti
         max_residual_fraction=s.number("max_residual_fraction", positive=True),
         max_hysteresis_fraction=s.number("max_hysteresis_fraction", positive=True),
         max_follow_fraction=s.number("max_follow_fraction", positive=True),
-        min_torque_span_nm=s.number("min_torque_span_nm", positive=True))
+        min_torque_span_nm=s.number("min_torque_span_nm", positive=True),
+        preload_n=s.number("preload_n", nonnegative=True, maximum=200.0),
+        preload_k_guess_nm_per_rad=s.number("preload_k_guess_nm_per_rad", positive=True),
+        preload_mu=s.number("preload_mu", nonnegative=True, maximum=2.0),
+        assumed_mu=s.number("assumed_mu", positive=True, maximum=2.0))
     loads = t.vector("loads_nm")
     if sum(1 for x in loads if x != 0) < 1:
         raise t.child("loads_nm").error("needs at least one non-zero load")

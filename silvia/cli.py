@@ -23,12 +23,13 @@ __all__ = ["main"]
 
 def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Each module adds its own subcommand; the handler is stored as ``func`` on the parser."""
-    from silvia.commands import emulator_cmd, plan_cmd, scan_cmd, verify_cmd
+    from silvia.commands import calibrate_cmd, emulator_cmd, plan_cmd, scan_cmd, verify_cmd
 
     plan_cmd.add_command(sub)
     verify_cmd.add_command(sub)
     emulator_cmd.add_command(sub)
     scan_cmd.add_command(sub)
+    calibrate_cmd.add_command(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:

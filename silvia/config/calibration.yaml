@@ -9,7 +9,8 @@ monitor:                         # every routine aborts (hold, then back to the 
   temperature_limit_c: 65.0      # hottest servo of those joints (the firmware shuts down at 75)
 
 stiffness:                       # toe blocked against a fixed surface, one joint at a time
-  range_rad: 0.05                # the commanded position is swept through ±range around the hold position
+  range_rad: 0.05                # at most: the commanded position is swept through ±range around the hold position
+                                 # (less for a joint whose sweep would load the toe beyond the cone below)
   steps_per_side: 4              # steps from 0 to +range (and to −range): 4 x 4 + 1 = 17 points
   settle_s: 0.3                  # wait after each step before sampling
   samples: 5                     # telemetry frames averaged per point
@@ -20,6 +21,12 @@ stiffness:                       # toe blocked against a fixed surface, one join
   max_follow_fraction: 0.2       # refuse when the joint itself moved more than this fraction of the commanded range
                                  # (the toe is not blocked: it slipped or lifted)
   min_torque_span_nm: 0.5        # refuse when the sweep changed the torque by less (toe not touching)
+  preload_n: 30.0                # the routine first presses the toe down onto its block with about this force,
+                                 # so that neither sweep direction lifts it (more than the sweep's force change)
+  preload_k_guess_nm_per_rad: 80.0   # k used only to turn that force into goal offsets (the result does not use it)
+  preload_mu: 0.5                # the preload may lean this far from the block's normal (tangential/normal) ...
+  assumed_mu: 0.7                # ... and each sweep keeps the toe force inside this friction cone: the block must
+                                 # be at least this rough (rubber toe on a rough block), else the toe slips (refused)
 
 pairs:                           # servo pair zero offsets, leg free (no contact)
   posture_steps_counts: [[0, 0], [1, 0], [0, 1], [2, 0], [0, 2], [-1, 0], [0, -1], [3, 0], [0, -3]]
