@@ -44,6 +44,7 @@ class JointSample:
     servo_positions_rad: tuple[float, float]
     servo_currents_a: tuple[float, float]       # joint frame (direction applied)
     disagreement_rad: float                     # servo 0 − servo 1
+    disagreement_se_rad: float                  # its standard error over the frames (0 for one frame)
     temperature_c: float                        # hottest sample
     frames: int
 
@@ -108,6 +109,8 @@ class Session:
                 servo_currents_a=(float(np.mean([j.servos[0].current_a for j in js])),
                                   float(np.mean([j.servos[1].current_a for j in js]))),
                 disagreement_rad=float(np.mean([j.disagreement_rad for j in js])),
+                disagreement_se_rad=float(np.std([j.disagreement_rad for j in js], ddof=1) / np.sqrt(len(js)))
+                if len(js) > 1 else 0.0,
                 temperature_c=max(j.temperature_c for j in js), frames=len(js))
         return out
 

@@ -119,12 +119,13 @@ def measure_pairs(joints: JointBus, rig: Rig, names: Sequence[str], settings: Pa
         check.command(goals)
         rig.report(f"[pairs] checking the new offsets on {len(names)} joint(s)")
         check.settle(settings.settle_s)
-        after = check.sample(list(names), settings.samples, settings.sample_interval_s)
+        after = check.sample(list(names), 4 * settings.samples, settings.sample_interval_s)
     except (LimitPassed, DriverError) as e:
         raise check.abort(str(e)) from e
     for name, d_rest, d_l, c, reason in results:
         a = after[name]
-        ok = not reason and abs(a.disagreement_rad) <= RAD_PER_COUNT
+        # one count, plus three standard errors of the check itself when the readings are noisy
+        ok = not reason and abs(a.disagreement_rad) <= RAD_PER_COUNT + 3 * a.disagreement_se_rad
         if not reason and not ok:
             reason = (f"after correction the servos still disagree by {a.disagreement_rad / RAD_PER_COUNT:+.2f} counts; "
                       "repeat, or check the mechanics")

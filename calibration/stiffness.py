@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from calibration.errors import CalibrationError
 from calibration.measure import LimitPassed, Session
 from calibration.rig import Rig
 from calibration.settings import MonitorLimits, StiffnessSettings
@@ -162,8 +163,8 @@ def plan_preload(jac: np.ndarray, joint_names: Sequence[str], sweep: Sequence[st
         if score > best_score:
             best, best_score, best_dt = c, score, dts
     if best is None:
-        raise ValueError(f"no preload of {s.preload_n:g} N keeps the joint torques below 80 % of "
-                         f"{torque_limit_nm:g} N·m; lower stiffness.preload_n")
+        raise CalibrationError(f"no preload of {s.preload_n:g} N keeps the joint torques below 80 % of the "
+                               f"{torque_limit_nm:g} N·m limit; lower stiffness.preload_n in the settings file")
     ranges = {n: min(s.range_rad, 0.8 * dt / s.preload_k_guess_nm_per_rad) for n, dt in zip(sweep, best_dt)}
     return PreloadPlan(f_all[best], tau_all[best], ranges)
 
@@ -207,8 +208,14 @@ def measure_stiffness(joints: JointBus, rig: Rig, robot: Robot, names: Sequence[
             start = {n: joints.goals_rad()[n] for n in leg_joints}
             rig.report(f"[stiffness] leg {leg}: pressing the toe onto its block (about {settings.preload_n:g} N)")
             hold, plan = _preload(session, robot, leg, leg_joints, todo, settings, limits)
+            lost = ""
             for name in todo:
                 done += 1
+                if lost:
+                    out.append(StiffnessResult(name, float("nan"), float("nan"), float("nan"), float("nan"), 0.0, 0.0, 0,
+                                               0.0, False, f"not measured: {lost}; re-seat the toe and run this leg again"))
+                    rig.report(f"[stiffness] {name}: not measured ({lost})")
+                    continue
                 rng = plan.range_rad[name]
                 offs, dirs = sweep_offsets(rng, settings.steps_per_side)
                 defl, torque, pos = [], [], []
@@ -228,6 +235,8 @@ def measure_stiffness(joints: JointBus, rig: Rig, robot: Robot, names: Sequence[
                 follow = float(np.ptp(pos)) / (2 * rng)
                 reason = _judge(name, k, r2, resid, hyst, span, follow, settings)
                 out.append(StiffnessResult(name, k, r2, resid, hyst, span, follow, len(offs), rng, not reason, reason))
+                if follow > settings.max_follow_fraction or hyst > settings.max_hysteresis_fraction * max(span, 1e-9):
+                    lost = f"the toe of leg {leg} moved during the {name} sweep"
                 rig.report(f"[stiffness] {name}: sweep ±{rng:.4f} rad, k {k:.2f} N·m/rad, R² {r2:.5f}, residual {resid:.4f} N·m, "
                            f"hysteresis {hyst:.4f} N·m, torque span {span:.2f} N·m, joint moved {follow:.1%}"
                            + (f"; REFUSED: {reason}" if reason else ""))
