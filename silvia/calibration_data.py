@@ -332,11 +332,6 @@ def _check_robot(robot: Any, name: str, sha: str, joints: dict[str, JointCalibra
     if name != robot.name:
         raise rv.child("name").error(f"this calibration is for robot {name!r}, not {robot.name!r}; use that "
                                      "robot's calibration or calibrate this one")
-    if robot.sha256 and sha != robot.sha256:
-        raise rv.child("sha256").error(
-            f"this calibration was made with another version of the robot description ({sha[:12]}..., the "
-            f"description {robot.source or ''} is {robot.sha256[:12]}...); recalibrate, since geometry or servo "
-            "map may have changed")
     names = _robot_joint_names(robot)
     missing = [n for n in names if n not in joints]
     extra = [n for n in joints if n not in names]
@@ -350,6 +345,11 @@ def _check_robot(robot: Any, name: str, sha: str, joints: dict[str, JointCalibra
             raise jv.child(n).child("servos").error(
                 f"servo ids {list(joints[n].servo_ids)} differ from the servo map's {list(want)}; the servos were "
                 "renumbered since this calibration: recalibrate")
+    if robot.sha256 and sha != robot.sha256:
+        raise rv.child("sha256").error(
+            f"this calibration was made with another version of the robot description ({sha[:12]}..., the "
+            f"description {robot.source or ''} is {robot.sha256[:12]}...); recalibrate, since geometry or servo "
+            "map may have changed")
     return {n: joints[n] for n in names}
 
 
