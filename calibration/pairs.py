@@ -36,7 +36,7 @@ from drivers.errors import DriverError
 from drivers.joints import JointBus
 from silvia.calibration_data import Calibration, JointCalibration
 
-__all__ = ["PairResult", "apply_pair_results", "measure_pairs", "write_homing_offsets"]
+__all__ = ["PairResult", "apply_pair_results", "measure_pairs", "provisional_offsets", "write_homing_offsets"]
 
 logger = logging.getLogger(__name__)
 MAX_HOMING_MODE3 = 1024          # counts: what single-turn position mode honours
@@ -58,6 +58,26 @@ class PairResult:
     @property
     def opposing(self) -> bool:
         return self.fight_currents_a[0] * self.fight_currents_a[1] < 0
+
+
+def provisional_offsets(joints: JointBus, names: Sequence[str], samples: int = 5) -> tuple[JointBus, dict[str, float]]:
+    """Before torque is on: the disagreement of each pair read with torque OFF (positions can be
+    read without it), folded into the offsets so that a pair misaligned beyond the joint layer's
+    ``pair_disagreement_rad`` can get torque at all. Returns a JointBus with those offsets and the
+    disagreement found per joint [rad]. Nothing moves."""
+    acc: dict[str, list[float]] = {n: [] for n in names}
+    for _ in range(samples):
+        frame = joints.read_telemetry()
+        for n in names:
+            acc[n].append(frame.joints[n].disagreement_rad)
+    found = {n: float(np.mean(v)) for n, v in acc.items()}
+    offsets = {}
+    for n, d in found.items():
+        o = joints.map.joint(n).zero_offsets_rad
+        offsets[n] = (o[0] + d / 2, o[1] - d / 2)
+    new = JointBus(joints.bus, joints.map.with_zero_offsets(offsets), clock=joints.clock)
+    new.bring_up()
+    return new, found
 
 
 def measure_pairs(joints: JointBus, rig: Rig, names: Sequence[str], settings: PairSettings,

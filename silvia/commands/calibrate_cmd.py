@@ -222,6 +222,14 @@ def _open(args: argparse.Namespace, robot: Robot, base: Calibration, names: Sequ
     report = joints.bring_up()
     for w in report.warnings:
         out(f"warning: {w}")
+    if args.routine == "pairs":
+        from calibration.pairs import provisional_offsets
+
+        joints, found = provisional_offsets(joints, names)
+        big = {n: d for n, d in found.items() if abs(d) > smap.monitor.pair_disagreement_rad}
+        for n, d in big.items():
+            out(f"[pairs] {n}: the servos disagree by {d:+.4f} rad with torque off (more than the "
+                f"{smap.monitor.pair_disagreement_rad:g} rad the joint layer allows): provisional offsets applied")
     legs = sorted({leg.name for leg in robot.legs for j in leg.joints if j.name in names})
     touched = [j.name for leg in robot.legs if leg.name in legs for j in leg.joints]
     rig.confirm(f"torque goes ON for the joints of leg(s) {', '.join(legs)}: the robot must be on its stand, "

@@ -197,3 +197,31 @@ def test_a_preload_the_limits_cannot_carry_is_refused_before_moving(robot):
         with pytest.raises(CalibrationError, match="lower stiffness.preload_n"):
             measure_stiffness(j, EmulatorRig(er.emulator, Collect()), robot, ["LF_knee"], SETTINGS.stiffness, limits)
         assert j.goals_rad() == start
+
+
+def test_a_pair_too_far_apart_for_torque_gets_provisional_offsets_first(robot):
+    """A freshly assembled pair 59 counts apart: the joint layer refuses torque (> 0.05 rad), so the
+    disagreement is first read with torque off, then measured properly with torque on."""
+    from calibration.pairs import provisional_offsets
+    from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+    from drivers.errors import PairFightError
+    from drivers.joints import JointBus
+    from drivers.servo_map import load_servo_map
+
+    emu = emulated_free(robot, overrides={17: {"zero_offset_error_rad": 0.05}, 18: {"zero_offset_error_rad": 0.04}})
+    port = emu.start()
+    try:
+        with DynamixelSdkBus(port, load_servo_map(robot.source).bus.baud_rate, num_retry=1) as bus:
+            j = JointBus(bus, load_servo_map(robot.source))
+            j.bring_up()
+            with pytest.raises(PairFightError):
+                j.enable_torque(["LR_knee"])
+            j2, found = provisional_offsets(j, ["LR_knee"])
+            assert abs(found["LR_knee"]) > 0.05
+            j2.enable_torque(["LR_knee"])
+            res, _ = measure_pairs(j2, EmulatorRig(emu, Collect()), ["LR_knee"], SETTINGS.pairs, SETTINGS.monitor)
+    finally:
+        emu.stop()
+    r = res[0]
+    assert r.ok, r.reason
+    assert abs((r.offsets_rad[0] - r.offsets_rad[1]) - 0.09) / RAD_PER_COUNT <= 1.0
