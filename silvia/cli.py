@@ -28,6 +28,8 @@ def _register_commands(sub: "argparse._SubParsersAction[argparse.ArgumentParser]
     plan_cmd.add_command(sub)
     verify_cmd.add_command(sub)
     from silvia.commands import show_cmd; show_cmd.add_command(sub)  # noqa: E702
+    from silvia.commands import daemon_cmd; daemon_cmd.add_command(sub)  # noqa: E702
+    from silvia.commands import ctl_cmd; ctl_cmd.add_command(sub)  # noqa: E702
 
     from drivers.commands import emulator_cmd, scan_cmd
 

@@ -1,0 +1,20 @@
+# Daemon settings (silvia daemon; silvia/daemon/). Every field is required.
+# Units: Hz, s, rad.
+schema: silvia-daemon/1
+
+hold:
+  rate_hz: 50                       # between rounds: re-send the held goals this often (one sync write)
+  status_every: 5                   # read telemetry every N hold ticks (for status / watch)
+
+start:
+  posture_tolerance_rad: 0.05       # start refuses when a joint is farther than this from the plan's round 0
+
+planning:
+  timeout_s: 600                    # a solve in the worker process is killed after this long
+  niceness: 10                      # the worker runs at lower CPU priority than the control loop
+
+socket:
+  name: silvia/daemon.sock          # default path under $XDG_RUNTIME_DIR (--socket overrides it)
+  max_clients: 16
+  subscriber_queue: 256             # events buffered per subscriber; a slow client loses the oldest
+  accept_timeout_s: 30              # how long a start/next/retry/retreat reply waits for the loop's checks
