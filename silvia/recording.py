@@ -43,12 +43,14 @@ from silvia.scenario import Surface
 __all__ = [
     "PLAN_ENTITIES",
     "RUN_ENTITIES",
+    "RecorderTap",
     "RecordingError",
     "RobotDrawing",
     "RunEvent",
     "RunRecorder",
     "RunTick",
     "friction_use",
+    "log_plan_to",
     "record_plan",
     "support_polygon",
 ]
@@ -583,3 +585,126 @@ class RunRecorder:
                 self.draw.log_forces(rec, "world/robot/sim_forces", [toes[leg] for leg in legs],
                                      [np.asarray(s.simulated_forces[leg]) for leg in legs], _SIM_FORCE_COLOUR,
                                      [f"{leg} simulated" for leg in legs])
+
+
+# -- taps: feed a RunRecorder from an unmodified executor --------------------------------------------
+
+class _TrajectoryTap:
+    """Wraps a round trajectory: every ``sample`` is remembered for the tick being recorded."""
+
+    def __init__(self, inner: Any, tap: "RecorderTap"):
+        self._inner = inner
+        self._tap = tap
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._inner, name)
+
+    def sample(self, t: float) -> Any:
+        s = self._inner.sample(t)
+        self._tap._sample = s
+        return s
+
+    def reverse(self, until_t: float) -> "_TrajectoryTap":
+        return _TrajectoryTap(self._inner.reverse(until_t), self._tap)
+
+
+class _JointBusTap:
+    """Wraps a JointBus: ``command`` and ``read_telemetry`` are remembered, everything else passes."""
+
+    def __init__(self, inner: Any, tap: "RecorderTap"):
+        self._inner = inner
+        self._tap = tap
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._inner, name)
+
+    def command(self, positions_rad: Mapping[str, float]) -> None:
+        self._inner.command(positions_rad)
+        self._tap._goal = positions_rad
+
+    def read_telemetry(self) -> Any:
+        frame = self._inner.read_telemetry()
+        self._tap._frame = frame
+        return frame
+
+
+class RecorderTap:
+    """Feeds a :class:`RunRecorder` from the executor's own calls, without changing the executor.
+
+    ``bus(joint_bus)`` and ``trajectory(traj)`` wrap what the executor is given; ``on_tick(k, t)``
+    is the executor's tick hook. A tick's record (goal sent, expected posture and forces from the
+    trajectory sample, the telemetry read) is queued when the next tick starts or at
+    :meth:`flush`. Everything here runs in the loop's thread and costs a few attribute copies
+    plus one ``put_nowait``; the drawing happens in the recorder's thread.
+    ``body_forces()`` (optional) returns the simulated contact forces {leg: (3,)} of an emulated
+    robot; it is called at most every ``forces_every`` ticks.
+    """
+
+    def __init__(self, recorder: RunRecorder, rate_hz: float, *, body_forces: Any = None, forces_every: int = 5):
+        self.recorder = recorder
+        self.period_s = 1.0 / rate_hz
+        self.body_forces = body_forces
+        self.forces_every = max(1, forces_every)
+        self.names = recorder.joint_names
+        self._sample: Any = None
+        self._goal: Mapping[str, float] | None = None
+        self._frame: Any = None
+        self._k: int | None = None
+        self._t: float = 0.0
+        self._t0: float | None = None
+        self._prev_t: float | None = None
+        self._tick = 0  # a global tick counter across rounds (the recording's ``tick`` timeline)
+        self._run_t0: float | None = None
+
+    def bus(self, joint_bus: Any) -> Any:
+        return _JointBusTap(joint_bus, self)
+
+    def trajectory(self, traj: Any) -> Any:
+        return _TrajectoryTap(traj, self)
+
+    def on_tick(self, k: int, t: float) -> None:
+        self.flush()
+        if k == 0:  # a new motion: its own deadlines, no period across the gap before it
+            self._t0, self._prev_t = t, None
+        if self._run_t0 is None:
+            self._run_t0 = t
+        self._k, self._t = k, t
+        self._sample = self._goal = self._frame = None
+
+    def event(self, t: float | None, kind: str, text: str, level: str = "INFO") -> None:
+        base = self._run_t0 if self._run_t0 is not None else 0.0
+        self.recorder.event(RunEvent((t if t is not None else self._t) - base, kind, text, level))
+
+    def flush(self) -> None:
+        """Queue the pending tick (called at the next tick, and by the owner after a motion)."""
+        if self._k is None or self._goal is None:
+            return
+        names = self.names
+        goal = np.array([self._goal.get(n, math.nan) for n in names])
+        s, frame = self._sample, self._frame
+        expected = np.asarray(s.expected_rad, dtype=float) if s is not None else None
+        measured = torque = temp = None
+        if frame is not None:
+            js = frame.joints
+            measured = np.array([js[n].position_rad for n in names])
+            torque = np.array([js[n].torque_nm for n in names])
+            temp = np.array([js[n].temperature_c for n in names])
+        planned = None
+        if s is not None and getattr(s, "expected_forces", None) is not None:
+            planned = {leg: np.asarray(f, dtype=float) for leg, f in s.expected_forces.items()}
+        simulated = None
+        if self.body_forces is not None and self._tick % self.forces_every == 0:
+            try:
+                simulated = {leg: np.asarray(f, dtype=float) for leg, f in self.body_forces().items()}
+            except Exception as e:  # the recording must never stop the loop
+                logger.debug("body forces: %s", e)
+        period = None if self._prev_t is None else self._t - self._prev_t
+        late = None if self._t0 is None else self._t - (self._t0 + self._k * self.period_s)
+        self._prev_t = self._t
+        self.recorder.tick(RunTick(
+            t=self._t - (self._run_t0 or 0.0), tick=self._tick, goal_rad=goal, expected_rad=expected,
+            measured_rad=measured, torque_nm=torque, temperature_c=temp,
+            vjm_offset_rad=None if expected is None else goal - expected, period_s=period, late_s=late,
+            planned_forces=planned, simulated_forces=simulated, phase=getattr(s, "phase", None)))
+        self._tick += 1
+        self._k = None

@@ -167,3 +167,60 @@ def test_run_recorder_refuses_bad_path(tmp_path):
 
     with pytest.raises(RecordingError, match=r"\.rrd"):
         RunRecorder(tmp_path / "x.bin", load_robot())
+
+
+def test_recorder_tap_records_what_the_loop_sent_and_read(plan_file, tmp_path):
+    """The tap sits between an executor-shaped loop and a JointBus-shaped object; the recording
+    holds the goals that were sent, the telemetry that was read and the trajectory's expectation."""
+    from types import SimpleNamespace
+
+    from silvia.recording import RecorderTap
+
+    plan = load_plan(plan_file)
+    names = [j.name for leg in plan.robot.legs for j in leg.joints]
+
+    class Bus:
+        def __init__(self):
+            self.sent = []
+
+        def command(self, goals):
+            self.sent.append(dict(goals))
+
+        def read_telemetry(self):
+            last = self.sent[-1]
+            return SimpleNamespace(joints={n: SimpleNamespace(position_rad=last[n] - 0.01, torque_nm=1.5,
+                                                             temperature_c=31.0) for n in names})
+
+    class Traj:
+        duration_s = 1.0
+        phases = ()
+
+        def sample(self, t):
+            q = np.full(18, t)
+            return SimpleNamespace(goal_rad=q + 0.02, expected_rad=q, phase="move", expected_forces={"LF": [0, 0, 10.0]})
+
+        def reverse(self, until_t):
+            return self
+
+    out = tmp_path / "tap.rrd"
+    with RunRecorder(out, plan.robot, posture_interval_s=0.0) as rec:
+        tap = RecorderTap(rec, 100.0, body_forces=lambda: {"LF": np.array([0, 0, 9.0])}, forces_every=1)
+        bus, traj = tap.bus(Bus()), tap.trajectory(Traj())
+        for k in range(10):
+            t = 5.0 + k * 0.01
+            tap.on_tick(k, t)
+            s = traj.sample(k * 0.01)
+            bus.command(dict(zip(names, s.goal_rad.tolist())))
+            bus.read_telemetry()
+        tap.flush()
+    rrd = read_rrd(out)
+    cmd = rows(rrd, "run/q_cmd", "tick", "Scalars:scalars")
+    assert [t for t, _ in cmd] == list(range(10))
+    assert cmd[3][1][0] == pytest.approx(0.03 + 0.02)
+    meas = rows(rrd, "run/q_meas", "tick", "Scalars:scalars")
+    assert meas[3][1][0] == pytest.approx(0.04)
+    vjm = rows(rrd, "run/vjm_offset", "tick", "Scalars:scalars")
+    assert vjm[3][1][5] == pytest.approx(0.02)
+    assert rows(rrd, "run/force_N/LF/simulated", "tick", "Scalars:scalars")[0][1] == pytest.approx([0, 0, 9.0])
+    periods = [v[0] for _, v in rows(rrd, "run/tick/period_s", "tick", "Scalars:scalars")]
+    assert len(periods) == 9 and periods == pytest.approx([0.01] * 9)
