@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drivers.dynamixel.tables import HW_ERR_OVERLOAD, Reg
+from silvia.errors import ConfigError
 from silvia.yamlio import Validator, load_yaml_file
 
 __all__ = ["FAULTS_SCHEMA", "FaultInjector", "FaultPlan", "TimedFault", "VoltageSag", "load_fault_plan",
@@ -71,6 +72,20 @@ class FaultPlan:
     overheat: tuple[TimedFault, ...] = ()
     overload: tuple[TimedFault, ...] = ()
     voltage_sags: tuple[VoltageSag, ...] = ()
+    source: str | None = field(default=None, compare=False)    # the faults file, for messages
+
+    def servo_ids_by_field(self) -> list[tuple[str, int]]:
+        """Every servo id the plan names, with the field it came from (``overheat[0].id``)."""
+        out: list[tuple[str, int]] = []
+        for key, ids in (("drop_replies.ids", self.drop_ids), ("corrupt_crc.ids", self.corrupt_ids),
+                         ("silence", self.silenced)):
+            out += [(f"{key}[{k}]", i) for k, i in enumerate(ids or ())]
+        out += [(f"stick_temperature[{k}].id", i) for k, i in enumerate(self.stuck_temperatures)]
+        for key, items in (("overheat", self.overheat), ("overload", self.overload)):
+            out += [(f"{key}[{k}].id", f.id) for k, f in enumerate(items)]
+        for k, sag in enumerate(self.voltage_sags):
+            out += [(f"voltage_sag[{k}].ids[{m}]", i) for m, i in enumerate(sag.ids or ())]
+        return out
 
     def __post_init__(self) -> None:
         for name in ("drop_rate", "corrupt_rate"):
@@ -141,7 +156,7 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
     return FaultPlan(seed=seed, drop_rate=rates["drop_replies"][0], drop_ids=rates["drop_replies"][1],
                      corrupt_rate=rates["corrupt_crc"][0], corrupt_ids=rates["corrupt_crc"][1],
                      silenced=tuple(silenced), stuck_temperatures=stuck, overheat=timed["overheat"],
-                     overload=timed["overload"], voltage_sags=tuple(sags))
+                     overload=timed["overload"], voltage_sags=tuple(sags), source=source)
 
 
 def load_fault_plan(path: str | os.PathLike[str]) -> FaultPlan:
@@ -167,6 +182,7 @@ class FaultInjector:
         self._drop: tuple[float, frozenset[int] | None] = (0.0, None)
         self._corrupt: tuple[float, frozenset[int] | None] = (0.0, None)
         self._drop_next: dict[int, int] = {}
+        self._corrupt_next: dict[int, int] = {}
         self.silenced: set[int] = set()
         self._events: list[tuple[float, int, str, Callable[[], None]]] = []
         self._seq = 0
@@ -175,6 +191,13 @@ class FaultInjector:
 
     # -- set-up from a plan ------------------------------------------------------------------
     def apply_plan(self, plan: FaultPlan) -> None:
+        """Apply every fault of ``plan``; a servo id that is not on this bus is a ConfigError
+        naming the field (a timed fault on it would otherwise fail later, inside the clock)."""
+        known = set(self._all_ids())
+        for key, sid in plan.servo_ids_by_field():
+            if sid not in known:
+                raise ConfigError(f"servo id {sid} is not on this bus (ids {min(known)}..{max(known)}); "
+                                  "name a servo of the servo map", source=plan.source, field=key)
         with self._lock:
             self._rng.seed(plan.seed)
             self.drop_replies(plan.drop_rate, plan.drop_ids)
@@ -202,6 +225,11 @@ class FaultInjector:
         """Drop exactly the next ``count`` replies of one servo (deterministic, for tests)."""
         with self._lock:
             self._drop_next[servo_id] = self._drop_next.get(servo_id, 0) + count
+
+    def corrupt_next(self, servo_id: int, count: int = 1) -> None:
+        """Send exactly the next ``count`` replies of one servo with a wrong CRC (for tests)."""
+        with self._lock:
+            self._corrupt_next[servo_id] = self._corrupt_next.get(servo_id, 0) + count
 
     def corrupt_crc(self, rate: float, ids: Iterable[int] | None = None) -> None:
         """Send each reply (of ``ids``) with a wrong CRC with probability ``rate``."""
@@ -231,7 +259,10 @@ class FaultInjector:
             self.dropped += 1
             return None
         rate, ids = self._corrupt
-        if rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate:
+        n = self._corrupt_next.get(servo_id, 0)
+        if n:
+            self._corrupt_next[servo_id] = n - 1
+        if n or (rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate):
             self.corrupted += 1
             return packet[:-2] + bytes((packet[-2] ^ 0xFF, packet[-1]))
         return packet
