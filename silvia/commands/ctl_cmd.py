@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
+
 __all__ = ["add_command", "run"]
 
 _BAD_INPUT_CODES = {"too_large", "bad_encoding", "empty", "bad_json", "not_an_object", "bad_id", "no_version",
@@ -97,8 +99,8 @@ def _wait_round_end(client: Any, as_json: bool, timeout: float | None) -> int:
     for ev in client.events(timeout):
         _print_event(ev, as_json)
         if ev.get("event") == "round_end":
-            return 0 if ev.get("status") in ("completed", "retreated") else 3
-    return 0
+            return int(EXIT_OK if ev.get("status") in ("completed", "retreated") else EXIT_ABORTED)
+    return int(EXIT_OK)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -129,28 +131,28 @@ def run(args: argparse.Namespace) -> int:
         client = DaemonClient(sock)
     except DaemonUnreachable as e:
         print(f"silvia ctl: error: {e}", file=sys.stderr)
-        return 2
+        return int(EXIT_BAD_INPUT)
     with client:
         if args.action == "watch":
             reply = client.request("subscribe")
             if not reply.get("ok"):
                 print(f"silvia ctl: {reply['error']['message']}", file=sys.stderr)
-                return 2
+                return int(EXIT_BAD_INPUT)
             _print_event({"event": "status", **reply["result"]["status"]}, args.json)
             try:
                 for ev in client.events(args.timeout):
                     _print_event(ev, args.json)
                     if ev.get("event") == "stopped":
-                        return 0
+                        return int(EXIT_OK)
             except TimeoutError:
-                return 0
+                return int(EXIT_OK)
             except (KeyboardInterrupt, DaemonUnreachable):
-                return 0
-            return 0
+                return int(EXIT_OK)
+            return int(EXIT_OK)
         if args.wait and args.action in _MOTION:
             sub = client.request("subscribe")
             if not sub.get("ok"):
-                return 2
+                return int(EXIT_BAD_INPUT)
         reply = client.request(args.action, **req)
         if args.json:
             print(json.dumps(reply))
@@ -158,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
             err = reply["error"]
             if not args.json:
                 print(f"silvia ctl {args.action}: {err['code']}: {err['message']}", file=sys.stderr)
-            return 2 if err["code"] in _BAD_INPUT_CODES else 1
+            return int(EXIT_BAD_INPUT if err["code"] in _BAD_INPUT_CODES else EXIT_NEGATIVE)
         if not args.json:
             res = reply["result"]
             if args.action == "status":
@@ -170,5 +172,5 @@ def run(args: argparse.Namespace) -> int:
                 return _wait_round_end(client, args.json, args.timeout)
             except TimeoutError:
                 print("silvia ctl: timed out waiting for the round to end (it goes on)", file=sys.stderr)
-                return 1
-        return 0
+                return int(EXIT_NEGATIVE)
+        return int(EXIT_OK)

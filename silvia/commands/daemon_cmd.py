@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
+
 __all__ = ["add_command", "run"]
 
 

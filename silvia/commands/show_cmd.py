@@ -7,6 +7,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
+
 __all__ = ["add_command", "run"]
 
 logger = logging.getLogger(__name__)
@@ -33,11 +35,15 @@ def run(args: argparse.Namespace) -> int:
     record_plan(plan, out)
     print(f"{out}: {len(plan.rounds)} rounds (sequence {plan.sequence}); open it with: rerun {out}")
     if args.spawn:
+        import shutil
         import subprocess
+        import sys
 
+        beside = Path(sys.executable).with_name("rerun")  # the viewer installed with rerun-sdk in this venv
+        viewer = str(beside) if beside.exists() else (shutil.which("rerun") or "rerun")
         try:
-            subprocess.Popen(["rerun", str(out)], start_new_session=True)
+            subprocess.Popen([viewer, str(out)], start_new_session=True)
         except OSError as e:
             print(f"silvia show: could not start the rerun viewer ({e}); open the file with: rerun {out}")
-            return 1
-    return 0
+            return int(EXIT_NEGATIVE)
+    return int(EXIT_OK)
