@@ -2,18 +2,20 @@
 
 1. ``load_plan`` (schema, every field), 2. ``verify_plan`` (exact physics, as ``silvia verify``),
 3. made for the robot the daemon drives (the plan's robot sha256 against the robot file in use),
-4. the executor's pre-motion gate ``silvia.execution.check_plan_for_execution`` when that module
-   provides it (joint limits, NaNs, servo map, sampled phase feasibility).
+4. ``silvia run``'s preparation (``silvia.commands.run_cmd.prepare``: the execution gate with the
+   servo map, the trajectories, the stream rate against the wire limit). Its result is kept for
+   the executor session, so a plan is prepared once.
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Any
 
 from silvia.errors import SilviaError
 
-__all__ = ["PlanRefused", "PlanChecker"]
+__all__ = ["PlanChecker", "PlanRefused"]
 
 logger = logging.getLogger(__name__)
 
@@ -25,9 +27,17 @@ class PlanRefused(SilviaError):
 class PlanChecker:
     """Callable ``checker(path) -> Plan``; raises :class:`PlanRefused` / ConfigError with the reasons."""
 
-    def __init__(self, robot: Any, servo_map: Any):
+    def __init__(self, robot: Any, servo_map: Any, robot_name: str = "silvia", executor_config: Path | None = None):
         self.robot = robot
         self.servo_map = servo_map
+        self.robot_name = robot_name
+        self.executor_config = executor_config
+        self._prepared: dict[int, tuple[Any, Any]] = {}
+
+    def prepared(self, plan: Any) -> Any | None:
+        """The ``prepare`` result of a plan this checker accepted (None if the executor is missing)."""
+        entry = self._prepared.get(id(plan))
+        return entry[1] if entry is not None and entry[0] is plan else None
 
     def __call__(self, path: str) -> Any:
         from silvia.plan import load_plan
@@ -44,9 +54,13 @@ class PlanChecker:
             raise PlanRefused(f"{path}: refused ({len(reasons)} reason{'s' if len(reasons) > 1 else ''}): "
                               + "; ".join(reasons))
         try:
-            from silvia.execution import check_plan_for_execution  # the trajectory helper's gate
-        except ImportError:
-            logger.info("silvia.execution.check_plan_for_execution not available: only load+verify+robot checks")
-        else:
-            check_plan_for_execution(plan, self.robot, self.servo_map)
+            from silvia.daemon.executor_session import prepare_plan
+
+            prep = prepare_plan(plan, self.robot_name, self.executor_config)
+        except ImportError as e:  # the executor's modules are not all there: load works, motion will not
+            logger.warning("plan loaded without silvia run's preparation (%s)", e)
+            prep = None
+        if len(self._prepared) >= 4:
+            self._prepared.pop(next(iter(self._prepared)))
+        self._prepared[id(plan)] = (plan, prep)
         return plan

@@ -139,8 +139,11 @@ class Controller:
                  session_factory: Callable[[Any, Any], RoundSession] | None,
                  planner: Callable[[str, dict[str, Any]], Path] | None = None,
                  plans_dir: Path | None = None, publish: Callable[[dict[str, Any]], None] | None = None,
-                 describe_bus: str = "", clock: Callable[[], float] = time.monotonic):
+                 describe_bus: str = "", clock: Callable[[], float] = time.monotonic,
+                 placer: Callable[[Any], Any] | None = None):
         self.joints = joints
+        self.bus_handle: Any = None
+        self._placer = placer
         self.settings = settings
         self._check_plan = check_plan
         self._session_factory = session_factory
@@ -246,6 +249,8 @@ class Controller:
         with self._lock:
             self._refuse_if_busy("load")
         plan = self._check_plan(str(path))  # raises with every reason; changes nothing
+        if self.joints is None and self._placer is not None:
+            self._place(plan)
         with self._lock:
             self._refuse_if_busy("load")
             old_session = self._session
@@ -255,6 +260,16 @@ class Controller:
             self._work.put(("close_session", old_session))
         self.publish("loaded", plan=str(path), sequence=plan.sequence, rounds=len(plan.rounds) - 1)
         return {"plan": str(path), "sequence": plan.sequence, "rounds": len(plan.rounds) - 1}
+
+    def _place(self, plan: Any) -> None:
+        """Emulation without a robot yet: put the emulated robot down in this plan's initial stance
+        (in the owner thread, which then owns its bus)."""
+        fut: Future[None] = Future()
+        self._work.put(("place", (plan, fut)))
+        try:
+            fut.result(timeout=max(self.settings.accept_timeout_s, 60.0))
+        except Exception as e:
+            raise Refused("failed", f"could not place the emulated robot in the plan's initial stance: {e}") from None
 
     def _refuse_if_busy(self, what: str) -> None:
         if self._running:
@@ -310,6 +325,8 @@ class Controller:
                 raise Refused("busy", f"cannot {cmd}: {self._running} is executing (one at a time)")
             if self._session_factory is None:
                 raise Refused("unavailable", "this daemon has no executor")
+            if self.joints is None:
+                raise Refused("no_robot", "no robot on the bus yet (emulation: load a plan to place it)")
             last = len(ld.plan.rounds) - 1
             if cmd == "start":
                 if ld.started:
@@ -394,6 +411,18 @@ class Controller:
                 self.timing.reset()
             elif what == "close_session":
                 self._close(arg)
+            elif what == "place":
+                plan, fut = arg
+                try:
+                    if self.joints is None:
+                        assert self._placer is not None
+                        handle = self._placer(plan)
+                        self.bus_handle, self.joints = handle, handle.joints
+                        self.describe_bus = handle.describe
+                    fut.set_result(None)
+                except Exception as e:
+                    logger.exception("placing the emulated robot")
+                    fut.set_exception(e)
         # leaving: one last hold so the servos keep the final goals; torque is never touched
         self._hold_tick(0, telemetry=False)
         with self._lock:
@@ -403,6 +432,8 @@ class Controller:
         self.publish("stopped", note="servos left holding their goals (torque on)")
 
     def _hold_tick(self, k: int, telemetry: bool | None = None) -> None:
+        if self.joints is None:
+            return
         try:
             hold = getattr(self.joints, "hold", None)
             if hold is not None:

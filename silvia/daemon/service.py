@@ -63,21 +63,21 @@ class _Bus:
                 self.extra.stop()
 
 
-def _open_bus(opts: DaemonOptions, robot: Any, servo_map: Any) -> _Bus:
+def _open_bus(opts: DaemonOptions, robot: Any, servo_map: Any, plan: Any = None) -> _Bus:
     from drivers.joints import JointBus
 
     extra = None
     if opts.emulate:
-        extra = _emulated_robot(opts, robot)
-        from drivers.dynamixel.sdk_bus import EmulatedDynamixelBus
+        extra = _emulated_robot(plan, robot)
+        from drivers.dynamixel.sdk_bus import DynamixelSdkBus
 
-        emulator = getattr(extra, "emulator", extra)
-        bus = EmulatedDynamixelBus(robot.source, emulator=emulator).open()
-        describe = f"emulated robot ({bus.describe_port()})"
+        bus = DynamixelSdkBus(extra.port, servo_map.bus.baud_rate, num_retry=servo_map.monitor.num_retry).open()
+        describe = (f"emulated robot with body on {extra.port}" if hasattr(extra, "body")
+                    else f"emulated servos (no body) on {extra.port}")
     else:
         from drivers.dynamixel.sdk_bus import DynamixelSdkBus
 
-        bus = DynamixelSdkBus(str(opts.port), servo_map.bus.baud_rate).open()
+        bus = DynamixelSdkBus(str(opts.port), servo_map.bus.baud_rate, num_retry=servo_map.monitor.num_retry).open()
         describe = f"{opts.port} at {servo_map.bus.baud_rate} bit/s"
     try:
         joints = JointBus(bus, servo_map)
@@ -94,33 +94,30 @@ def _open_bus(opts: DaemonOptions, robot: Any, servo_map: Any) -> _Bus:
     return _Bus(joints, bus, describe, extra)
 
 
-def _emulated_robot(opts: DaemonOptions, robot: Any) -> Any:
-    """The sim helper's emulator + robot body when available, else the servo-only emulator."""
-    try:
-        from silvia.sim import emulated_robot  # the body behind the emulator (sim helper)
-    except ImportError:
-        emulated_robot = None
-    if emulated_robot is not None and opts.emulate_plan is not None:
-        from silvia.plan import load_plan
+def _emulated_robot(plan: Any, robot: Any) -> Any:
+    """The emulated servos with the simulated robot body (silvia.sim) standing in the plan's
+    initial stance, realtime; without a plan, the servos alone (nothing to stand on)."""
+    if plan is not None:
+        from silvia.sim import emulated_robot_for_plan
 
-        er = emulated_robot(load_plan(opts.emulate_plan))
-        if hasattr(er, "start"):
-            er.start()
-        return er
-    from drivers.emulator import emulator_for_robot
+        er = emulated_robot_for_plan(plan, realtime=True)
+    else:
+        from drivers.emulator import emulator_for_robot
 
-    emu = emulator_for_robot(robot.source)
-    emu.start()
-    return emu
+        er = emulator_for_robot(robot.source)
+    er.start()
+    return er
 
 
-def _session_factory(opts: DaemonOptions, bus: _Bus, controller_ref: list[Controller]) -> Callable[[Any, Any], RoundSession] | None:
+def _session_factory(opts: DaemonOptions, get_bus: Callable[[], Any],
+                     controller_ref: list[Controller]) -> Callable[[Any, Any], RoundSession] | None:
     try:
         from silvia.daemon.executor_session import make_session_factory
+
+        return make_session_factory(opts, get_bus, controller_ref)
     except ImportError as e:
         logger.warning("no executor available (%s): start/next/retry/retreat will be refused", e)
         return None
-    return make_session_factory(opts, bus, controller_ref)
 
 
 def run_daemon(opts: DaemonOptions) -> int:
@@ -136,16 +133,31 @@ def run_daemon(opts: DaemonOptions) -> int:
         from silvia.errors import ConfigError
 
         raise ConfigError(f"plans folder {opts.plans} does not exist; create it or pick another", field="--plans")
-    bus = _open_bus(opts, robot, servo_map)
+    placer = None
+    if opts.emulate and opts.emulate_plan is None:
+        bus = None  # placed at the first load, in that plan's initial stance
+
+        def placer(plan: Any) -> _Bus:
+            return _open_bus(opts, robot, servo_map, plan)
+    else:
+        first = None
+        if opts.emulate_plan is not None:
+            from silvia.plan import load_plan
+
+            first = load_plan(opts.emulate_plan)
+        bus = _open_bus(opts, robot, servo_map, first)
     controller_ref: list[Controller] = []
     server: DaemonServer | None = None
     try:
         plans_out = opts.plans or sock_path.parent
         controller = Controller(
-            bus.joints, settings, check_plan=PlanChecker(robot, servo_map),
-            session_factory=_session_factory(opts, bus, controller_ref),
+            bus.joints if bus else None, settings,
+            check_plan=PlanChecker(robot, servo_map, opts.robot, opts.executor_config),
+            session_factory=_session_factory(opts, lambda: controller_ref[0].bus_handle, controller_ref),
             planner=WorkerPlanner(plans_out, timeout_s=settings.plan_timeout_s, niceness=settings.plan_niceness),
-            plans_dir=opts.plans, describe_bus=bus.describe)
+            plans_dir=opts.plans, describe_bus=bus.describe if bus else "emulated robot not placed yet (load a plan)",
+            placer=placer)
+        controller.bus_handle = bus
         controller_ref.append(controller)
         server = DaemonServer(sock_path, controller.handle, max_clients=settings.max_clients,
                               subscriber_queue=settings.subscriber_queue)
@@ -159,11 +171,14 @@ def run_daemon(opts: DaemonOptions) -> int:
             signal.signal(signal.SIGTERM, on_signal)
             signal.signal(signal.SIGINT, on_signal)
         print(f"socket: {sock_path}", flush=True)
-        print(f"bus: {bus.describe}; holding {len(servo_map.joints)} joints (torque on)", flush=True)
+        print(f"bus: {controller.describe_bus}" + (f"; holding {len(servo_map.joints)} joints (torque on)" if bus else ""),
+              flush=True)
         controller.run_control_loop()
     finally:
         if server is not None:
             server.stop()
-        bus.close()
+        handle = controller_ref[0].bus_handle if controller_ref else bus
+        if handle is not None:
+            handle.close()
     print("stopped; the servos hold their last goals (torque on)", flush=True)
     return 0
