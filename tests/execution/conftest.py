@@ -1,4 +1,7 @@
-"""Fixtures of the executor tests: an emulated bus in lockstep with the loop.
+"""Fixtures of the execution tests (merged: executor and trajectory helpers).
+
+Executor: an emulated bus in lockstep with the loop.
+Trajectory: one fresh parallel-wall plan (tripod sequence, about 1 s), robot, servo map, stiffness.
 
 ``LinearTrajectory`` is a test helper only (straight joint-space ramp, expected = goal): it lets
 the loop, the monitors and the stop path be tested on the bare emulator, without the robot body.
@@ -12,6 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from drivers.servo_map import load_servo_map
+from silvia.cli import main
+from silvia.plan import load_plan
+from silvia.robot import bundled_robot_path, load_robot
 
 ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
 
@@ -49,13 +57,6 @@ class LinearTrajectory:
 
     def reverse(self, until_t: float) -> "LinearTrajectory":
         return LinearTrajectory(self.sample(until_t).goal_rad, self.q0, max(until_t, 1e-3))
-
-
-@pytest.fixture
-def servo_map():
-    from drivers.servo_map import load_servo_map
-
-    return load_servo_map(ROBOT_YAML)
 
 
 @pytest.fixture
@@ -97,3 +98,40 @@ def bare_rig(tmp_path, servo_map, config):
         log.close()
     bus.close()
     emu.stop()
+
+
+@pytest.fixture(scope="session")
+def wall_plan_file(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("plans") / "parallel-wall.yaml"
+    rc = main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1", "-o", str(out)])
+    assert rc == 0 and out.exists()
+    return out
+
+
+@pytest.fixture()
+def wall_plan(wall_plan_file):
+    return load_plan(wall_plan_file)
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return load_robot("silvia")
+
+
+@pytest.fixture(scope="session")
+def servo_map():
+    return load_servo_map(bundled_robot_path("silvia"))
+
+
+@pytest.fixture(scope="session")
+def stiffness(servo_map):
+    from silvia.execution import joint_stiffness
+
+    return joint_stiffness(servo_map)
+
+
+@pytest.fixture(scope="session")
+def wall_trajectories(wall_plan_file, stiffness, robot, servo_map):
+    from silvia.execution import build_round_trajectories
+
+    return build_round_trajectories(load_plan(wall_plan_file), stiffness, robot, servo_map)
