@@ -6,7 +6,7 @@ except ``request_stop``:
 - ``Executor(joint_bus, config, clock, torque_limit_nm=, log=, rate_hz=, telemetry_every=,
   on_progress=, on_tick=)``, built when the first motion of a loaded plan starts;
 - ``run_round(trajectory, label) -> RoundOutcome`` (``.completed``, ``.fault``) for the settle move
-  (``silvia.execution.approach.ApproachTrajectory``, as ``silvia run`` does before round 1) and
+  (``silvia.execution.trajectory.settle_trajectory``, as ``silvia run`` does before round 1) and
   for each round's ``RoundTrajectory``;
 - ``retry() -> list[RoundOutcome]`` and ``retreat() -> RoundOutcome`` after an abort;
 - ``request_stop()`` for ``abort`` (any thread; sets a flag, the loop stops within one tick and
@@ -116,16 +116,17 @@ class ExecutorRoundSession:
         return self._run(index)
 
     def _settle(self) -> Any:
-        from silvia.execution.approach import ApproachTrajectory
+        """Round 0, as ``silvia run``: from the adopted posture to the initial stance's VJM goals."""
+        from silvia.execution.trajectory import settle_trajectory
 
         names = self.executor.joint_names
-        first = self.trajectories[0].sample(0.0)
         goals = self.joints.goals_rad()
-        g0 = np.array([goals[n] for n in names])
-        cfg = self.prep.config.approach
-        settle = ApproachTrajectory(g0, first.goal_rad, g0, first.expected_rad, speed_rad_s=cfg.speed_rad_s,
-                                    max_rad=cfg.max_rad, joint_names=names)
-        self._event("motion", "settle to round 1's first goal")
+        prep = self.prep
+        settle = settle_trajectory(np.array([goals[n] for n in names]), prep.plan, prep.stiffness, prep.robot,
+                                   prep.servo_map)
+        if self.tap is not None:
+            settle = self.tap.trajectory(settle)
+        self._event("motion", "settle: from the adopted posture to the initial stance's VJM goals")
         return self._flushed(self.executor.run_round(settle, "settle"))
 
     def _run(self, index: int) -> RoundOutcome:
