@@ -7,7 +7,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
+from silvia.exit_codes import EXIT_NEGATIVE, EXIT_OK
 
 __all__ = ["add_command", "run"]
 
@@ -45,5 +45,5 @@ def run(args: argparse.Namespace) -> int:
             subprocess.Popen([viewer, str(out)], start_new_session=True)
         except OSError as e:
             print(f"silvia show: could not start the rerun viewer ({e}); open the file with: rerun {out}")
-            return int(EXIT_NEGATIVE)
-    return int(EXIT_OK)
+            return EXIT_NEGATIVE
+    return EXIT_OK
