@@ -51,7 +51,9 @@ __all__ = [
     "RunTick",
     "friction_use",
     "log_plan_to",
+    "read_recording",
     "record_plan",
+    "recording_rows",
     "support_polygon",
 ]
 
@@ -708,3 +710,47 @@ class RecorderTap:
             planned_forces=planned, simulated_forces=simulated, phase=getattr(s, "phase", None)))
         self._tick += 1
         self._k = None
+
+
+# -- reading back -------------------------------------------------------------------------------------
+
+def read_recording(path: str | os.PathLike[str]) -> dict[str, list[dict[str, list[Any]]]]:
+    """A recording read back with rerun's own loader: entity path (no leading '/') -> its
+    non-static chunks as {column: values} (timelines and ``Archetype:component`` columns).
+
+    Works on a file whose writer was killed (no footer: rerun warns and scans the whole file).
+    """
+    import warnings
+
+    import pyarrow as pa  # installed with rerun-sdk
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chunks = rr.chunk.RrdReader(str(path)).stream().to_chunks()
+    out: dict[str, list[dict[str, list[Any]]]] = {}
+    for c in chunks:
+        key = c.entity_path.lstrip("/")
+        out.setdefault(key, [])
+        if c.is_static:
+            continue
+        rb = c.to_record_batch()
+        cols = {}
+        for n in rb.schema.names:
+            if n == "log_time":
+                continue
+            col = rb.column(n)
+            if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
+                col = col.cast(pa.int64())  # nanoseconds (datetime objects cannot hold them)
+            cols[n] = col.to_pylist()
+        out[key].append(cols)
+    return out
+
+
+def recording_rows(rec: Mapping[str, list[dict[str, list[Any]]]], entity: str, timeline: str,
+                   component: str) -> list[tuple[Any, Any]]:
+    """(time point, value) pairs of one component of an entity, sorted by time."""
+    out: list[tuple[Any, Any]] = []
+    for chunk in rec.get(entity, []):
+        if timeline in chunk and component in chunk:
+            out.extend(zip(chunk[timeline], chunk[component]))
+    return sorted(out, key=lambda x: x[0])

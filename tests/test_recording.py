@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrd_helpers import read_rrd, rows
+from silvia.recording import read_recording as read_rrd
+from silvia.recording import recording_rows as rows
 from silvia.cli import main
 from silvia.plan import load_plan
 from silvia.recording import RecordingError, RunEvent, RunRecorder, RunTick, friction_use, record_plan, support_polygon

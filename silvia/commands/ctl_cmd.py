@@ -91,6 +91,16 @@ def _print_event(ev: dict[str, Any], as_json: bool) -> None:
     rest = {k: v for k, v in ev.items() if k not in ("v", "event")}
     if kind == "status":
         _print_status(rest)
+    elif kind == "progress":  # the live line of silvia run
+        hot = rest.get("peak_hottest_c")
+        print(f"{rest.get('label', ''):<9} {rest.get('phase', ''):<10} {100 * (rest.get('progress') or 0):5.1f}%  "
+              f"hottest {'-' if hot is None else f'{hot:.0f}°C'} {rest.get('peak_hottest_joint') or ''}  "
+              f"torque {100 * (rest.get('peak_torque_use') or 0):4.0f}% {rest.get('peak_torque_joint') or ''}  "
+              f"tracking {1e3 * (rest.get('peak_tracking_rad') or 0):5.1f} mrad  {rest.get('rate_hz') or 0:6.1f} Hz",
+              flush=True)
+    elif kind == "round_end":
+        print(f"round_end: {rest.get('command')} round {rest.get('round')}: {rest.get('status')}"
+              + (f" ({rest['reason']})" if rest.get("reason") else ""), flush=True)
     else:
         print(f"{kind}: " + ", ".join(f"{k} {v}" for k, v in rest.items()), flush=True)
 

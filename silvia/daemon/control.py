@@ -140,8 +140,10 @@ class Controller:
                  planner: Callable[[str, dict[str, Any]], Path] | None = None,
                  plans_dir: Path | None = None, publish: Callable[[dict[str, Any]], None] | None = None,
                  describe_bus: str = "", clock: Callable[[], float] = time.monotonic,
-                 placer: Callable[[Any], Any] | None = None):
+                 placer: Callable[[Any], Any] | None = None,
+                 status_extra: Callable[[], dict[str, Any]] | None = None):
         self.joints = joints
+        self._status_extra = status_extra
         self.bus_handle: Any = None
         self._placer = placer
         self.settings = settings
@@ -178,9 +180,7 @@ class Controller:
         kind = str(event.get("event", "executor"))
         with self._lock:
             if kind in ("phase", "progress", "tick"):
-                self._progress.update({k: v for k, v in event.items() if k in
-                                       ("phase", "phase_progress", "progress", "round", "rate_hz", "hottest",
-                                        "torque_use", "tracking_error_rad", "t")})
+                self._progress.update({k: v for k, v in event.items() if k != "event"})
         if kind != "tick":
             self.publish(kind, **{k: v for k, v in event.items() if k != "event"})
 
@@ -214,7 +214,12 @@ class Controller:
                                    "round": ld.last.round, "status": ld.last.status, "reason": ld.last.reason}}
             if self._running:
                 out["progress"] = dict(self._progress)
-            return out
+        if self._status_extra is not None:
+            try:
+                out.update(self._status_extra())
+            except Exception as e:
+                out["status_extra_error"] = str(e)
+        return out
 
     # -- requests (client threads) --------------------------------------------------------------
     def handle(self, req: Request) -> dict[str, Any]:

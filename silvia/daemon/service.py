@@ -120,6 +120,18 @@ def _session_factory(opts: DaemonOptions, get_bus: Callable[[], Any],
         return None
 
 
+def _body_status(handle: _Bus | None) -> dict[str, Any]:
+    """With the emulated robot: the simulated body's state (contact forces, fall) for status."""
+    body = getattr(getattr(handle, "extra", None), "body", None) if handle is not None else None
+    if body is None:
+        return {}
+    st = body.state()
+    return {"emulated_body": {"fall": str(body.fall) if body.fall is not None else None,
+                              "com": st.com.tolist(), "rpy": st.rpy.tolist(),
+                              "forces": {leg: f.tolist() for leg, f in st.forces.items()},
+                              "toes": {leg: t.tolist() for leg, t in st.toes.items()}, "modes": dict(st.modes)}}
+
+
 def run_daemon(opts: DaemonOptions) -> int:
     from drivers.servo_map import load_servo_map
     from silvia.robot import load_robot
@@ -156,7 +168,7 @@ def run_daemon(opts: DaemonOptions) -> int:
             session_factory=_session_factory(opts, lambda: controller_ref[0].bus_handle, controller_ref),
             planner=WorkerPlanner(plans_out, timeout_s=settings.plan_timeout_s, niceness=settings.plan_niceness),
             plans_dir=opts.plans, describe_bus=bus.describe if bus else "emulated robot not placed yet (load a plan)",
-            placer=placer)
+            placer=placer, status_extra=lambda: _body_status(controller_ref[0].bus_handle if controller_ref else None))
         controller.bus_handle = bus
         controller_ref.append(controller)
         server = DaemonServer(sock_path, controller.handle, max_clients=settings.max_clients,

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from daemon_helpers import ROOT, daemon_env
 
 
 @pytest.fixture
@@ -23,11 +23,6 @@ def short_tmp():
     os.chmod(d, 0o700)
     yield d
     shutil.rmtree(d, ignore_errors=True)
-
-
-def daemon_env(tmp: Path) -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT), "XDG_RUNTIME_DIR": str(tmp / "run"),
-            "XDG_CONFIG_HOME": str(tmp / "cfg"), "XDG_DATA_HOME": str(tmp / "data")}
 
 
 class DaemonProc:

@@ -19,7 +19,7 @@ import yaml
 from silvia.daemon.client import DaemonClient
 from silvia.daemon.protocol import MAX_LINE_BYTES
 
-from conftest import ROOT, daemon_env
+from daemon_helpers import ROOT, daemon_env
 
 # (what is sent, the error code expected): >= 15 kinds of bad request
 BAD_REQUESTS = [
