@@ -35,10 +35,14 @@ def run(args: argparse.Namespace) -> int:
     record_plan(plan, out)
     print(f"{out}: {len(plan.rounds)} rounds (sequence {plan.sequence}); open it with: rerun {out}")
     if args.spawn:
+        import shutil
         import subprocess
+        import sys
 
+        beside = Path(sys.executable).with_name("rerun")  # the viewer installed with rerun-sdk in this venv
+        viewer = str(beside) if beside.exists() else (shutil.which("rerun") or "rerun")
         try:
-            subprocess.Popen(["rerun", str(out)], start_new_session=True)
+            subprocess.Popen([viewer, str(out)], start_new_session=True)
         except OSError as e:
             print(f"silvia show: could not start the rerun viewer ({e}); open the file with: rerun {out}")
             return EXIT_NEGATIVE
