@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import shlex
 import sys
+import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +30,18 @@ def _positive(name: str):  # type: ignore[no-untyped-def]
     return parse
 
 
+def _nonnegative(name: str):  # type: ignore[no-untyped-def]
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(x) or x < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text!r}")
+        return x
+    return parse
+
+
 def _count(name: str, lo: int, hi: int):  # type: ignore[no-untyped-def]
     def parse(text: str) -> int:
         try:
@@ -40,8 +56,9 @@ def _count(name: str, lo: int, hi: int):  # type: ignore[no-untyped-def]
 
 def add_command(sub: Any) -> None:
     p = sub.add_parser("plan", help="plan a ground-to-wall transition",
-                       description="Solve the complementarity transition planner for a scenario. "
-                       "Exit 0 solved, 1 infeasible (no plan written), 2 bad input.")
+                       description="Solve the complementarity transition planner for a scenario. Only plans that "
+                       "pass exact verification and keep the robot's support margin in every round are recommended "
+                       "and written. Exit 0 solved, 1 no (safe) plan (nothing written), 2 bad input.")
     p.add_argument("scenario", help="a bundled scenario name (e.g. parallel-wall) or a scenario YAML path")
     p.add_argument("--s-mu", type=_positive("--s-mu"), help="friction safety factor S_mu (> 0)")
     p.add_argument("--s-tau", type=_positive("--s-tau"), help="torque safety factor S_tau (> 0)")
@@ -52,22 +69,30 @@ def add_command(sub: Any) -> None:
     p.add_argument("--max-jt", type=_positive("--max-jt"), help="max||J^T||_inf [m] for the bound model (overrides the robot's constant)")
     p.add_argument("--min-support", type=_count("--min-support", 0, 6), dest="min_support",
                    help="every round keeps at least K loaded legs (0 = off, the paper's formulation)")
+    p.add_argument("--min-margin", type=_nonnegative("--min-margin"), dest="min_margin",
+                   help="least support margin of every round, as a fraction of m·g (default: the robot's "
+                        "toe_contact.min_margin; 0 shows and may write every verified plan, flagged)")
     p.add_argument("--sequence", metavar="'LF LR RM / LM RF RR'",
                    help="impose this contact sequence (legs moving in each round, rounds split by '/'): "
                         "no search, one smooth solve; the number of rounds follows from it")
     p.add_argument("--starts", type=_count("--starts", 1, 256), help="number of initial guesses")
     p.add_argument("--seed", type=_count("--seed", 0, 2**31 - 1), help="seed of the initial guesses")
     p.add_argument("--workers", type=_count("--workers", 1, 64), help="parallel processes (default: CPU count)")
-    p.add_argument("-o", "--output", type=Path, help="write the best plan here (YAML, written atomically)")
+    p.add_argument("-o", "--output", type=Path, help="write the recommended plan here (YAML, written atomically)")
+    p.add_argument("--force", action="store_true", help="overwrite the -o file if it exists")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
+
+
+_OVERRIDES = (("s_mu", "s_mu"), ("s_tau", "s_tau"), ("rounds", "rounds"), ("torque_model", "torque_model"),
+              ("reach_model", "reach_model"), ("max_jt", "max_jt_inf"), ("starts", "starts"), ("seed", "seed"),
+              ("min_support", "min_support_legs"), ("min_margin", "min_margin"))
 
 
 def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
     changes: dict[str, Any] = {}
-    for key, attr in (("s_mu", "s_mu"), ("s_tau", "s_tau"), ("rounds", "rounds"), ("torque_model", "torque_model"),
-                      ("reach_model", "reach_model"), ("max_jt", "max_jt_inf"), ("starts", "starts"), ("seed", "seed"),
-                      ("min_support", "min_support_legs")):
+    for key, attr in _OVERRIDES:
         val = getattr(args, key)
         if val is not None:
             changes[attr] = val
@@ -76,87 +101,212 @@ def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
     return scenario.with_settings(**changes) if changes else scenario
 
 
-def _summary(result: Any, scenario: Any, out: Path | None) -> str:
+def _check_output(out: Path, args: argparse.Namespace) -> None:
+    """Everything about -o that can be wrong is found before the solve, not after it."""
+    from silvia.scenario import load_scenario  # noqa: F401  (the scenario is loaded by the caller)
+
+    folder = out.parent if str(out.parent) else Path(".")
+    if out.is_dir():
+        raise ConfigError(f"-o {out} is a folder; give a file name such as {out / 'plan.yaml'}")
+    if not folder.is_dir():
+        raise ConfigError(f"output folder {folder} does not exist; create it or choose another -o path")
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".silvia-write-test-"):
+            pass
+    except OSError as e:
+        raise ConfigError(f"cannot write into output folder {folder} ({e.strerror}); choose another -o path") from None
+    scen = Path(args.scenario)
+    if scen.is_file() and out.exists() and os.path.samefile(out, scen):
+        raise ConfigError(f"-o {out} is the input scenario; a plan never overwrites it (choose another file name)")
+    if out.exists() and not args.force:
+        raise ConfigError(f"-o {out} exists; add --force to overwrite it, or choose another file name")
+
+
+class _ProgressLine:
+    """Progress of a long solve on stderr: nothing during the first second, then starts done,
+    converged and the best cost so far (one line rewritten on a terminal, else a line per second)."""
+
+    def __init__(self, stream: Any = None, delay_s: float = 1.0):
+        self.stream = stream if stream is not None else sys.stderr
+        self.t0 = time.perf_counter()
+        self.delay_s = delay_s
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.last = -1.0
+        self.shown = False
+
+    def __call__(self, p: Any) -> None:
+        now = time.perf_counter() - self.t0
+        final = p.done == p.total
+        if now < self.delay_s or (not self.tty and not final and now - self.last < 1.0):
+            return
+        self.last = now
+        best = f", best cost so far {p.best_cost:.5f}" if p.best_cost is not None else ""
+        text = f"solving: {p.done}/{p.total} starts done, {p.converged} converged{best} ({now:.1f} s)"
+        self.stream.write(("\r" + text + ("\n" if final else "")) if self.tty else text + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+_DIRECTION_WORDS = {"+Fx": "a push along +x", "-Fx": "a push along -x", "+Fy": "a push along +y",
+                    "-Fy": "a push along -y", "+Fz": "a lift (push up)", "-Fz": "a push down",
+                    "+Mx": "a twist about +x", "-Mx": "a twist about -x", "+My": "a twist about +y",
+                    "-My": "a twist about -y", "+Mz": "a twist about +z", "-Mz": "a twist about -z"}
+
+
+def _lifted_text(lifted: Any) -> str:
+    return " / ".join(" ".join(x) or "-" for x in lifted)
+
+
+def _sequence_command(args: argparse.Namespace, lifted: Any, *, min_margin: float | None) -> str:
+    """The command that plans and writes exactly this sequence with the user's other settings."""
+    moved = [leg for legs in lifted for leg in legs]
+    if len(moved) != len(set(moved)):
+        return "(a leg moves in two rounds: --sequence imposes one move per leg, so this plan is not writable alone)"
+    parts = ["silvia", "plan", args.scenario, "--sequence", _lifted_text(lifted)]
+    for key, flag in (("s_mu", "--s-mu"), ("s_tau", "--s-tau"), ("torque_model", "--torque-model"),
+                      ("reach_model", "--reach-model"), ("max_jt", "--max-jt")):
+        val = getattr(args, key)
+        if val is not None:
+            parts += [flag, f"{val:g}" if isinstance(val, float) else str(val)]
+    if args.no_switchability:
+        parts.append("--no-switchability")
+    if min_margin is not None:
+        parts += ["--min-margin", f"{min_margin:g}"]
+    parts += ["-o", "PLAN.yaml"]
+    return " ".join(shlex.quote(x) for x in parts)
+
+
+def _round_lines(r: Any, names: list[str]) -> list[str]:
+    cand, lines = r.candidate, []
+    seq = cand.sequence
+    for j in range(len(seq.loaded)):
+        loaded = seq.loaded[j]
+        where = sorted({seq.surfaces[j][names.index(leg)] for leg in loaded})
+        what = "initial stance  " if j == 0 else f"lift {' '.join(seq.lifted[j - 1]) or '-':<11}"
+        weak = r.weakest[j]
+        why = f", weakest against {_DIRECTION_WORDS.get(weak, weak)}" if weak else ""
+        lines.append(f"  round {j}: {what} support {' '.join(loaded):<18} ({', '.join(where)})  "
+                     f"margin {r.margins[j]:.3f}{why}")
+    return lines
+
+
+def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argparse.Namespace) -> str:
     s = result.settings
+    robot = scenario.robot
+    names = list(robot.leg_names)
+    lim_src = "the robot's toe_contact.min_margin" if s.min_margin is None else "--min-margin"
+    found = len(sel.ranked) + len(sel.below)
     lines = [
-        f"{scenario.name}: {result.status} in {result.solve_time_s:.2f} s "
+        f"{scenario.name}: {found} distinct plan{'s' if found != 1 else ''} verified in {result.solve_time_s:.2f} s "
         f"({s.starts} start{'s' if s.starts > 1 else ''}, {sum(r.success for r in result.starts)} converged; "
         f"build {result.build_time_s:.2f} s)",
-        f"  S_mu {s.s_mu:g}, S_tau {s.s_tau:g}, M = {s.rounds}, switchability {'on' if s.switchability else 'off'}, "
-        f"torque model {s.torque_model}, reach model {s.reach_model}",
+        f"  settings: S_mu {s.s_mu:g}, S_tau {s.s_tau:g}, M = {s.rounds} rounds, switchability "
+        f"{'on' if s.switchability else 'off'}, torque model {s.torque_model}, reach model {s.reach_model}, "
+        f"min support {s.min_support_legs or 'off'}, margin limit {sel.limit:g} ({lim_src})",
     ]
-    if result.status != "solved":
-        lines.append(f"  infeasible: {result.diagnosis.message if result.diagnosis else 'no start converged'}")
-        statuses = sorted({r.status for r in result.starts})
-        lines.append(f"  IPOPT said: {', '.join(statuses)}")
+    if sel.status == "infeasible":
+        diag = result.diagnosis
+        lines.append(f"  infeasible: {diag.message if diag else 'no start converged'}")
+        lines.append(f"  IPOPT said: {', '.join(sorted({r.status for r in result.starts}))}")
         lines.append("  no plan written")
         return "\n".join(lines)
-    best = result.best
-    lines.append(f"best: {best.sequence.name}  (cost {best.cost:.5f}, start {best.start}, {best.iterations} iterations)")
-    names = list(scenario.robot.leg_names)
-    for j, lifted in enumerate(best.sequence.lifted, start=1):
-        loaded = best.sequence.loaded[j]
-        where = sorted({best.sequence.surfaces[j][names.index(leg)] for leg in loaded})
-        flag = "   <- two-support round: tipping risk with point toes" if len(loaded) <= 2 else ""
-        lines.append(f"  round {j}: lift {' '.join(lifted) or '-':<16} support {' '.join(loaded)} ({', '.join(where)}){flag}")
-    lines.append(f"  max friction use {best.max_friction_use:.2f} of mu/S_mu, max torque use {best.max_torque_use:.2f} "
-                 f"of tau_max/S_tau")
-    if len(result.candidates) > 1:
-        lines.append("alternatives (distinct local minima, best first):")
-        for c in result.candidates[1:]:
-            lifted = " | ".join(" ".join(x) or "-" for x in c.sequence.lifted)
-            tip = "  (two-support round)" if c.sequence.tipping_rounds() else ""
-            lines.append(f"  {c.sequence.name:<8} cost {c.cost:.5f}  lifts {lifted}{tip}")
+    best = sel.best
+    if best is not None:
+        c = best.candidate
+        lines.append(f"recommended: {c.sequence.name}  (cost {c.cost:.5f}, start {c.start}, {c.iterations} iterations)")
+        lines.append(f"  '{c.sequence.name}' counts the legs that move in each round: "
+                     + ", then ".join(f"{len(x)} in round {j}" for j, x in enumerate(c.sequence.lifted, 1) if x) + ".")
+        lines += _round_lines(best, names)
+        for m in best.mirrors:
+            lines.append(f"  mirror image (same cost and margins): lift {_lifted_text(m.sequence.lifted)}; write it "
+                         f"with: {_sequence_command(args, m.sequence.lifted, min_margin=s.min_margin)}")
+        tau = robot.tau_max / s.s_tau
+        lines.append(f"  uses {c.max_friction_use:.2f} of the friction limit mu/S_mu and {c.max_torque_use:.2f} of the "
+                     f"torque limit tau_max/S_tau = {tau:.1f} N·m (1.00 = at that limit, the safety factor "
+                     f"S_tau {s.s_tau:g} still applied: the motors' {robot.tau_max:g} N·m is not reached)")
+        if best.min_margin < sel.robot_limit:
+            lines.append(f"  WARNING: round {best.weakest_round} has margin {best.min_margin:.3f}, below the robot's "
+                         f"{sel.robot_limit:g}: written only because --min-margin {sel.limit:g} asked for it")
+    else:
+        lines.append(f"no plan keeps a support margin of {sel.limit:g} in every round; none is recommended and "
+                     "none written")
+    lines.append(f"  margin: the largest push, as a fraction of the weight m·g = {robot.weight:.1f} N along any "
+                 f"axis (or twist of m·g·{best.plan.parameters.margin_length if best else 0:.3f} m about any axis), "
+                 "that the supporting feet still hold within mu/S_mu and tau_max/S_tau; two supports, or three "
+                 "in a line, cannot resist a tip about their line (margin 0)")
+    if len(sel.ranked) > 1:
+        lines.append("other safe plans (best first):")
+        for r in sel.ranked[1:]:
+            lines.append(f"  {r.candidate.sequence.name:<6} cost {r.candidate.cost:.5f}  lifts "
+                         f"{_lifted_text(r.candidate.sequence.lifted):<24} least margin {r.min_margin:.3f} "
+                         f"(round {r.weakest_round})" + (f", and {len(r.mirrors)} mirror image" if r.mirrors else ""))
+            lines.append(f"      write it: {_sequence_command(args, r.candidate.sequence.lifted, min_margin=s.min_margin)}")
+    if sel.below:
+        lines.append(f"not recommended, a round below margin {sel.limit:g} (tipping risk):")
+        for r in sel.below:
+            j = r.weakest_round
+            sup = " ".join(r.candidate.sequence.loaded[j])
+            lines.append(f"  {r.candidate.sequence.name:<6} cost {r.candidate.cost:.5f}  lifts "
+                         f"{_lifted_text(r.candidate.sequence.lifted):<24} round {j} margin {r.min_margin:.3f} "
+                         f"(support {sup})" + (f", and {len(r.mirrors)} mirror image" if r.mirrors else ""))
+            lines.append(f"      write it anyway: {_sequence_command(args, r.candidate.sequence.lifted, min_margin=0)}")
     if out is not None:
         lines.append(f"plan written to {out}")
     return "\n".join(lines)
 
 
-def _json(result: Any, out: Path | None) -> dict[str, Any]:
-    best = result.best
+def _ranked_json(r: Any) -> dict[str, Any]:
+    c = r.candidate
+    return {"sequence": c.sequence.name, "lifted": [list(x) for x in c.sequence.lifted], "cost": c.cost,
+            "max_friction_use": c.max_friction_use, "max_torque_use": c.max_torque_use,
+            "tipping_rounds": c.sequence.tipping_rounds(), "margins": r.margins, "margin_weakest": r.weakest,
+            "min_margin": r.min_margin, "mirrors": [[list(x) for x in m.sequence.lifted] for m in r.mirrors]}
+
+
+def _json(result: Any, sel: Any, out: Path | None) -> dict[str, Any]:
     d: dict[str, Any] = {
-        "status": result.status,
+        "status": sel.status,
         "solve_time_s": result.solve_time_s,
         "build_time_s": result.build_time_s,
         "starts": len(result.starts),
         "converged_starts": sum(r.success for r in result.starts),
         "iterations": [r.iterations for r in result.starts],
+        "margin_limit": sel.limit,
+        "robot_margin_limit": sel.robot_limit,
+        "below_margin": [_ranked_json(r) for r in sel.below],
+        "rejected_by_verify": [{"sequence": name, "violations": v} for name, v in sel.rejected],
     }
+    best = sel.best
     if best is None:
         diag = result.diagnosis
         d.update(sequence=None, lifted=None, cost=None, alternatives=[], max_friction_use=None, max_torque_use=None,
-                 infeasible_because=diag.blocking if diag else [], reason=diag.message if diag else "no start converged")
+                 margins=None, infeasible_because=diag.blocking if diag and sel.status == "infeasible" else [],
+                 reason=(diag.message if diag else "no start converged") if sel.status == "infeasible"
+                 else f"every plan has a round below support margin {sel.limit:g}")
         return d
-    d.update(
-        sequence=best.sequence.name,
-        lifted=[list(x) for x in best.sequence.lifted],
-        loaded=[list(x) for x in best.sequence.loaded],
-        cost=best.cost,
-        max_friction_use=best.max_friction_use,
-        max_torque_use=best.max_torque_use,
-        tipping_rounds=best.sequence.tipping_rounds(),
-        alternatives=[{"sequence": c.sequence.name, "lifted": [list(x) for x in c.sequence.lifted], "cost": c.cost,
-                       "max_friction_use": c.max_friction_use, "max_torque_use": c.max_torque_use,
-                       "tipping_rounds": c.sequence.tipping_rounds()} for c in result.candidates[1:]],
-        plan_file=str(out) if out else None,
-    )
+    d.update(_ranked_json(best))
+    d.update(loaded=[list(x) for x in best.candidate.sequence.loaded],
+             alternatives=[_ranked_json(r) for r in sel.ranked[1:]], plan_file=str(out) if out else None)
     return d
 
 
 def run(args: argparse.Namespace) -> int:
     from planner.export import plan_from_candidate
+    from planner.select import select_candidates
     from planner.solve import plan_transition
     from silvia.plan import write_plan
     from silvia.scenario import load_scenario
 
     out: Path | None = args.output
-    if out is not None:  # fail before a long solve, not after it
-        folder = out.parent if str(out.parent) else Path(".")
-        if not folder.is_dir():
-            raise ConfigError(f"output folder {folder} does not exist; create it or choose another -o path")
-        if out.is_dir():
-            raise ConfigError(f"-o {out} is a folder; give a file name such as {out / 'plan.yaml'}")
     scenario = _apply_overrides(load_scenario(args.scenario), args)
+    if out is not None:
+        _check_output(out, args)
     if args.sequence is not None:
         from planner.fixed import parse_sequence, plan_sequence
 
@@ -173,44 +323,23 @@ def run(args: argparse.Namespace) -> int:
         scenario = scenario.with_settings(rounds=len(lifted))
         result = plan_sequence(scenario, lifted)
     else:
-        result = plan_transition(scenario, workers=args.workers)
-    rejected = _keep_verified(scenario, result)
+        bar = None if (args.quiet or args.json) else _ProgressLine()
+        try:
+            result = plan_transition(scenario, workers=args.workers, progress=bar)
+        finally:
+            if bar is not None:
+                bar.close()
+    sel = select_candidates(scenario, result)
     written = None
-    if result.status == "solved" and out is not None:
-        written = write_plan(plan_from_candidate(scenario, result, result.best), out)
+    if sel.best is not None and out is not None:
+        written = write_plan(plan_from_candidate(scenario, result, sel.best.candidate), out)
     if args.json:
-        d = _json(result, written)
-        d["rejected_by_verify"] = [{"sequence": name, "violations": v} for name, v in rejected]
-        print(json.dumps(d))
+        print(json.dumps(_json(result, sel, written)))
     else:
-        text = _summary(result, scenario, written)
-        for name, violations in rejected:
+        text = _summary(result, sel, scenario, written, args)
+        for name, violations in sel.rejected:
             text += (f"\nrejected {name}: it fails exact verification ({len(violations)} violations, first: "
                      f"{violations[0]})")
         print(text)
     sys.stdout.flush()
-    return EXIT_OK if result.status == "solved" else EXIT_INFEASIBLE
-
-
-def _keep_verified(scenario: Any, result: Any) -> list[tuple[str, list[str]]]:
-    """Drop candidates that fail :func:`silvia.verify.verify_plan`, so that every plan `silvia plan`
-    reports or writes passes `silvia verify`. That happens when the model is not conservative, for
-    example the bound model with a --max-jt below the geometry's max||J^T||_inf."""
-    from planner.export import plan_from_candidate
-    from silvia.verify import verify_plan
-
-    kept, rejected = [], []
-    for cand in result.candidates:
-        violations = verify_plan(plan_from_candidate(scenario, result, cand))
-        if violations:
-            rejected.append((cand.sequence.name, [str(v) for v in violations]))
-        else:
-            kept.append(cand)
-    result.candidates = kept
-    if not kept and result.status == "solved":
-        result.status = "infeasible"
-        from planner.diagnose import Diagnosis
-
-        result.diagnosis = Diagnosis([], {}, False, "the planner's solutions all fail exact verification "
-                                     "(see 'rejected' below); the planning model is not conservative here")
-    return rejected
+    return EXIT_OK if sel.best is not None else EXIT_INFEASIBLE
