@@ -18,9 +18,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def plan_file(tmp_path_factory):
-    """One planned nominal transition (few starts: the file, not the search, is under test)."""
+    """One planned nominal transition (the tripod imposed: the file, not the search, is under test)."""
     out = tmp_path_factory.mktemp("plan") / "pw.yaml"
-    assert main(["plan", "parallel-wall", "--starts", "3", "-o", str(out)]) == 0
+    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "-o", str(out)]) == 0
     return out
 
 
