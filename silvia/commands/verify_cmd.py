@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from silvia.exit_codes import EXIT_NEGATIVE, EXIT_OK
+
 
 def add_command(sub: Any) -> None:
     p = sub.add_parser("verify", help="check a plan file with exact physics",
@@ -35,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
                           "margin_weakest": [m.weakest for m in margins], "min_margin": prm.min_margin,
                           "robot_min_margin": plan.robot.toe_contact.min_margin,
                           "violations": violations_as_dicts(violations)}))
-        return 1 if violations else 0
+        return EXIT_NEGATIVE if violations else EXIT_OK
     print(f"{args.plan}: support margin per round (recomputed): "
           + ", ".join(f"{m.margin:.3f}" for m in margins)
           + f" (limit the plan was made with {prm.min_margin:g}, the robot's {plan.robot.toe_contact.min_margin:g})")
@@ -49,4 +51,4 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.plan}: OK: sequence {plan.sequence}, {len(plan.rounds) - 1} rounds; equilibrium, friction, "
               "torque, joint limits, no slip, contacts, switchability, support margins, the sequence and the "
               "initial stance and goal all hold")
-    return 1 if violations else 0
+    return EXIT_NEGATIVE if violations else EXIT_OK
