@@ -218,3 +218,10 @@ def test_json_and_quiet_print_no_progress(tmp_path):
     proc = _cli("plan", "parallel-wall", "--starts", "2", "--json")
     assert proc.returncode in (0, 1) and proc.stderr == ""
     json.loads(proc.stdout)
+
+
+def test_version_and_verbose_after_the_subcommand():
+    proc = _cli("--version")
+    assert proc.returncode == 0 and proc.stdout.startswith("silvia ")
+    proc = _cli("verify", "-v", "/no/such/plan.yaml")
+    assert proc.returncode == 2 and "file not found" in proc.stderr
