@@ -10,6 +10,11 @@ solver), and given the support margin of each round (:mod:`silvia.margin`). Then
 - candidates with a round below the margin limit in effect (``--min-margin``, else the robot's
   ``toe_contact.min_margin``) are kept aside as ``below``: not recommended, not written;
 - the rest are re-ranked: those that also keep the robot's own limit first, then by cost;
+- when no candidate keeps the limit, the search missed the safe sequences rather than proved them
+  infeasible (local search). Then sequences whose every round keeps at least three supports are
+  tried directly with their contacts imposed (:func:`planner.fixed.solve_fixed_sequence`), the
+  most promising first (the support margin of their stances, torque limits left out, body at a
+  guessed pose), at most ``fallback_tries`` of them, until one is safe;
 - mirror images (the same sequence reflected left-right or front-back at the same cost, which a
   symmetric site produces) are merged into one entry that lists them; only the first of them is
   exported and verified (the others are the same plan reflected; ``--sequence`` writes them).
@@ -18,7 +23,9 @@ solver), and given the support margin of each round (:mod:`silvia.margin`). Then
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +33,7 @@ import numpy as np
 from planner.export import plan_from_candidate
 from planner.solve import Candidate, PlanResult
 from silvia.kinematics import RobotKinematics
+from silvia.margin import Contact, characteristic_length, support_margin
 from silvia.plan import Plan
 from silvia.robot import Robot
 from silvia.scenario import Scenario
@@ -68,6 +76,9 @@ class Selection:
     rejected: list[tuple[str, list[str]]]  # (sequence, violations): failed exact verification
     limit: float  # margin limit in effect
     robot_limit: float  # the robot's own toe_contact.min_margin
+    fallback: list[str] = field(default_factory=list)  # sequences tried with contacts imposed (none found safe
+    #                                                   by the search); "LF LR RM / LM RF RR: safe" etc.
+    fallback_time_s: float = 0.0
 
     @property
     def best(self) -> Ranked | None:
@@ -127,11 +138,89 @@ def _verified(scenario: Scenario, result: PlanResult, kin: RobotKinematics
     return kept, rejected
 
 
-def select_candidates(scenario: Scenario, result: PlanResult) -> Selection:
+def supported_sequences(scenario: Scenario, rounds: int, min_legs: int = 3) -> list[tuple[float, list[list[str]]]]:
+    """Every way to move each leg once in ``rounds`` rounds that keeps ``min_legs`` supports in each
+    round, with a score (the least support margin of its stances, no torque limits, body at a
+    guessed pose: the initial COM shifted by the feet's mean travel so far), best first."""
+    robot = scenario.robot
+    legs = list(robot.leg_names)
+    by_name = {s.name: s for s in scenario.surfaces}
+    p0 = {leg: np.asarray(scenario.initial_feet[leg].p) for leg in legs}
+    pg = {leg: np.asarray(scenario.goal_feet[leg].p) for leg in legs}
+    c0 = np.asarray(scenario.initial_com)
+    shift = np.mean([pg[leg] - p0[leg] for leg in legs], axis=0)
+    s = scenario.planner
+    length = characteristic_length([leg.mount_xyz for leg in robot.legs], robot.com)
+    out = []
+    for assign in itertools.product(range(1, rounds + 1), repeat=len(legs)):
+        lifted = [[leg for leg, r in zip(legs, assign) if r == j] for j in range(1, rounds + 1)]
+        if any(not x or len(legs) - len(x) < min_legs for x in lifted):
+            continue
+        score = np.inf
+        for j in range(1, rounds + 1):
+            contacts = []
+            for leg, r in zip(legs, assign):
+                if r == j:
+                    continue
+                fs = scenario.initial_feet[leg] if r > j else scenario.goal_feet[leg]
+                if fs.surface is None:
+                    continue
+                surf = by_name[fs.surface]
+                contacts.append(Contact(np.asarray(fs.p), surf.rotation, surf.mu / s.s_mu))
+            com = c0 + shift * (j / rounds)
+            score = min(score, support_margin(contacts, com, robot.mass, robot.gravity, length).margin)
+        out.append((float(score), lifted))
+    out.sort(key=lambda x: -x[0])
+    return out
+
+
+def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
+              kin: RobotKinematics) -> tuple[list[Ranked], list[str]]:
+    """Solve the most promising well-supported sequences with contacts imposed, until one is safe."""
+    from planner.fixed import solve_fixed_sequence
+    from planner.problem import ProblemStructure, build_problem
+    from planner.solve import to_candidate
+
+    s = result.settings
+    if s.switchability and s.rounds >= 3:
+        return [], ["(not tried: a fixed-sequence solve does not enforce switchability for M >= 3)"]
+    seen = {_key(c.sequence.lifted) for c in result.candidates}
+    maps = mirror_maps(scenario.robot)
+    problem = build_problem(scenario, ProblemStructure.from_settings(s))
+    found, notes = [], []
+    for score, lifted in supported_sequences(scenario, s.rounds):
+        if len(notes) >= tries:
+            break
+        if score <= limit or _key(lifted) in seen:  # hopeless, or the search found it already
+            continue
+        seen.update({_key(lifted)} | {_key(lifted, m) for m in maps})  # a mirror image is no new hope
+        name = " / ".join(" ".join(x) for x in lifted)
+        res = solve_fixed_sequence(problem, s, lifted)
+        if not res.success:
+            notes.append(f"{name}: infeasible ({res.status})")
+            continue
+        cand = to_candidate(problem, s, res)
+        saved = result.candidates
+        result.candidates = [cand]
+        kept, rejected = _verified(scenario, result, kin)
+        result.candidates = saved
+        if rejected:
+            notes.append(f"{name}: fails verification")
+            continue
+        r = kept[0]
+        notes.append(f"{name}: least margin {r.min_margin:.3f}")
+        if r.min_margin >= limit - 1e-9:
+            found.append(r)
+            break
+    return found, notes
+
+
+def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries: int = 6) -> Selection:
     """Verify, measure, filter, re-rank and merge the candidates of ``result`` (module docstring).
 
-    ``result.candidates`` is left as the recommendable candidates, best first, so that code that
-    reads it (JSON output, export) sees only plans `silvia plan` stands behind.
+    ``fallback_tries`` (0: none) bounds the imposed-sequence solves tried when the search found no
+    safe plan. ``result.candidates`` is left as the recommendable candidates, best first, so that
+    code that reads it (JSON output, export) sees only plans `silvia plan` stands behind.
     """
     robot = scenario.robot
     limit = result.settings.margin_limit(robot)
@@ -142,6 +231,12 @@ def select_candidates(scenario: Scenario, result: PlanResult) -> Selection:
     below = [r for r in kept if r.min_margin < limit - 1e-9]
     ok.sort(key=lambda r: (r.min_margin < robot_limit - 1e-9, r.candidate.cost))
     below.sort(key=lambda r: r.candidate.cost)
+    notes: list[str] = []
+    t0 = time.perf_counter()
+    if not ok and below and fallback_tries > 0:
+        extra, notes = _fallback(scenario, result, limit, fallback_tries, kin)
+        ok += extra
+    fallback_time = time.perf_counter() - t0 if notes else 0.0
     ranked = ok
     result.candidates = [r.candidate for r in ranked]
     if ranked:
@@ -159,4 +254,4 @@ def select_candidates(scenario: Scenario, result: PlanResult) -> Selection:
         result.status = "infeasible"
     log.info("%d candidates: %d recommendable, %d below margin %g, %d failed verification",
              len(kept) + len(rejected), len(ranked), len(below), limit, len(rejected))
-    return Selection(status, ranked, below, rejected, limit, robot_limit)
+    return Selection(status, ranked, below, rejected, limit, robot_limit, notes, fallback_time)

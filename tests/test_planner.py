@@ -4,6 +4,8 @@ Solves are shared through module fixtures; thresholds come from fixed-sequence f
 (planner.fixed) and from the free multi-start planner, never from tuned weights.
 """
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,8 @@ from planner.fixed import solve_fixed_sequence
 from planner.problem import ProblemStructure, build_problem
 from planner.solve import plan_transition
 from planner.export import plan_from_candidate
+from planner.select import select_candidates
+from silvia.margin import round_margin
 from silvia.scenario import load_scenario
 from silvia.verify import verify_plan
 
@@ -125,27 +129,62 @@ def test_each_family_flags_its_violation(problem, scenario, solved_point, pertur
 
 
 # -- nominal case -----------------------------------------------------------------------------------
-def test_nominal_finds_the_tripod_and_every_plan_verifies(nominal, scenario):
-    assert nominal.status == "solved"
-    assert any(is_tripod(c) for c in nominal.candidates), [c.sequence.lifted for c in nominal.candidates]
-    for cand in nominal.candidates:
-        plan = plan_from_candidate(scenario, nominal, cand)
-        assert verify_plan(plan) == [], cand.sequence.name
-        assert cand.max_friction_use <= 1 + 1e-6 and cand.max_torque_use <= 1 + 1e-6
+@pytest.mark.slow
+def test_nominal_recommends_the_tripod_with_every_margin_above_the_robots(nominal, scenario):
+    """`silvia plan parallel-wall`: the recommended plan is a 3-3 tripod, safe in every round; the cheaper
+    4-2 and 2-4 stand on two legs in some round and are refused; nothing fails verification."""
+    res = copy.copy(nominal)
+    sel = select_candidates(scenario, res)
+    assert sel.status == "solved" and sel.rejected == []
+    assert is_tripod(sel.best.candidate), [c.candidate.sequence.lifted for c in sel.ranked]
+    limit = scenario.robot.toe_contact.min_margin
+    assert min(sel.best.margins) > limit and sel.limit == limit
+    assert verify_plan(plan_from_candidate(scenario, res, sel.best.candidate)) == []
+    assert all(r.min_margin >= limit for r in sel.ranked)
+    assert any(lifted_sets(r.candidate) == tuple(set(x) for x in CORNERS_FIRST) for r in sel.below)
+    assert all(r.min_margin < limit for r in sel.below)
+    # the two tripods are mirror images: one entry
+    assert len(sel.best.mirrors) == 1 and is_tripod(sel.best.mirrors[0])
 
 
+@pytest.mark.slow
+def test_min_margin_zero_still_finds_the_four_two_and_flags_it(nominal, scenario):
+    s0 = scenario.with_settings(min_margin=0.0)
+    res = copy.copy(nominal)
+    res.settings = s0.planner
+    sel = select_candidates(s0, res)
+    assert sel.below == [] and is_tripod(sel.best.candidate)  # the safe plan still ranks first
+    corners = [r for r in sel.ranked if lifted_sets(r.candidate) == tuple(set(x) for x in CORNERS_FIRST)]
+    assert corners and corners[0].min_margin == 0.0 and corners[0].rounds_below(sel.robot_limit) == [1]
+    for r in sel.ranked:
+        assert verify_plan(plan_from_candidate(s0, res, r.candidate)) == []
+        assert r.candidate.max_friction_use <= 1 + 1e-6 and r.candidate.max_torque_use <= 1 + 1e-6
+
+
+@pytest.mark.slow
 def test_nominal_candidates_are_distinct_and_sorted(nominal):
     costs = [c.cost for c in nominal.candidates]
     assert costs == sorted(costs)
     assert len({c.sequence.lifted for c in nominal.candidates}) == len(nominal.candidates)
 
 
-def test_two_support_rounds_are_flagged(nominal):
+@pytest.mark.slow
+def test_rounds_on_two_legs_have_zero_margin_and_tripods_do_not(nominal, scenario):
+    """The tipping flag and the support margin agree on every plan the search found."""
+    seen_tripod = False
     for c in nominal.candidates:
-        tipping = c.sequence.tipping_rounds()
-        assert tipping == [j for j in range(1, len(c.sequence.loaded)) if len(c.sequence.loaded[j]) <= 2]
+        plan = plan_from_candidate(scenario, nominal, c)
+        for j in range(1, len(plan.rounds)):
+            m = round_margin(plan.robot, plan.surfaces, plan.rounds[j], plan.parameters.s_mu, plan.parameters.s_tau)
+            if j in c.sequence.tipping_rounds():
+                assert m.margin == 0.0, (c.sequence.lifted, j)
+            elif is_tripod(c):
+                seen_tripod = True
+                assert m.margin > 0.2, (c.sequence.lifted, j, m)
+    assert seen_tripod
 
 
+@pytest.mark.slow
 def test_same_inputs_and_seed_give_the_same_plan(scenario):
     s = scenario.with_settings(starts=2)
     a, b = plan_transition(s, workers=1), plan_transition(s, workers=2)
@@ -155,6 +194,7 @@ def test_same_inputs_and_seed_give_the_same_plan(scenario):
 
 
 # -- the paper's phase structure --------------------------------------------------------------------
+@pytest.mark.slow
 def test_raising_s_mu_leaves_only_four_corners_first(scenario, problem):
     slippery = scenario.with_settings(s_mu=5.5)
     assert not solve_fixed_sequence(problem, slippery.planner, [["LF", "LR", "RM"], ["LM", "RF", "RR"]]).success
@@ -165,6 +205,7 @@ def test_raising_s_mu_leaves_only_four_corners_first(scenario, problem):
     assert lifted_sets(res.best) == tuple(set(x) for x in CORNERS_FIRST)
 
 
+@pytest.mark.slow
 def test_lowering_s_tau_makes_middles_first_feasible(scenario, problem):
     weak = scenario.with_settings(s_tau=7.6)
     strong = scenario.with_settings(s_tau=6.8)
@@ -174,8 +215,9 @@ def test_lowering_s_tau_makes_middles_first_feasible(scenario, problem):
     assert any(lifted_sets(c) == tuple(set(x) for x in MIDDLES_FIRST) for c in res.candidates)
 
 
+@pytest.mark.slow
 def test_without_switchability_four_support_sequences_exist(scenario):
-    s = scenario.with_settings(rounds=3, switchability=False, min_support_legs=4, starts=6)
+    s = scenario.with_settings(rounds=3, switchability=False, min_support_legs=4, starts=6, min_margin=0.0)
     res = plan_transition(s, diagnose=False)
     assert res.status == "solved"
     for c in res.candidates:
@@ -186,6 +228,7 @@ def test_without_switchability_four_support_sequences_exist(scenario):
     assert on.status == "infeasible"
 
 
+@pytest.mark.slow
 def test_bound_model_with_the_papers_constant_is_infeasible_for_torque(scenario):
     res = plan_transition(scenario.with_settings(torque_model="bound", starts=2))
     assert res.status == "infeasible"

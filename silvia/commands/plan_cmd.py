@@ -218,6 +218,10 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
         lines.append("  no plan written")
         return "\n".join(lines)
     best = sel.best
+    if sel.fallback:
+        lines.append(f"the search found no plan with margin {sel.limit:g}; sequences with three supports or more per "
+                     f"round, tried with their contacts imposed ({sel.fallback_time_s:.2f} s):")
+        lines += [f"  {x}" for x in sel.fallback]
     if best is not None:
         c = best.candidate
         lines.append(f"recommended: {c.sequence.name}  (cost {c.cost:.5f}, start {c.start}, {c.iterations} iterations)")
@@ -282,6 +286,7 @@ def _json(result: Any, sel: Any, out: Path | None) -> dict[str, Any]:
         "robot_margin_limit": sel.robot_limit,
         "below_margin": [_ranked_json(r) for r in sel.below],
         "rejected_by_verify": [{"sequence": name, "violations": v} for name, v in sel.rejected],
+        "fallback": sel.fallback,
     }
     best = sel.best
     if best is None:
@@ -330,7 +335,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if bar is not None:
                 bar.close()
-    sel = select_candidates(scenario, result)
+    sel = select_candidates(scenario, result, fallback_tries=0 if args.sequence is not None else 6)
     written = None
     if sel.best is not None and out is not None:
         written = write_plan(plan_from_candidate(scenario, result, sel.best.candidate), out)
