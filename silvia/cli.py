@@ -18,9 +18,7 @@ from collections.abc import Callable, Sequence
 from silvia.errors import SilviaError
 from silvia.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_PIPE_CLOSED
 
-__all__ = ["main"]
-
-
+__all__ = ["COMMAND_MODULES", "main"]
 
 COMMAND_MODULES = (
     "plan_cmd",
@@ -29,6 +27,9 @@ COMMAND_MODULES = (
     "emulator_cmd",
     "scan_cmd",
     "run_cmd",
+    "daemon_cmd",
+    "ctl_cmd",
+    "calibrate_cmd",
 )
 """Modules of silvia/commands/, one subcommand each, in the order ``silvia --help`` lists them."""
 
