@@ -12,6 +12,9 @@ equilibrium:
   max_step_m: 0.01                 # m: largest body translation per Newton iteration (damping)
   max_step_rad: 0.05               # rad: largest body rotation per Newton iteration
   ik_tolerance_m: 1.0e-9           # m: a stance toe is on its contact point within this
+  stability_every_steps: 10        # the body's stiffness is recomputed from scratch at least this
+                                   # often (and whenever the contacts change); in between, the
+                                   # solver's own Jacobian of the step stands in for it
 
 contacts:
   release_force_n: 1.0             # N: a stance toe pulled off its surface harder than this lets go

@@ -191,8 +191,10 @@ class RobotBody:
             self.contacts[leg] = Contact(leg, s, p - float(s.distance(p)) * np.asarray(s.normal))
         self.supported = True
         self._released_now: set[str] = set()
+        self._jac_cache: dict[tuple, np.ndarray] = {}
         self._stable_key: tuple[str, ...] | None = None
         self._stable_lam = math.inf
+        self._stable_age = 0
         self.fall: FallReport | None = None
         self.iterations = 0
         self._last_forces: dict[str, np.ndarray] = {}
@@ -306,10 +308,14 @@ class RobotBody:
         """(toe forces (B, S, 3), net wrenches (B, 6)) at B nearby poses / contact points, every
         stance leg re-solved by IK at once. The springs are piecewise linear in q, so their torque
         there is τ - k·Δq exactly (away from a saturation kink)."""
-        b = len(coms)
         target = np.einsum("bsi,bij->bsj", anchors - coms[:, None], rots) + self.chains.com_b
-        q, _, jac, _ = self.chains.ik(target, np.broadcast_to(ev.q, (b,) + ev.q.shape), idx,
-                                      tol=self.settings.ik_tolerance_m)
+        # a perturbation of 1e-6 needs one linear IK step from the solved legs (exact to O(eps²))
+        jac_b = np.swapaxes(self.rot, -1, -2) @ ev.jw
+        base = np.array([self.contacts[self.leg_names[i]].anchor for i in idx])
+        base_target = (base - self.com) @ self.rot + self.chains.com_b
+        dq = np.linalg.solve(jac_b, (target - base_target)[..., None])[..., 0]
+        q = ev.q + dq
+        _, jac = self.chains.fk_jac(q, idx)
         tau = ev.tau - ev.k * (q - ev.q)
         jw = rots[:, None] @ jac
         f = -np.linalg.solve(np.swapaxes(jw, -1, -2), tau[..., None])[..., 0]
@@ -370,6 +376,10 @@ class RobotBody:
         ev = None
         it = 0
         stalls, best = 0, math.inf
+        pending: _Eval | None = None      # the line search's last evaluation: where we are now
+        jac: np.ndarray | None = None
+        key: tuple = ()
+        fresh = False
         while it < s.max_iterations:
             it += 1
             idx = self._stance_idx()
@@ -380,13 +390,15 @@ class RobotBody:
                     break
                 self._fall("support_lost", "no toe touches a surface")
                 return False
-            ev = self._evaluate(self.com, self.rot, idx)
+            ev = pending if pending is not None else self._evaluate(self.com, self.rot, idx)
+            pending = None
             res = self._residual(ev.f, ev.wrench, names, sliding, move_body)
             force_err = np.linalg.norm(np.concatenate([res[:3], res[6:]])) if move_body else np.linalg.norm(res)
             moment_err = np.linalg.norm(res[3:6]) if move_body else 0.0
             if force_err <= s.force_tolerance_n and moment_err <= s.moment_tolerance_nm:
                 if not update_contacts or self._update_active_set(ev, names, sliding):
                     break
+                jac = None
                 continue
             merit = float(np.linalg.norm(res / self._scale(len(res), move_body)))
             if sliding and merit > 0.9 * best:
@@ -404,10 +416,20 @@ class RobotBody:
                             if np.linalg.norm(ft2) > 1e-9:
                                 sliding[leg] = (ft2 / np.linalg.norm(ft2), sliding[leg][1])
                     stalls = 0
+                    jac = None
             else:
                 stalls = 0
             best = min(best, merit)
-            jac = self._jacobian(ev, idx, names, sliding, move_body)
+            # chord Newton: the stiffness changes little from step to step, so the last Jacobian
+            # of the same contact set is reused while it still cuts the residual well
+            key = (tuple(names), tuple(sliding), move_body)
+            if jac is None or jac.shape[0] != len(res):
+                cached = self._jac_cache.get(key)
+                if cached is not None and cached.shape[0] == len(res):
+                    jac, fresh = cached, False
+                else:
+                    jac, fresh = self._jacobian(ev, idx, names, sliding, move_body), True
+                    self._jac_cache[key] = jac
             if sliding:
                 slid = {leg: self.contacts[leg].slip_m + float(np.linalg.norm(self.contacts[leg].anchor - st))
                         for leg, (_, st) in sliding.items()}
@@ -418,7 +440,11 @@ class RobotBody:
                                "friction still cannot hold it", (far,))
                     return False
             self._newton_update(jac, res, idx, names, sliding, move_body, ev)
-            it += self._line_search(res, idx, names, sliding, move_body)
+            extra, pending, new_merit = self._line_search(res, idx, names, sliding, move_body)
+            it += extra
+            if not fresh or extra > 0 or new_merit > 0.25 * merit:
+                jac = None                                   # stale: compute a fresh one
+                self._jac_cache.pop(key, None)
         else:
             self.iterations = it
             if sliding:
@@ -510,10 +536,10 @@ class RobotBody:
                 k += 2
 
     def _line_search(self, res: np.ndarray, idx: np.ndarray, names: list[str], sliding: dict,
-                     move_body: bool, tries: int = 6) -> int:
+                     move_body: bool, tries: int = 6) -> tuple[int, _Eval, float]:
         """Halve the Newton step until the scaled residual decreases (the springs, the legs'
-        geometry and the friction cones make the equations far from linear). Returns the extra
-        evaluations spent (counted against the iteration budget)."""
+        geometry and the friction cones make the equations far from linear). Returns (extra
+        evaluations spent, the evaluation where it stopped, its merit)."""
         scale = self._scale(len(res), move_body)
         merit0 = float(np.linalg.norm(res / scale))
         step = 1.0
@@ -521,10 +547,10 @@ class RobotBody:
             ev = self._evaluate(self.com, self.rot, idx)
             merit = float(np.linalg.norm(self._residual(ev.f, ev.wrench, names, sliding, move_body) / scale))
             if merit < merit0 or k == tries - 1:
-                return k
+                return k, ev, merit
             step *= 0.5
             self._move(self._dz, step, names, sliding, move_body)
-        return tries
+        raise AssertionError("unreachable")
 
     def _no_equilibrium(self, ev: _Eval | None) -> None:
         names = self._stance_names()
@@ -580,8 +606,17 @@ class RobotBody:
         return landed
 
     def _toes_world(self) -> np.ndarray:
-        toe_b, _ = self.chains.fk_jac(self.q)
-        return self.com + (toe_b - self.chains.com_b) @ self.rot.T
+        """Toe positions (world): the contact point of a stance toe, FK for a swing toe."""
+        out = np.zeros((len(self.leg_names), 3))
+        swing = [li for li, leg in enumerate(self.leg_names) if leg not in self.contacts]
+        for li, leg in enumerate(self.leg_names):
+            if leg in self.contacts:
+                out[li] = self.contacts[leg].anchor
+        if swing:
+            idx = np.array(swing)
+            toe_b, _ = self.chains.fk_jac(self.q[idx], idx)
+            out[idx] = self.com + (toe_b - self.chains.com_b) @ self.rot.T
+        return out
 
     # -- falls -----------------------------------------------------------------------------
     def _fall(self, reason: str, detail: str, legs: tuple[str, ...] = ()) -> None:
@@ -607,9 +642,14 @@ class RobotBody:
             self._fall("tipping", f"the body tilted {math.degrees(tilt):.0f} degrees", tuple(self.contacts))
             return
         key = tuple(sorted(self.contacts))
-        if self.iterations > 1 or key != self._stable_key:   # the pose moved or the supports changed
-            self._stable_lam = self.stability()
-            self._stable_key = key
+        self._stable_age += 1
+        if key != self._stable_key or self._stable_age >= s.stability_every_steps:
+            self._stable_lam = self.stability()          # fresh, at the solution
+            self._stable_key, self._stable_age = key, 0
+        elif self.iterations > 1:                        # the pose moved: this step's stiffness
+            jac = self._jac_cache.get((tuple(self._stance_names()), (), True))
+            if jac is not None:
+                self._stable_lam = self._min_stiffness(jac)
         lam = self._stable_lam
         if lam < s.stability_margin:
             self._fall("tipping", f"the stance is unstable (smallest stiffness {lam:.3g} N/m): the body "
@@ -634,6 +674,10 @@ class RobotBody:
             return -math.inf
         ev = self._evaluate(self.com, self.rot, idx)
         jac = self._jacobian(ev, idx, self._stance_names(), {}, True)
+        self._jac_cache[(tuple(self._stance_names()), (), True)] = jac
+        return self._min_stiffness(jac)
+
+    def _min_stiffness(self, jac: np.ndarray) -> float:
         scale = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
         ks = -jac / np.outer(scale, scale)
         return float(np.linalg.eigvalsh(0.5 * (ks + ks.T))[0])

@@ -25,6 +25,7 @@ class SimSettings:
     max_step_m: float
     max_step_rad: float
     ik_tolerance_m: float
+    stability_every_steps: int
     release_force_n: float
     landing_depth_m: float
     max_slide_per_iteration_m: float
@@ -50,7 +51,7 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
     eq, ct, fa, gb = v.child("equilibrium"), v.child("contacts"), v.child("fall"), v.child("gearbox")
     eq.reject_unknown(["force_tolerance_n", "moment_tolerance_nm", "slip_force_tolerance_n",
                        "slip_moment_tolerance_nm", "max_iterations", "max_step_m",
-                       "max_step_rad", "ik_tolerance_m"])
+                       "max_step_rad", "ik_tolerance_m", "stability_every_steps"])
     ct.reject_unknown(["release_force_n", "landing_depth_m", "max_slide_per_iteration_m", "friction_tolerance"])
     fa.reject_unknown(["slip_distance_m", "reach_error_m", "stability_margin", "max_tilt_rad",
                        "max_step_rotation_rad", "max_step_translation_m"])
@@ -64,6 +65,7 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
         max_step_m=eq.number("max_step_m", positive=True),
         max_step_rad=eq.number("max_step_rad", positive=True),
         ik_tolerance_m=eq.number("ik_tolerance_m", positive=True),
+        stability_every_steps=eq.integer("stability_every_steps", minimum=1),
         release_force_n=ct.number("release_force_n", nonnegative=True),
         landing_depth_m=ct.number("landing_depth_m", nonnegative=True),
         max_slide_per_iteration_m=ct.number("max_slide_per_iteration_m", positive=True),

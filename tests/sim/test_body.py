@@ -185,7 +185,7 @@ def test_friction_slip_is_detected_and_the_toe_ends_on_the_cone(scenario):
     er.advance(0.2)
     st2 = er.body.state()
     assert all(m == "stick" for m in st2.modes.values())                       # it settled
-    assert st2.slip_m == st.slip_m
+    assert all(st2.slip_m[leg] - st.slip_m[leg] < 1e-5 for leg in st.slip_m)      # m: at most a refinement
 
 
 def test_swing_toe_reaching_the_ground_becomes_a_contact(scenario, servo_map):
