@@ -74,3 +74,10 @@ def test_heat_fault_from_the_injector_and_validation(tmp_path):
         f.write_text("schema: silvia-emulator-faults/1\n" + text + "\n")
         with pytest.raises(ConfigError, match=field):
             load_fault_plan(f)
+
+
+def test_heat_fault_on_a_servo_that_is_not_on_the_bus_names_the_field(tmp_path):
+    f = tmp_path / "faults.yaml"
+    f.write_text("schema: silvia-emulator-faults/1\nheat: [{id: 99, watts: 5}]\n")
+    with pytest.raises(ConfigError, match=r"heat\[0\]\.id"):
+        emulator_for_robot("silvia", faults=f, realtime=False)
