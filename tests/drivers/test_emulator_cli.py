@@ -22,7 +22,7 @@ def test_add_command_registers_the_subcommand():
     emulator_cmd.add_command(sub)
     args = parser.parse_args(["emulator", "--baud", "3000000", "--faults", "f.yaml"])
     assert args.func is emulator_cmd.run
-    assert (args.robot, args.baud, args.faults) == ("silvia", 3_000_000, "f.yaml")
+    assert (args.robot, args.baud, args.faults) == (None, 3_000_000, "f.yaml")   # None: silvia, or the plan's
 
 
 def test_emulator_process_serves_the_sdk_and_stops_on_sigterm():
