@@ -297,3 +297,26 @@ def test_a_stance_out_of_reach_or_on_an_unknown_surface_is_refused(scenario):
     feet["LF"] = (base.feet["LF"][0], "ceiling")
     with pytest.raises(ValueError, match="unknown surface 'ceiling'"):
         emulated_robot(scenario.robot, scenario.surfaces, Stance(base.com, base.rpy, feet), realtime=False)
+
+
+def test_joint_offsets_for_the_planned_forces_reproduce_every_planned_round(plan, servo_map):
+    """With each joint's goal offset by its planned torque over its true stiffness,
+    q_goal = q - (J_wᵀ f)/k, the planned pose and forces are an equilibrium of the body: it must
+    settle there, stable, in every round (the simulation and the planner agree on the physics)."""
+    kin = RobotKinematics(plan.robot)
+    for rnd in plan.rounds:
+        er = emulated_robot_for_plan(plan, rnd.index, realtime=False)
+        torque_on(er.emulator)
+        goals = {}
+        for leg, lr in rnd.legs.items():
+            tau = -kin.jacobian_world(leg, rnd.rpy, lr.q).T @ lr.f
+            goals.update(leg_goals(plan.robot, leg, lr.q + tau / K_PAIR))
+        set_goals(er.emulator, servo_map, goals)
+        er.advance(0.2)
+        st = er.body.state()
+        er.body.assert_standing()
+        np.testing.assert_allclose(st.com, rnd.com, atol=5e-4)                  # m
+        np.testing.assert_allclose(st.rpy, rnd.rpy, atol=5e-3)                  # rad
+        for leg, lr in rnd.legs.items():
+            np.testing.assert_allclose(st.forces[leg], lr.f, atol=1.0, err_msg=f"round {rnd.index} {leg}")  # N
+        assert er.body.stability() > 0
