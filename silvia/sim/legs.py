@@ -56,6 +56,8 @@ class LegChains:
         self._k1 = k
         self._k2 = k @ k
         self.toe = np.array([leg.toe for leg in robot.legs], dtype=float)                     # (L, 3)
+        self._eye = np.eye(3)
+        self._fixed_identity = [bool(np.allclose(self.fixed_r[:, k], np.eye(3), atol=0.0)) for k in range(self.n)]
         self.com_b = np.asarray(robot.com, dtype=float)
 
     def fk_jac(self, q: np.ndarray, legs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -63,22 +65,22 @@ class LegChains:
         (indices, default all) at joint angles ``q`` (..., L', n)."""
         idx = slice(None) if legs is None else legs
         q = np.asarray(q, dtype=float)
-        shape = q.shape[:-1]
-        rot = np.broadcast_to(self.mount_r[idx], shape + (3, 3))
-        pos = np.broadcast_to(self.mount_t[idx], shape + (3,))
+        sq, cq = np.sin(q)[..., None, None], 1.0 - np.cos(q)[..., None, None]
+        rot = np.broadcast_to(self.mount_r[idx], q.shape[:-1] + (3, 3))
+        pos = np.broadcast_to(self.mount_t[idx], q.shape[:-1] + (3,))
         k1, k2, xyz, fr, ax = self._k1[idx], self._k2[idx], self.xyz[idx], self.fixed_r[idx], self.axis[idx]
         origins, axes = [], []
-        eye = np.eye(3)
         for k in range(self.n):
-            pos = pos + np.einsum("...ij,...j->...i", rot, xyz[:, k])
-            rot = rot @ fr[:, k]
-            axes.append(np.einsum("...ij,...j->...i", rot, ax[:, k]))
+            pos = pos + (rot @ xyz[:, k, :, None])[..., 0]
+            if not self._fixed_identity[k]:
+                rot = rot @ fr[:, k]
+            axes.append((rot @ ax[:, k, :, None])[..., 0])
             origins.append(pos)
-            s = np.sin(q[..., k])[..., None, None]
-            c = np.cos(q[..., k])[..., None, None]
-            rot = rot @ (eye + s * k1[:, k] + (1.0 - c) * k2[:, k])
-        toe = pos + np.einsum("...ij,...j->...i", rot, self.toe[idx])
-        jac = np.stack([cross(a, toe - o) for a, o in zip(axes, origins)], axis=-1)
+            rot = rot @ (self._eye + sq[..., k, :, :] * k1[:, k] + cq[..., k, :, :] * k2[:, k])
+        toe = pos + (rot @ self.toe[idx][..., None])[..., 0]
+        a = np.stack(axes, axis=-2)                              # (..., L', n, 3)
+        d = toe[..., None, :] - np.stack(origins, axis=-2)
+        jac = np.swapaxes(cross(a, d), -1, -2)
         return toe, jac
 
     def ik(self, target: np.ndarray, seed: np.ndarray, legs: np.ndarray | None = None, *,
