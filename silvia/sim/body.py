@@ -669,9 +669,13 @@ class RobotBody:
     def stability(self) -> float:
         """Smallest eigenvalue of the body's stiffness [N/m] (rotations scaled by the nominal
         height), with the contacts held; below 0 the stance is unstable (it tips)."""
-        idx = self._stance_idx()
-        if not len(idx):
-            return -math.inf
+        with self.emulator.lock:          # the realtime clock may be stepping the body
+            idx = self._stance_idx()
+            if not len(idx):
+                return -math.inf
+            return self._stability(idx)
+
+    def _stability(self, idx: np.ndarray) -> float:
         ev = self._evaluate(self.com, self.rot, idx)
         jac = self._jacobian(ev, idx, self._stance_names(), {}, True)
         self._jac_cache[(tuple(self._stance_names()), (), True)] = jac
