@@ -96,6 +96,7 @@ class FaultPlan:
         out += [(f"stick_temperature[{k}].id", i) for k, i in enumerate(self.stuck_temperatures)]
         for key, items in (("overheat", self.overheat), ("overload", self.overload), ("heat", self.heat)):
             out += [(f"{key}[{k}].id", f.id) for k, f in enumerate(items)]
+        out += [(f"heat[{k}].id", h.id) for k, h in enumerate(self.heat)]
         for k, sag in enumerate(self.voltage_sags):
             out += [(f"voltage_sag[{k}].ids[{m}]", i) for m, i in enumerate(sag.ids or ())]
         return out
