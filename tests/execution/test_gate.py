@@ -81,3 +81,22 @@ def test_servo_map_joint_order_must_match(wall_plan, robot, servo_map):
     shuffled = dataclasses.replace(servo_map, joints=servo_map.joints[::-1])
     reasons = _reasons(wall_plan, robot, shuffled)
     assert any("not the robot's joints in leg order" in r for r in reasons)
+
+
+def test_a_freshly_solved_plan_goes_through_the_same_gate(robot, servo_map):
+    """In memory, straight from the planner: the same checks, the same refusals."""
+    from planner.export import plan_from_candidate
+    from planner.fixed import parse_sequence, plan_sequence
+    from silvia.scenario import load_scenario
+
+    scenario = load_scenario("parallel-wall")
+    lifted = parse_sequence("LF LR RM / LM RF RR", robot.leg_names)
+    result = plan_sequence(scenario.with_settings(rounds=len(lifted)), lifted)
+    assert result.status == "solved"
+    plan = plan_from_candidate(scenario, result, result.best)
+    assert plan.source is None
+    check_plan_for_execution(plan, robot, servo_map)
+    lr = plan.rounds[1].legs["LM"]
+    plan.rounds[1].legs["LM"] = dataclasses.replace(lr, q=np.full(3, np.nan))
+    reasons = _reasons(plan, robot, servo_map)
+    assert any(r.startswith("round 1 LM: q is not finite") for r in reasons)
