@@ -251,3 +251,37 @@ def test_spread_after_the_last_round_loads_every_contacting_leg(wall_plan, stiff
     for s in _dense(sp, 0.01)[1]:
         assert peak(s) <= prm.tau_max / prm.s_tau + 1e-3
         assert np.allclose(s.expected_rad, start.expected_rad)
+
+
+def test_a_robot_without_motion_limits_is_told_what_to_add(wall_plan, stiffness, robot, servo_map):
+    from silvia.errors import ConfigError
+
+    bare = dataclasses.replace(robot, motion=None)
+    with pytest.raises(ConfigError, match="no 'motion:' section.*joint_velocity_rad_s"):
+        build_round_trajectories(wall_plan, stiffness, bare, servo_map)
+
+
+def test_any_abort_time_gives_continuous_bounded_retreat_and_resume(wall_trajectories, robot):
+    """Property: for any abort time, retreat and resume start where the robot holds, end where
+    they must, and never move a goal faster than the velocity limit (hypothesis picks the times)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    vmax = robot.motion.joint_velocity_rad_s
+
+    @settings(max_examples=25, deadline=None)
+    @given(k=st.integers(0, len(wall_trajectories) - 1), frac=st.floats(0.0, 1.0), probe=st.floats(-0.1, 1.1))
+    def check(k, frac, probe):
+        tr = wall_trajectories[k]
+        t = frac * tr.duration_s
+        held = tr.sample(t).goal_rad
+        for other, end in ((tr.reverse(t), tr.sample(0.0).goal_rad), (tr.resume(t), tr.sample(tr.duration_s).goal_rad)):
+            assert np.allclose(other.sample(0.0).goal_rad, held, atol=1e-9)
+            assert np.allclose(other.sample(other.duration_s).goal_rad, end, atol=1e-9)
+            tp = probe * other.duration_s
+            dq = np.abs(other.sample(tp + 1e-3).goal_rad - other.sample(tp).goal_rad)
+            assert dq.max() <= vmax * 1e-3 * 1.001
+            s = other.sample(tp)
+            assert 0.0 <= s.progress <= 1.0 and 0.0 <= s.phase_progress <= 1.0
+
+    check()
