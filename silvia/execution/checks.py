@@ -1,0 +1,172 @@
+"""Before motion: every sampled posture of a phase is checked against the same limits as silvia verify.
+
+Batched over the samples of the phase's spline (the per-tick evaluator itself): joint limits of
+the expected and goal postures, contacts held in place, swing toes on their path and outside the
+surfaces, forces in the friction cones, joint torques within tau_max/S_tau and the pairs' stall
+torque, loaded legs away from singular postures, the body held by its contacts, equilibrium.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from silvia.kinematics import RobotKinematics, rpy_to_matrix
+from silvia.plan import Plan
+from silvia.robot import MotionLimits, Robot
+from silvia.scenario import Surface
+
+from .path import TimedPhase, TrajectoryOptions, min_jerk
+from .vjm import body_stiffness
+
+__all__ = ["BuildContext", "check_path", "surface_at", "unheld_motion"]
+
+ToesOfS = Callable[[float], dict[str, np.ndarray]]
+
+@dataclass
+class BuildContext:
+    plan: Plan
+    robot: Robot
+    kin: RobotKinematics
+    k: np.ndarray
+    sat: np.ndarray
+    limits: MotionLimits
+    opt: TrajectoryOptions
+    slices: dict[str, slice]
+    lower: np.ndarray
+    upper: np.ndarray
+    joint_names: tuple[str, ...]
+    reasons: list[str] = field(default_factory=list)
+
+
+def surface_at(plan: Plan, p: np.ndarray, tol: float) -> Surface | None:
+    best = None
+    for s in plan.surfaces:
+        d = abs(float(s.distance(p)))
+        if d <= tol and s.contains(p, tol=tol) and (best is None or d < best[0]):
+            best = (d, s)
+    return None if best is None else best[1]
+
+
+def check_path(ctx: BuildContext, where: str, tp: TimedPhase, contacts: dict[str, Surface], duration: float,
+                t0: float, toes_of_s: ToesOfS) -> None:
+    """Every sampled posture: limits, contacts held, swing toes outside surfaces, statics of the forces.
+
+    Evaluated on the spline itself (``check_oversampling`` points per waypoint interval), batched
+    over the samples. The first sample of each kind of violation is reported.
+    """
+    opt, plan, robot = ctx.opt, ctx.plan, ctx.robot
+    prm = plan.parameters
+    tau_lim = prm.tau_max / prm.s_tau
+    mg = robot.weight
+    eq_tol = prm.force_threshold * mg * len(robot.legs)
+    path = tp.path
+    n = path.n
+    u = np.linspace(0.0, 1.0, (path.waypoints.shape[0] - 1) * opt.check_oversampling + 1)
+    qq = np.array([path.eval(float(x)) for x in u])  # (N, 2n), the per-tick evaluator itself
+    s = min_jerk(u)
+    com = path.c0 + s[:, None] * path.dc
+    rot = rpy_to_matrix(path.r0 + s[:, None] * path.dr)  # (N, 3, 3)
+    forces = path.f0 + s[:, None, None] * path.df  # (N, L, 3)
+    intended = [toes_of_s(float(x)) for x in s]
+    found: dict[str, str] = {}
+
+    def bad(key: str, mask: np.ndarray, text) -> None:
+        idx = np.nonzero(mask)[0]
+        if idx.size and key not in found:
+            i = int(idx[0])
+            found[key] = f"{where}, t = {t0 + u[i] * duration:.3f} s ({u[i] * 100:.0f} %): {text(i)}"
+
+    for label, q in (("expected", qq[:, :n]), ("goal", qq[:, n:])):
+        over = np.maximum(ctx.lower - q, q - ctx.upper)
+        for k in range(n):
+            bad(f"limit {label} {k}", over[:, k] > opt.joint_tol_rad,
+                lambda i, k=k, q=q, over=over: f"{label} {ctx.joint_names[k]} = {math.degrees(q[i, k]):.2f} deg is "
+                f"{math.degrees(over[i, k]):.2f} deg outside its limits")
+    ftot = forces.sum(axis=1) + np.array([0.0, 0.0, -mg])
+    mtot = np.zeros_like(ftot)
+    stiff: dict[str, np.ndarray] = {}
+    toes: dict[str, np.ndarray] = {}
+    for li, leg in enumerate(robot.leg_names):
+        sl = ctx.slices[leg]
+        q = qq[:, :n][:, sl]
+        lk = ctx.kin[leg]
+        toe = np.einsum("nij,nj->ni", rot, lk.fk(q) - np.asarray(robot.com)) + com
+        toes[leg] = toe
+        f = forces[:, li]
+        mtot += np.cross(toe - com, f)
+        if leg in contacts:
+            drift = np.linalg.norm(toe - toe[0], axis=1)
+            bad(f"drift {leg}", drift > opt.contact_drift_m,
+                lambda i: f"{leg} contact toe drifts {drift[i] * 1000:.2f} mm (tolerance {opt.contact_drift_m * 1000:.2f} mm)")
+        else:
+            dev = np.linalg.norm(toe - np.array([t[leg] for t in intended]), axis=1)
+            bad(f"path {leg}", dev > opt.swing_path_tol_m,
+                lambda i: f"swing toe {leg} leaves its path by {dev[i] * 1000:.1f} mm (tolerance "
+                f"{opt.swing_path_tol_m * 1000:.1f} mm)")
+            for srf in plan.surfaces:
+                if srf.bounds is None:
+                    d = srf.distance(toe)
+                    bad(f"pen {leg} {srf.name}", d < -opt.contact_tol_m,
+                        lambda i, d=d, srf=srf: f"swing toe {leg} is {-d[i] * 1000:.1f} mm inside {srf.name}")
+        jw = rot @ lk.jacobian(q)  # (N, 3, 3)
+        smin = np.linalg.svd(jw, compute_uv=False)[:, -1]
+        loaded = np.any(f != 0.0, axis=1)
+        if leg in contacts:
+            comp = jw @ (jw.transpose(0, 2, 1) / ctx.k[sl][None, :, None])  # J k^-1 J^T
+            ok = smin >= ctx.limits.min_leg_singular_value_m
+            kk = np.zeros_like(comp)
+            kk[ok] = np.linalg.inv(comp[ok])
+            stiff[leg] = kk
+        if not loaded.any():
+            continue
+        bad(f"air {leg}", loaded & (leg not in contacts), lambda i: f"{leg} is loaded but not in contact")
+        if leg not in contacts:
+            continue
+        srf = contacts[leg]
+        fc = f @ srf.rotation  # contact frame (t1, t2, n)
+        fn, ft = fc[:, 2], np.hypot(fc[:, 0], fc[:, 1])
+        bad(f"friction {leg}", loaded & ((fn < -opt.friction_tol_n) | (ft > srf.mu / prm.s_mu * np.maximum(fn, 0.0) + opt.friction_tol_n)),
+            lambda i: f"{leg} force leaves the friction cone mu/S_mu on {srf.name} (tangential {ft[i]:.2f} N, normal {fn[i]:.2f} N)")
+        tau = np.einsum("nji,nj->ni", jw, f)  # J^T f
+        for k, jn in enumerate(robot.leg(leg).joint_names):
+            bad(f"torque {jn}", np.abs(tau[:, k]) > tau_lim + opt.torque_tol_nm,
+                lambda i, k=k, jn=jn: f"{jn} needs {tau[i, k]:+.2f} N·m, limit tau_max/S_tau = {tau_lim:.2f} N·m")
+            bad(f"sat {jn}", np.abs(tau[:, k]) > ctx.sat[sl][k],
+                lambda i, k=k, jn=jn: f"{jn} needs {tau[i, k]:+.2f} N·m, beyond the pair's stall torque "
+                f"{ctx.sat[sl][k]:.2f} N·m: the servo spring saturates")
+        bad(f"sing {leg}", loaded & (smin < ctx.limits.min_leg_singular_value_m),
+            lambda i: f"loaded leg {leg} is near a singular posture (sigma_min(J) = {smin[i] * 1000:.1f} mm, minimum "
+            f"{ctx.limits.min_leg_singular_value_m * 1000:.1f} mm): its stiffness (J k^-1 J^T)^-1 is ill-posed")
+    if opt.require_held_body:
+        why = unheld_motion(ctx, com, toes, stiff, contacts)
+        bad("held", why != "", lambda i: why[i])
+    bad("equilibrium", (np.linalg.norm(ftot, axis=1) > eq_tol) | (np.linalg.norm(mtot, axis=1) > eq_tol),
+        lambda i: f"forces out of equilibrium by {np.linalg.norm(ftot[i]):.3f} N, {np.linalg.norm(mtot[i]):.3f} N·m")
+    ctx.reasons.extend(found.values())
+
+
+def unheld_motion(ctx: BuildContext, com: np.ndarray, toes: dict[str, np.ndarray], stiff: dict[str, np.ndarray],
+                   contacts: dict[str, Surface]) -> np.ndarray:
+    """Per sample, '' when the contacting legs' springs resist every body motion, else why not.
+
+    The body stiffness H = sum G_i^T K_i G_i (:func:`silvia.execution.vjm.body_stiffness`) of the
+    legs in contact must be positive definite: with two point contacts (or all on one line) the body
+    turns about their line without deflecting a spring, an unstable inverted pendulum.
+    """
+    legs = " ".join(contacts) or "no leg"
+    n_samples = com.shape[0]
+    if len(contacts) < 3:
+        why = (f"the body is held by {legs} only: it can turn about their line without deflecting a spring "
+               "and would tip (plan with a support of 3 or more legs, silvia plan --min-support 3)")
+        return np.array([why] * n_samples, dtype=object)
+    sc = np.diag([1.0, 1.0, 1.0] + [1.0 / ctx.opt.held_body_length_m] * 3)
+    out = np.array([""] * n_samples, dtype=object)
+    for i in range(n_samples):
+        h = body_stiffness({leg: toes[leg][i] for leg in contacts}, {leg: stiff[leg][i] for leg in contacts}, com[i])
+        ev = np.linalg.eigvalsh(sc @ (0.5 * (h + h.T)) @ sc)
+        if ev[0] <= ctx.opt.held_body_rel_eig * ev[-1]:
+            out[i] = f"the contacts {legs} leave a body motion unsprung (on one line, or near-singular legs): it would tip"
+    return out
