@@ -7,6 +7,7 @@ com: [0.0, 0.0, 5000.0]
 gravity: 9.81
 leg_names: [LF, LM, LR, RF, RM, RR]
 limits: {tau_max: 27.0, max_jt_inf: 0.9635}
+toe_contact: {model: point, min_margin: 0.1}
 nominal_stance:
   height: 0.21
   toe_in_mount: [0.36, 0.0, -0.21]
@@ -153,72 +154,54 @@ servos:
     LF_hip_yaw:
       servos: [1, 2]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LF_hip_pitch:
       servos: [3, 4]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LF_knee:
       servos: [5, 6]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LM_hip_yaw:
       servos: [7, 8]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LM_hip_pitch:
       servos: [9, 10]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LM_knee:
       servos: [11, 12]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LR_hip_yaw:
       servos: [13, 14]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LR_hip_pitch:
       servos: [15, 16]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     LR_knee:
       servos: [17, 18]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RF_hip_yaw:
       servos: [19, 20]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RF_hip_pitch:
       servos: [21, 22]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RF_knee:
       servos: [23, 24]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RM_hip_yaw:
       servos: [25, 26]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RM_hip_pitch:
       servos: [27, 28]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RM_knee:
       servos: [29, 30]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RR_hip_yaw:
       servos: [31, 32]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RR_hip_pitch:
       servos: [33, 34]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
     RR_knee:
       servos: [35, 36]
       direction: [1, -1]
-      zero_offset_rad: [0.0, 0.0]
