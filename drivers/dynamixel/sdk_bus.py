@@ -12,7 +12,11 @@ What this module works around, so callers do not have to:
 * The SDK returns values unsigned and ``COMM_SUCCESS`` with a non-zero error byte; the base class
   (:class:`drivers.bus.ServoBus`) signs values and checks the error byte.
 * Nothing in the SDK is thread-safe; the base class holds one lock around every transaction.
-* A missing reply costs the SDK's fixed timeout, about 34 ms (2 × its 16 ms latency constant + 2 ms).
+* A missing reply costs the SDK's timeout, 2 × its fixed 16 ms ``LATENCY_TIMER`` + 2 ms + wire
+  time, about 34 ms. Here each port sets that latency itself (``latency_ms``, by default the USB
+  latency timer read from sysfs, else the SDK's 16 ms), per PortHandler, without patching the SDK:
+  with a 1 ms latency timer (a U2D2 with the udev rule, or ``latency_ms=1`` on a pty) a dropped
+  reply costs about 4 ms, so a 100 Hz loop survives a few per cent of lost replies.
 * The SDK's PortHandler opens 9600 .. 4 000 000 bps only: 4.5 Mbps (MX baud code 7) is refused.
 * The FTDI USB latency timer (sysfs) above 1 ms caps every cycle; :func:`check_latency_timer` warns.
 """
@@ -28,6 +32,7 @@ from typing import Any
 
 import serial
 from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, PacketHandler, PortHandler
+from dynamixel_sdk.port_handler import LATENCY_TIMER as SDK_LATENCY_MS
 
 from drivers.bus import ServoBus, TryFailed
 from drivers.errors import DriverInitError
@@ -105,6 +110,14 @@ class _PortHandler(PortHandler):
       unchanged: it still checks them between polls.
     """
 
+    latency_ms: float = float(SDK_LATENCY_MS)
+    """Latency allowance per direction in the reply timeout (the SDK uses its global 16 ms)."""
+
+    def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - the SDK's name
+        """The SDK's formula with this port's latency instead of the global LATENCY_TIMER."""
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_ms * 2.0) + 2.0
+
     def readPort(self, length: int) -> bytes:  # noqa: N802 - the SDK's name
         data = self.ser.read(length)          # non-blocking (timeout=0)
         if not data:
@@ -145,8 +158,11 @@ class DynamixelSdkBus(ServoBus):
 
     def __init__(self, port: str, baud: int = 1_000_000, *, num_retry: int = 2,
                  servo_names: Mapping[int, str] | None = None, status_return_level: int = 2,
-                 sysfs_root: str | os.PathLike[str] = SYSFS_USB_SERIAL) -> None:
+                 sysfs_root: str | os.PathLike[str] = SYSFS_USB_SERIAL, latency_ms: float | None = None) -> None:
         super().__init__(num_retry=num_retry, servo_names=servo_names, status_return_level=status_return_level)
+        if latency_ms is not None and not 0 < latency_ms <= 100:
+            raise ValueError(f"latency_ms must be in (0, 100] ms, got {latency_ms}")
+        self.latency_ms = latency_ms
         self.port_name = port
         self.baud = check_baud(int(baud))
         self.latency_timer_ms: int | None = None
@@ -173,6 +189,16 @@ class DynamixelSdkBus(ServoBus):
             logger.debug("low-latency mode not available on %s: %s", self.port_name, e)
         self._port = port
         self.latency_timer_ms = check_latency_timer(self.port_name, sysfs_root=self._sysfs_root)
+        if self.latency_ms is not None:
+            port.latency_ms = float(self.latency_ms)
+        elif self.latency_timer_ms is not None:
+            port.latency_ms = float(max(1, self.latency_timer_ms))
+        logger.debug("%s: reply timeout latency %.1f ms per direction", self.port_name, port.latency_ms)
+
+    @property
+    def reply_latency_ms(self) -> float | None:
+        """The latency allowance the open port uses in its reply timeouts [ms] (None when closed)."""
+        return None if self._port is None else float(self._port.latency_ms)
 
     def _close(self) -> None:
         port, self._port = self._port, None
@@ -280,9 +306,10 @@ class EmulatedDynamixelBus(DynamixelSdkBus):
 
     def __init__(self, robot: str | os.PathLike[str] = DEFAULT_ROBOT, *, wire_baud: int | None = None,
                  faults: Any = None, emulator: Any = None, num_retry: int = 2,
-                 servo_names: Mapping[int, str] | None = None, status_return_level: int = 2) -> None:
+                 servo_names: Mapping[int, str] | None = None, status_return_level: int = 2,
+                 latency_ms: float | None = None) -> None:
         super().__init__(port="", baud=wire_baud or 1_000_000, num_retry=num_retry, servo_names=servo_names,
-                         status_return_level=status_return_level)
+                         status_return_level=status_return_level, latency_ms=latency_ms)
         self.robot = str(robot)
         self.wire_baud = wire_baud
         self.faults = faults

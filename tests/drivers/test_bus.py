@@ -109,3 +109,30 @@ def test_a_status_packet_of_the_wrong_length_is_a_failed_try_not_data() -> None:
         _check_status_length(write_status, 4)
     read_status = [0xFF, 0xFF, 0xFD, 0x00, 14, 0x08, 0x00, 0x55, 0x00, 1, 2, 3, 4, 0, 0]
     _check_status_length(read_status, 4)
+
+
+def test_reply_timeout_latency_is_per_port_and_follows_the_usb_latency_timer(tmp_path, emu) -> None:
+    """The SDK's global LATENCY_TIMER (16 ms) stays untouched; each port uses its own latency."""
+    import dynamixel_sdk.port_handler as sdk_port
+
+    from drivers.dynamixel.sdk_bus import DynamixelSdkBus
+
+    import os
+
+    sysfs = tmp_path / "sys"
+    with DynamixelSdkBus(emu.port, 1_000_000, latency_ms=1.0) as fast, DynamixelSdkBus(emu.port, 1_000_000) as default:
+        assert fast.reply_latency_ms == 1.0 and default.reply_latency_ms == 16.0    # a pty has no latency timer
+        fast._port.setPacketTimeout(11)
+        default._port.setPacketTimeout(11)
+        byte_ms = fast._port.tx_time_per_byte * 11
+        assert fast._port.packet_timeout == pytest.approx(byte_ms + 2 * 1.0 + 2.0)
+        assert default._port.packet_timeout == pytest.approx(byte_ms + 2 * 16.0 + 2.0)
+    assert sdk_port.LATENCY_TIMER == 16
+    knob = sysfs / os.path.basename(os.path.realpath(emu.port)) / "latency_timer"   # as for a /dev/ttyUSBn
+    knob.parent.mkdir(parents=True)
+    knob.write_text("1\n")
+    with DynamixelSdkBus(emu.port, 1_000_000, sysfs_root=sysfs) as measured:
+        assert measured.latency_timer_ms == 1 and measured.reply_latency_ms == 1.0
+        assert measured.ping(1).model_number == 321
+    with pytest.raises(ValueError, match="latency_ms"):
+        DynamixelSdkBus(emu.port, 1_000_000, latency_ms=0)
