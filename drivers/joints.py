@@ -81,6 +81,8 @@ TELEMETRY_LENGTH = _BLOCK.size
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 POSITION_RANGE = {3: (0, PULSES_PER_REV - 1)}       # single-turn position mode; 4 and 5: ±256 rev
 EXTENDED_RANGE = (-1_048_575, 1_048_575)
+BRING_UP_RETRIES = 5
+"""Extra tries per bring-up transaction (at least; the map's num_retry if larger)."""
 _HINT_MISSING = "check the cable / power of that servo, or run `silvia scan --port PORT` to see what answers"
 
 
@@ -294,7 +296,9 @@ class JointBus:
         Torque is not enabled here: call :meth:`enable_torque`.
         """
         self._claim_owner()
-        n = self.map.monitor.num_retry
+        # bring-up is not on the control loop's clock: a few more tries per transaction cost only
+        # a timeout each, and one unlucky transaction out of ~700 must not refuse the robot
+        n = max(self.map.monitor.num_retry, BRING_UP_RETRIES)
         problems: list[str] = []
         bad: list[int] = []
         infos: list[ServoInfo] = []
@@ -343,14 +347,14 @@ class JointBus:
 
         changed: list[str] = []
         for info in infos:
-            found = self._configure(info, changed)
+            found = self._configure(info, changed, n)
             problems.extend(found)
             if found:
                 bad.append(info.servo_id)
         if problems:
             raise BringUpError(self._problem_text(problems), problems=problems, servo_ids=bad)
 
-        result = self._sync_read_telemetry()
+        result = self._sync_read_telemetry(n)
         if result.failed:
             problems = [f"{self.map.describe_servo(sid)}: no telemetry ({why})" for sid, why in result.failed.items()]
             raise BringUpError(self._problem_text(problems), problems=problems, servo_ids=list(result.failed))
@@ -394,13 +398,14 @@ class JointBus:
         return (f"bring-up refused: {len(problems)} of {len(self._ids)} servos missing or wrong{src}:\n  - {lines}\n"
                 f"{_HINT_MISSING}")
 
-    def _configure(self, info: ServoInfo, changed: list[str]) -> list[str]:
+    def _configure(self, info: ServoInfo, changed: list[str], num_retry: int | None = None) -> list[str]:
         """Enforce the map's settings on one servo (EEPROM only while its torque is off).
 
         Returns the problems found (a wrong EEPROM value on a servo that holds torque).
         """
         problems: list[str] = []
-        sid, n, cfg = info.servo_id, self.map.monitor.num_retry, self.map.bus
+        sid, cfg = info.servo_id, self.map.bus
+        n = self.map.monitor.num_retry if num_retry is None else num_retry
         eeprom = ((Reg.RETURN_DELAY_TIME, cfg.return_delay_time_counts), (Reg.DRIVE_MODE, cfg.drive_mode),
                   (Reg.OPERATING_MODE, cfg.operating_mode), (Reg.TEMPERATURE_LIMIT, cfg.temperature_limit_c))
         for reg, want in eeprom:
@@ -602,9 +607,9 @@ class JointBus:
             self._known(n)
         return names
 
-    def _sync_read_telemetry(self) -> SyncReadResult:
+    def _sync_read_telemetry(self, num_retry: int | None = None) -> SyncReadResult:
         result = self.bus.sync_read(INDIRECT_DATA_1, TELEMETRY_LENGTH, self._ids,
-                                    num_retry=self.map.monitor.num_retry)
+                                    num_retry=self.map.monitor.num_retry if num_retry is None else num_retry)
         t = self._read_time = self.clock()
         self._cycle += 1
         for sid, block in result.data.items():

@@ -269,23 +269,34 @@ class DynamixelSdkBus(ServoBus):
             raise self._fail(result)
         got: dict[int, bytes] = {}
         errors: dict[int, int] = {}
-        for sid in ids:
-            while True:                                 # as the SDK's readRx: skip other ids' packets
-                rx, result = self._ph.rxPacket(self._port, False)
-                if result != COMM_SUCCESS or rx[_ID] == sid:
-                    break
+        order = {sid: k for k, sid in enumerate(ids)}
+        first_missing: tuple[int, TryFailed] | None = None
+        k = 0
+        while k < len(ids):
+            # Replies come in list order. A reply from a LATER servo proves the expected one's
+            # reply is lost: keep the later reply and go on, instead of discarding it (as the
+            # SDK's readRx does) and waiting out the whole timeout for the lost one.
+            rx, result = self._ph.rxPacket(self._port, False)
             if result != COMM_SUCCESS:
                 self._port.is_using = False
-                return got, errors, (sid, self._fail(result))
+                return got, errors, first_missing or (ids[k], self._fail(result))
+            pos = order.get(rx[_ID])
+            if pos is None or pos < k:
+                continue                                # a stray or late packet: not for this read
+            if pos > k and first_missing is None:
+                first_missing = (ids[k], TryFailed(f"no status packet (id {rx[_ID]}, later in the read, answered)",
+                                                   timeout=True))
             try:
                 _check_status_length(rx, length)
             except TryFailed as e:
                 self._port.is_using = False
-                return got, errors, (sid, e)
+                return got, errors, first_missing or (rx[_ID], e)
+            sid = ids[pos]
             got[sid] = bytes(rx[_P0 + 1:_P0 + 1 + length])
             if rx[_P0]:
                 errors[sid] = int(rx[_P0])
-        return got, errors, None
+            k = pos + 1
+        return got, errors, first_missing
 
     def _reboot(self, servo_id: int) -> int:
         result, error = self._ph.reboot(self._port, servo_id)

@@ -43,7 +43,7 @@ def test_missing_and_wrong_servos_are_all_named_in_one_error(sdk_bus, emu, servo
         JointBus(sdk_bus, servo_map).bring_up()
     msg = str(info.value)
     assert "bring-up refused: 3 of 36 servos missing or wrong" in msg
-    assert "id 7 (LM_hip_yaw, servo 1 of 2): no reply to ping after 3 tries" in msg
+    assert "id 7 (LM_hip_yaw, servo 1 of 2): no reply to ping after 6 tries" in msg
     assert "id 20 (RF_hip_yaw, servo 2 of 2): model 1020 found, expected 321" in msg
     assert "id 33 (RR_hip_pitch, servo 1 of 2): firmware 38 found, expected >= 39" in msg
     assert "check the cable / power" in msg and "silvia scan" in msg

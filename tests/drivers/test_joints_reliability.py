@@ -131,3 +131,17 @@ def test_a_servo_sending_only_corrupted_replies_is_not_called_silent(sdk_bus, em
     with pytest.raises(ServoLostError, match=re.escape("[11] answering only with corrupted replies")):
         frame.raise_for_faults()
     assert "silent" not in " ".join(frame.problems())
+
+
+def test_a_lost_reply_mid_sync_read_keeps_the_replies_after_it(joints, sdk_bus, emu) -> None:
+    """Replies come in list order: one from a later servo proves the lost one; the read goes on
+    and only the lost servo is asked again (one small request, no timeout for the rest)."""
+    before_ok = {sid: s.ok for sid, s in sdk_bus.comm_stats().items()}
+    requests, replies = emu.stats.requests, emu.stats.replies
+    emu.faults.drop_next(5, 1)
+    frame = joints.read_telemetry()
+    assert not frame.failed and all(t.healthy for t in frame.joints.values())
+    after = sdk_bus.comm_stats()
+    assert emu.stats.requests - requests == 2                   # the read, then [5] alone
+    assert emu.stats.replies - replies == 36                    # 35 + 1: nobody after 5 was asked again
+    assert after[5].timeouts == 1 and after[6].ok == before_ok[6] + 1 and after[36].ok == before_ok[36] + 1
