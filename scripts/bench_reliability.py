@@ -111,7 +111,7 @@ def dropped_reply_cost(latency_ms: float | None, n: int = 40) -> float:
     return statistics.median(costs) * 1000
 
 
-def loop_with_drops(latency_ms: float | None, cycles: int) -> str:
+def loop_with_drops(latency_ms: float | None, cycles: int, drop: float = 0.05) -> str:
     smap = load_servo_map("silvia")
     with emulator_for_robot("silvia", baud=3_000_000) as emu, \
             DynamixelSdkBus(emu.port, 3_000_000, num_retry=smap.monitor.num_retry, latency_ms=latency_ms) as bus:
@@ -119,7 +119,7 @@ def loop_with_drops(latency_ms: float | None, cycles: int) -> str:
         joints.bring_up()
         joints.enable_torque()
         goals = joints.goals_rad()
-        emu.faults.drop_replies(0.05)
+        emu.faults.drop_replies(drop)
         dts, over, stale = [], 0, 0
         t_next = time.perf_counter()
         for _ in range(cycles):
@@ -145,15 +145,21 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--cycles", type=int, default=500)
+    ap.add_argument("--only-loop", action="store_true", help="run part 4 only")
     args = ap.parse_args(argv)
+    if args.only_loop:
+        for lat, drop in ((None, 0.0), (None, 0.05), (1.0, 0.0), (1.0, 0.05)):
+            print(f"4. 100 Hz loop, {drop:.0%} dropped, latency {'16 (SDK)' if lat is None else lat:} ms: "
+                  f"{loop_with_drops(lat, args.cycles, drop)}")
+        return 0
     bring_up_seeds(args.seeds)
     ping_after_garbage(16.0)
     ping_after_garbage(1.0)
     print(f"3. one dropped reply costs {dropped_reply_cost(None):.1f} ms with the SDK's 16 ms latency, "
           f"{dropped_reply_cost(1.0):.1f} ms with latency_ms=1 (median of 40)")
-    for lat in (None, 1.0):
-        print(f"4. 100 Hz loop, 36 servos at 3 Mbps wire timing, 5 % dropped replies, latency "
-              f"{'16 (SDK)' if lat is None else lat:} ms: {loop_with_drops(lat, args.cycles)}")
+    for lat, drop in ((None, 0.0), (None, 0.05), (1.0, 0.0), (1.0, 0.05)):
+        print(f"4. 100 Hz loop, 36 servos at 3 Mbps wire timing, {drop:.0%} dropped replies, latency "
+              f"{'16 (SDK)' if lat is None else lat:} ms: {loop_with_drops(lat, args.cycles, drop)}")
     return 0
 
 

@@ -174,7 +174,10 @@ def _advance(stack: list[list[Any]]) -> None:
 
 def parse_yaml_text(text: str, *, source: str) -> Any:
     """``yaml.safe_load`` with the limits above; every problem is a ConfigError naming ``source``."""
-    loader = _StrictLoader(text)
+    try:
+        loader = _StrictLoader(text)       # the reader refuses control characters here already
+    except yaml.YAMLError as e:
+        raise ConfigError(f"not YAML text: {getattr(e, 'reason', None) or e}", source=source) from e
     try:
         try:
             node = loader.get_single_node()

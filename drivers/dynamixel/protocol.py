@@ -153,8 +153,11 @@ def _frame(dxl_id: int, body: bytes) -> bytes:
 
 
 def encode_instruction(dxl_id: int, instruction: int, params: bytes | bytearray | Iterable[int] = b"") -> bytes:
-    """An instruction packet, byte-stuffed as the spec requires."""
-    return _frame(dxl_id, bytes((int(instruction),)) + bytes(params))
+    """An instruction packet, byte-stuffed as the spec requires (0x55 is a status: use encode_status)."""
+    inst = int(instruction)
+    if not 0 <= inst <= 0xFF or inst == Instruction.STATUS:
+        raise ValueError(f"instruction must be a byte other than 0x55 (status), got {instruction!r}")
+    return _frame(dxl_id, bytes((inst,)) + bytes(params))
 
 
 def encode_status(dxl_id: int, error: int, params: bytes | bytearray | Iterable[int] = b"") -> bytes:
