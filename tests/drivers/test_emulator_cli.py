@@ -63,3 +63,11 @@ def test_bad_robot_exits_2(tmp_path, capsys):
     assert "servos.joints.RR_knee.direction" in capsys.readouterr().err
     assert emulator_cmd._main(["--robot", "no-such-robot"]) == 2
     assert "unknown robot" in capsys.readouterr().err
+
+
+def test_a_bad_baud_flag_blames_the_flag_not_the_robot_file(capsys) -> None:
+    from silvia.cli import main
+
+    assert main(["emulator", "--baud", "12345"]) == 2
+    err = capsys.readouterr().err
+    assert "--baud" in err and "12345" in err and "silvia.yaml" not in err
