@@ -445,11 +445,12 @@ def _delta_wall(vjm: Any, j: int) -> dict[str, float]:
 
 
 def execute_transition(prep: Prepared, session: Session, executor: Any, operator: Any, *,
-                       out: TextIO = sys.stdout) -> TransitionResult:
+                       out: TextIO | None = None) -> TransitionResult:
     """Settle (round 0: from the adopted posture to the initial stance's VJM goals), then every round
     after the operator's go; after an abort, the operator's choice."""
     from silvia.execution.trajectory import settle_trajectory
 
+    out = out if out is not None else sys.stdout
     plan, names = prep.plan, executor.joint_names
     reports: list[RoundReport] = []
     log = executor.log

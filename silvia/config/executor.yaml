@@ -15,9 +15,10 @@ temperature:                     # relative to the servo map's temperature_limit
 
 torque:                          # per joint (both servos), from current: |tau| vs tau_max / S_tau
   warn_fraction: 0.9             # warn above 0.9 x tau_max/S_tau
-  abort_margin: 1.02             # abort above 1.02 x tau_max/S_tau. Plans use the limit fully (max torque
-                                 # use 1.00) and an MX-106 pair stalls at 16.8 N·m = 1.12 x (27/1.8): the
-                                 # margin must sit between (quantisation: 5.4 mN·m per current count)
+  abort_margin: 1.05             # abort above 1.05 x tau_max/S_tau. Plans use the limit fully (max torque
+                                 # use 1.00), a swing toe letting go overshoots the loaded legs by ~3 % for
+                                 # a few ticks, and an MX-106 pair stalls at 16.8 N·m = 1.12 x (27/1.8):
+                                 # the margin sits between (quantisation: 5.4 mN·m per current count)
   abort_samples: 3               # consecutive fresh samples above the limit before aborting
 
 tracking:                        # |measured - expected| per joint (expected: the compliant posture)

@@ -8,7 +8,8 @@ except ``request_stop``:
 - ``run_round(trajectory, label) -> RoundOutcome`` (``.completed``, ``.fault``) for the settle move
   (``silvia.execution.trajectory.settle_trajectory``, as ``silvia run`` does before round 1) and
   for each round's ``RoundTrajectory``;
-- ``retry() -> list[RoundOutcome]`` and ``retreat() -> RoundOutcome`` after an abort;
+- ``retry() -> RoundOutcome`` (the rest of the motion from rest at the held posture) and
+  ``retreat() -> RoundOutcome`` after an abort;
 - ``request_stop()`` for ``abort`` (any thread; sets a flag, the loop stops within one tick and
   holds with torque on);
 - the executor's ``log`` (``EventLog``), written to ``--record-dir`` as JSONL.
@@ -140,8 +141,7 @@ class ExecutorRoundSession:
 
     def retry(self) -> RoundOutcome:
         index = self._held_index()
-        outs = [self._flushed(o) for o in self.executor.retry()]
-        last = outs[-1]
+        last = self._flushed(self.executor.retry())
         if not last.completed:
             return self._outcome(index, last, "aborted")
         if self._aborted_motion == "settle":  # the settle is done now: run the round itself

@@ -64,7 +64,7 @@ def test_overheating_mid_round_aborts_before_the_servo_shuts_down(wall_plan, tmp
 
 
 def test_a_joint_overloaded_past_its_torque_limit_aborts(wall_plan, tmp_path):
-    run = run_stack(wall_plan, tmp_path=tmp_path, payload_kg=9.0)      # 19 kg on a 10 kg plan
+    run = run_stack(wall_plan, tmp_path=tmp_path, payload_kg=12.0)     # 22 kg on a 10 kg plan
     _standing(run)
     _held(run)
     f = run.result.final_fault

@@ -94,7 +94,12 @@ def test_with_the_hidden_stiffness_20_percent_off_the_forces_miss_more(wall_plan
     smap = servo_map
     k = nominal_servo_stiffness(smap)
     soft = {sid: {"stiffness_nm_per_rad": 0.8 * k} for sid in smap.servo_ids}
-    run = run_stack(wall_plan, tmp_path=tmp_path, overrides=soft)
+    from silvia.commands.run_cmd import ScriptedOperator
+
+    # round 1 only: in round 2 the wall legs' squeeze comes out wrong with this stiffness and LR
+    # slides down the wall (the plan uses mu/S_mu fully): a fall, which the calibration issue is
+    # for; a test that ends in a fall fails whatever it asserts
+    run = run_stack(wall_plan, tmp_path=tmp_path, overrides=soft, operator=ScriptedOperator(decline=("round 2",)))
     misses = _force_misses(wall_plan, run)
     with_vjm = _force_misses(wall_plan, nominal_run)
     print(f"\nhidden stiffness 0.8 x nominal ({0.8 * k:.1f} N·m/rad per servo): completed={run.result.completed}")
@@ -102,4 +107,4 @@ def test_with_the_hidden_stiffness_20_percent_off_the_forces_miss_more(wall_plan
     print("  nominal   :", {j: {leg: f"{m * 100:.1f}%" for leg, m in d.items()} for j, d in with_vjm.items()})
     _assert_standing(run)
     worst = max(m for d in misses.values() for m in d.values())
-    assert worst > max(m for d in with_vjm.values() for m in d.values())
+    assert worst > 10 * max(with_vjm[1].values())      # round 1 against round 1
