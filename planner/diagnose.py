@@ -7,30 +7,15 @@ relaxation yields a plan is named, with how far the relaxed plan exceeds the rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-from typing import TYPE_CHECKING
-
+from planner.homotopy import run_starts
 from planner.problem import TransitionProblem
+from planner.results import FAMILIES, Candidate, Diagnosis, to_candidate
 from silvia.scenario import PlannerSettings
-
-if TYPE_CHECKING:
-    from planner.solve import Candidate
 
 __all__ = ["Diagnosis", "FAMILIES", "diagnose_infeasible"]
 
-FAMILIES = ("torque", "friction", "reach")
 
-
-@dataclass
-class Diagnosis:
-    blocking: list[str]  # families whose relaxation alone yields a plan
-    needs: dict[str, float] = field(default_factory=dict)  # family -> use of its real limit in the relaxed plan
-    combined: bool = False  # only relaxing all of them together helps
-    message: str = ""
-
-
-def _use_of(family: str, cand: "Candidate", torque_model: str) -> float:
+def _use_of(family: str, cand: Candidate, torque_model: str) -> float:
     if family == "torque":
         return cand.max_torque_use if torque_model == "full" else cand.max_force_bound_use
     if family == "friction":
@@ -40,8 +25,6 @@ def _use_of(family: str, cand: "Candidate", torque_model: str) -> float:
 
 def diagnose_infeasible(problem: TransitionProblem, settings: PlannerSettings, *, workers: int | None = None,
                         starts: int = 2) -> Diagnosis:
-    from planner.solve import run_starts, to_candidate
-
     ks = list(range(min(starts, settings.starts)))
     blocking, needs = [], {}
     limit_name = {"torque": "joint torque limit" if problem.structure.torque_model == "full"

@@ -6,7 +6,7 @@ import datetime as _dt
 
 import numpy as np
 
-from planner.solve import Candidate, PlanResult
+from planner.results import Candidate, PlanResult
 from silvia import __version__
 from silvia.plan import LegRound, Plan, PlanParameters, Round
 from silvia.scenario import Scenario

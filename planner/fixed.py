@@ -10,19 +10,52 @@ than hoping a free multi-start run lands on X.
 
 from __future__ import annotations
 
+import logging
+import time
 from collections.abc import Sequence
 
 import numpy as np
 
-import time
-
 from planner.guess import initial_guess
 from planner.problem import ProblemStructure, TransitionProblem, build_problem
-from planner.solve import PlanResult, StartResult, solve_start, to_candidate
+from planner.results import FAMILIES, Diagnosis, PlanResult, StartResult, to_candidate
 from silvia.scenario import PlannerSettings, Scenario
 
-__all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "solve_fixed_sequence",
-           "solve_move_rounds"]
+__all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "run_stages",
+           "solve_fixed_sequence", "solve_move_rounds"]
+
+log = logging.getLogger(__name__)
+
+
+def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int, x0: np.ndarray,
+               bounds: tuple[np.ndarray, ...], stages: list[tuple[float, float]], *,
+               check_goal: bool = True, quick: bool = False) -> StartResult:
+    """IPOPT once per (sigma, rho) stage, each warm-started from the last, stopping at the first
+    penalised stage that is complementary; then the complementarity (and, optionally, goal) check.
+    A smooth solve with the contacts imposed is the one-stage case [(1, 0)]."""
+    t0 = time.perf_counter()
+    iters, status, x, P = 0, "not run", np.clip(x0, bounds[0], bounds[1]), None
+    for sigma, rho in stages:
+        P = problem.parameters(settings, sigma, rho)
+        out = problem.solve_nlp(x, P, bounds, quick=quick)
+        iters += out.iterations
+        status = out.status
+        if not out.ok:
+            log.debug("start %d: stage sigma=%g rho=%g ended with %s", start, sigma, rho, status)
+            return StartResult(start, False, status, iters, time.perf_counter() - t0, None, (sigma, rho))
+        x = out.x
+        if rho > 0 and problem.max_complementarity(x, P) <= settings.complementarity.tolerance:
+            break  # complementary already: larger penalties would only cost iterations
+    worst = problem.max_complementarity(x, P)
+    if worst > settings.complementarity.tolerance:
+        return StartResult(start, False, f"complementarity not reached ({worst:.2e})", iters,
+                           time.perf_counter() - t0, None)
+    if check_goal:
+        miss = problem.goal_error(x)
+        if miss > settings.goal_tolerance:
+            return StartResult(start, False, f"goal not reached ({miss * 1000:.1f} mm off)", iters,
+                               time.perf_counter() - t0, None)
+    return StartResult(start, True, status, iters, time.perf_counter() - t0, x)
 
 
 def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> np.ndarray:
@@ -81,11 +114,12 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
 
 
 def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, start: int, *,
-                      jitter: bool, relax: frozenset[str] = frozenset()) -> StartResult:
-    """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed."""
+                      jitter: bool, relax: frozenset[str] = frozenset(), quick: bool = False) -> StartResult:
+    """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed
+    (``quick``: with the presolve's iteration cap)."""
     bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
     x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter), bounds[0], bounds[1])
-    return solve_start(problem, settings, start, x0=x0, bounds=bounds, stages=[(1.0, 0.0)], polish=False)
+    return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], quick=quick)
 
 
 def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:
@@ -108,8 +142,6 @@ def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:
 def plan_sequence(scenario: Scenario, lifted: Sequence[Sequence[str]]) -> PlanResult:
     """Plan with the contact sequence given (the rounds follow from it): a PlanResult like
     :func:`planner.solve.plan_transition`'s, with one candidate or a diagnosis."""
-    from planner.diagnose import FAMILIES, Diagnosis
-
     t0 = time.perf_counter()
     sc = scenario.with_settings(rounds=len(lifted), starts=1)
     structure = ProblemStructure.from_settings(sc.planner)

@@ -13,9 +13,9 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from planner.problem import TransitionProblem
-from silvia.errors import KinematicsError
 from silvia.scenario import PlannerSettings
 
 __all__ = ["compositions", "initial_guess", "start_move_rounds"]
@@ -36,15 +36,57 @@ def compositions(n: int, m: int) -> list[tuple[int, ...]]:
     return [(k,) + rest for k in range(low, n - low * (m - 1) + 1) for rest in compositions(n - k, m - 1)]
 
 
-def _stratified_move_rounds(n: int, m: int, start: int, seed: int) -> np.ndarray:
+def _support_margin_2d(points: np.ndarray, c: np.ndarray) -> float:
+    """Signed horizontal distance of ``c`` (2,) inside the convex hull of ``points`` (k, 2):
+    positive inside, zero on its boundary (two collinear supports), negative outside."""
+    if len(points) == 0:
+        return -np.inf
+    if len(points) >= 3:
+        try:
+            hull = ConvexHull(points)
+            return float(-np.max(hull.equations[:, :2] @ c + hull.equations[:, 2]))
+        except QhullError:  # collinear: fall through to the segment
+            pass
+    d = points - points[0]
+    u = d[np.argmax(np.linalg.norm(d, axis=1))]
+    if np.linalg.norm(u) < 1e-12:
+        return -float(np.linalg.norm(c - points[0]))
+    t = np.clip(d @ u / (u @ u), 0.0, 1.0)
+    ends = points[0] + np.array([t.min(), t.max()])[:, None] * u
+    w = ends[1] - ends[0]
+    s = np.clip((c - ends[0]) @ w / max(w @ w, 1e-24), 0.0, 1.0)
+    return -float(np.linalg.norm(c - (ends[0] + s * w)))
+
+
+def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray) -> float:
+    """How plausible a guessed sequence is quasi-statically: the least, over rounds 1..M, margin of
+    the guessed COM inside the horizontal hull of the legs standing that round (their positions as
+    the guess places them). Used only to order which legs a start tries first."""
+    sc = problem.scenario
+    p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
+    pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
+    c0 = np.array(sc.initial_com)
+    worst = np.inf
+    for j in range(1, problem.M + 1):
+        p = np.where((j >= move_round)[:, None], pg, p0)
+        com = c0[:2] + p.mean(axis=0)[:2] - p0.mean(axis=0)[:2]
+        worst = min(worst, _support_margin_2d(p[move_round != j][:, :2], com))
+    return worst
+
+
+def _stratified_move_rounds(problem: TransitionProblem, start: int, seed: int) -> np.ndarray:
     """Start k >= 1: composition (k-1) mod C of the C compositions; within a composition, starts
-    take distinct leg assignments, in an order shuffled by the seed."""
+    take distinct leg assignments, the quasi-statically most plausible first (the COM deepest
+    inside the standing legs' hull in every round), ties in an order shuffled by the seed."""
+    n, m = problem.N, problem.M
     comps = compositions(n, m)
     counts = comps[(start - 1) % len(comps)]
     repeat = (start - 1) // len(comps)
     labels = np.repeat(np.arange(1, m + 1), counts)
     assignments = sorted(set(itertools.permutations(labels)))
     order = np.random.default_rng([seed, *counts]).permutation(len(assignments))
+    scores = np.array([_guess_support_score(problem, np.array(assignments[k])) for k in order])
+    order = order[np.argsort(-np.round(scores, 9), kind="stable")]
     return np.array(assignments[order[repeat % len(assignments)]], dtype=int)
 
 
@@ -52,7 +94,7 @@ def start_move_rounds(problem: TransitionProblem, settings: PlannerSettings, sta
     """The sequence a start guesses (round in which each leg moves), or None for start 0."""
     if start == 0:
         return None
-    return _stratified_move_rounds(problem.N, problem.M, start, settings.seed)
+    return _stratified_move_rounds(problem, start, settings.seed)
 
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
@@ -75,7 +117,7 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
         frac = np.tile((np.arange(M + 1) / M)[:, None], (1, N))  # (M+1, N)
     else:
         if move_round is None:
-            move_round = _stratified_move_rounds(N, M, start, settings.seed)
+            move_round = _stratified_move_rounds(problem, start, settings.seed)
         frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
     p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
 
@@ -96,14 +138,11 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     x[ix["rpy"]] = rpy[1:]
     x[ix["p"]] = p[1:]
     if "q" in ix:
-        for j in range(M + 1):
-            for i, leg in enumerate(problem.legs):
-                kin = problem.kin[leg]
-                try:
-                    q = problem.kin.ik_world(leg, com[j], rpy[j], p[j, i])
-                except KinematicsError:
-                    q = 0.5 * (kin.lower + kin.upper)
-                x[ix["q"][j, i, : problem.nq[i]]] = q
+        for i, leg in enumerate(problem.legs):
+            # every round of a leg in one batched (closed-form when the chain allows it) IK call;
+            # an unreachable target keeps the closest in-limit posture, which the solver then fixes
+            q, _ = problem.kin[leg].ik_batch(problem.kin.to_body(com, rpy, p[:, i]))
+            x[ix["q"][:, i, : problem.nq[i]]] = q
 
     # forces: an even share of the weight, normal to the surface a foot rests on
     F = np.zeros((M + 1, N, problem.S, 3))

@@ -32,7 +32,7 @@ f_min each in every round j >= 1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -41,13 +41,15 @@ import numpy as np
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario
 
-__all__ = ["ConstraintGroup", "ProblemStructure", "TransitionProblem", "build_problem"]
+__all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProblem", "build_problem", "contact_table",
+           "fits", "same_task"]
 
 # Smoothing constants: large enough to keep the Hessian's curvature moderate (1/eps).
 _EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
 _EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move gains about this)
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
+QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,11 @@ class ProblemStructure:
     reach_model: str
     foot_step_cost: str
     min_support: bool = False  # at least K legs carry load in every round (K is data)
+    # Scholtes rows F·d <= sigma (complementarity, no slip, switchability) are built only for the
+    # Scholtes method; the penalty method has the products in its cost only (the rows, at
+    # sigma = 1, were inactive and only made every factorisation larger)
+    complementarity_rows: bool = True
+    goal_fixed: bool = True  # the last round's toes are the goal (no rows for what that fixes)
 
     @property
     def kinematics(self) -> bool:
@@ -69,7 +76,7 @@ class ProblemStructure:
     @classmethod
     def from_settings(cls, s: PlannerSettings) -> "ProblemStructure":
         return cls(s.rounds, s.switchability, s.torque_model, s.reach_model, s.foot_step_cost,
-                   s.min_support_legs > 0)
+                   s.min_support_legs > 0, s.complementarity.method == "scholtes", s.goal_constraint)
 
 
 @dataclass
@@ -81,6 +88,50 @@ class ConstraintGroup:
     start: int
     stop: int
     rows: list[tuple[int, str, str]] = field(default_factory=list)  # (round, leg or "", detail)
+
+
+def contact_table(scenario: Scenario, settings: PlannerSettings) -> tuple[tuple[tuple[int, ...], ...], ...]:
+    """Surfaces each leg may load in each round 0..M, as surface indices: (M+1) x N tuples.
+
+    Round 0: the surface the foot stands on. Round M with the goal imposed: the surfaces the goal
+    toe touches. Between them: the surfaces the toe can get to within the foot step limit from its
+    initial position (and, with the goal imposed, back to the goal in the rounds left). Any other
+    force is zero by construction, so it gets no variable rows (and its variable is fixed at 0).
+    """
+    M, legs, surfs = settings.rounds, list(scenario.robot.leg_names), list(scenario.surfaces)
+    names = [x.name for x in surfs]
+    step = settings.step_limits.foot
+    table = []
+    for j in range(M + 1):
+        row = []
+        for leg in legs:
+            p0, pg = np.asarray(scenario.initial_feet[leg].p), np.asarray(scenario.goal_feet[leg].p)
+            if j == 0:
+                row.append((names.index(scenario.initial_feet[leg].surface),))
+            elif j == M and settings.goal_constraint:
+                row.append(tuple(s for s, x in enumerate(surfs)
+                                 if abs(float(x.distance(pg))) <= 1e-9 and x.contains(pg, tol=1e-9)))
+            else:
+                row.append(tuple(s for s, x in enumerate(surfs)
+                                 if abs(float(x.distance(p0))) <= j * step + 1e-9
+                                 and (not settings.goal_constraint or abs(float(x.distance(pg))) <= (M - j) * step + 1e-9)))
+        table.append(tuple(row))
+    return tuple(table)
+
+
+@dataclass
+class NlpOutcome:
+    """One IPOPT call: the point reached, its iterations and status, and the multipliers."""
+
+    x: np.ndarray
+    iterations: int
+    status: str
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 class _Alloc:
@@ -99,9 +150,13 @@ class _Alloc:
 class TransitionProblem:
     """The NLP for one scenario's robot, surfaces and structure; solvable with new data."""
 
-    def __init__(self, scenario: Scenario, structure: ProblemStructure):
+    def __init__(self, scenario: Scenario, structure: ProblemStructure,
+                 contacts: tuple[tuple[tuple[int, ...], ...], ...] | None = None):
         self.scenario = scenario
         self.structure = structure
+        self.contacts = contacts if contacts is not None else contact_table(
+            scenario, replace(scenario.planner, rounds=structure.rounds, goal_constraint=structure.goal_fixed))
+        cand = self.contacts
         robot = scenario.robot
         self.robot = robot
         self.kin = RobotKinematics(robot)
@@ -211,13 +266,19 @@ class TransitionProblem:
         # contact: non-penetration, complementarity, bounded regions
         dist = [[[ca.dot(normals[s], p[j][i] - origins[s]) for s in range(S)] for i in range(N)] for j in range(M + 1)]
         nonpen, comp, region = [], [], []
+        goal_fixed = structure.goal_fixed
         for j in range(1, M + 1):
             for i, leg in enumerate(self.legs):
                 for s, surf in enumerate(self.surfaces):
-                    # unbounded surfaces are half-spaces no toe may enter; every row doubles as
-                    # the "on this surface" equality when a polish fixes the contact mode
-                    nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg" if surf.bounds is None else "free"))
-                    comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
+                    if s not in cand[j][i] or (j == M and goal_fixed):
+                        # out of the toe's reach in this round (it cannot enter that half-space
+                        # either), or the imposed goal: the distance is known, no row needed
+                        continue
+                    # unbounded surfaces are half-spaces no toe may enter
+                    if surf.bounds is None:
+                        nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg"))
+                    if structure.complementarity_rows:
+                        comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
                     penalty.append(Fn[j][i][s] * dist[j][i][s])
                     hp = surf.edge_halfplanes()
                     if hp is not None:
@@ -235,7 +296,7 @@ class TransitionProblem:
         for j in range(M + 1):
             for i, leg in enumerate(self.legs):
                 for s, surf in enumerate(self.surfaces):
-                    if j == 0 and scenario.initial_feet[leg].surface != surf.name:
+                    if s not in cand[j][i]:
                         continue  # fixed to zero by its bounds
                     Fc = F[j][i][s]
                     mu = Par("mu_eff", s)
@@ -269,16 +330,12 @@ class TransitionProblem:
             for i, leg in enumerate(self.legs):
                 dp = p[j][i] - p[j - 1][i]
                 penalty.append(Fn_tot[j][i] * (ca.sqrt(ca.sumsqr(dp) + _EPS_STEP ** 2) - _EPS_STEP))
+                if not structure.complementarity_rows:
+                    continue
                 for k in range(3):
                     rows.append((Fn_tot[j][i] * dp[k] - sigma, j, leg, "+d" + "xyz"[k], "nonpos"))
                     rows.append((-Fn_tot[j][i] * dp[k] - sigma, j, leg, "-d" + "xyz"[k], "nonpos"))
         add("no_slip", "no_slip", rows)
-        travel = []
-        for j in range(1, M + 1):
-            for i, leg in enumerate(self.legs):
-                dp = p[j][i] - p[j - 1][i]
-                travel += [(dp[k], j, leg, "d" + "xyz"[k], "free") for k in range(3)]
-        add("travel", "no_slip", travel)  # free rows; a polish pins them to 0 for loaded feet
 
         # step limits
         body, rotn, foot = [], [], []
@@ -296,7 +353,8 @@ class TransitionProblem:
             rows = []
             for j in range(2, M + 1):
                 for i, leg in enumerate(self.legs):
-                    rows.append((Fn_tot[j - 1][i] * Fn_tot[j][i] - sigma, j, leg, "F_n[j-1]·F_n[j]", "nonpos"))
+                    if structure.complementarity_rows:
+                        rows.append((Fn_tot[j - 1][i] * Fn_tot[j][i] - sigma, j, leg, "F_n[j-1]·F_n[j]", "nonpos"))
                     penalty.append(Fn_tot[j - 1][i] * Fn_tot[j][i])
             add("switchability", "switchability", rows)
 
@@ -334,6 +392,7 @@ class TransitionProblem:
         self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
                   + Par("rho", 0) * self.complementarity_residual)
         self._solver: Any = None
+        self._quick: Any = None
         self._eval: Any = None
 
     # -- data -------------------------------------------------------------------------------------
@@ -388,12 +447,14 @@ class TransitionProblem:
         if "support" in ix:
             lbx[ix["support"]] = 0.0
             ubx[ix["support"]] = 1.0
-        # round 0: force only on the surface each foot stands on
-        for i, leg in enumerate(self.legs):
-            for s, surf in enumerate(self.surfaces):
-                if self.scenario.initial_feet[leg].surface != surf.name:
-                    lbx[Fi[0, i, s]] = 0.0
-                    ubx[Fi[0, i, s]] = 0.0
+        # forces only where a foot can touch (round 0: the surface it stands on); IPOPT removes
+        # the variables fixed here from the problem
+        for j, row in enumerate(self.contacts):
+            for i, allowed in enumerate(row):
+                for s in range(self.S):
+                    if s not in allowed:
+                        lbx[Fi[j, i, s]] = 0.0
+                        ubx[Fi[j, i, s]] = 0.0
         big = 1e6
         tau_lim = self.robot.tau_max / settings.s_tau * (big if "torque" in relax else 1.0)
         f_lim = self.robot.tau_max / (settings.s_tau * self.max_jt(settings)) * (big if "torque" in relax else 1.0)
@@ -413,27 +474,37 @@ class TransitionProblem:
             ubg[grp.start:grp.stop] = np.inf
         return lbx, ubx, lbg, ubg
 
-    def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray, *,
+    def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray, x: np.ndarray, *,
                       relax: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
-        """Bounds that fix the contact mode ``loaded`` (M+1, N, S) bool: no force where it is False;
-        where True the toe lies on that surface and (rounds >= 1) has not moved since the last round.
-        With the mode fixed every complementarity product is zero by construction."""
+        """Bounds that fix the contact mode ``loaded`` (M+1, N, S) bool found at the point ``x``: no
+        force where it is False; where True the toe is pinned on that surface, at the position it
+        had in the round before (a loaded foot does not move), projected onto the surface. With the
+        mode fixed every complementarity product is zero by construction, and only bounds change."""
         lbx, ubx, lbg, ubg = self.bounds(settings, relax=relax)
-        F = self.var.index["F"]
+        F, pix = self.var.index["F"], self.var.index["p"]
         lbx[F[~loaded]] = 0.0
         ubx[F[~loaded]] = 0.0
-        dist, travel = self.group("non_penetration"), self.group("travel")
-        for grp in (dist, travel):
-            for r, (j, leg, detail) in enumerate(grp.rows):
-                i = self.legs.index(leg)
-                if grp is dist:
-                    s = [x.name for x in self.surfaces].index(detail)
-                    on = loaded[j, i, s]
-                else:
-                    on = loaded[j, i].any()
-                if on:
-                    lbg[grp.start + r] = 0.0
-                    ubg[grp.start + r] = 0.0
+        p = np.asarray(x)[pix]  # (M, N, 3), rounds 1..M
+        p0 = np.array([self.scenario.initial_feet[leg].p for leg in self.legs])
+        fixed = lbx[pix] == ubx[pix]  # the imposed goal
+        for i in range(self.N):
+            pin: dict[int, np.ndarray] = {0: p0[i]}
+            for j in range(1, self.M + 1):
+                if fixed[j - 1, i].all():
+                    pin[j] = lbx[pix[j - 1, i]]
+            for j in range(1, self.M + 1):
+                on = np.nonzero(loaded[j, i])[0]
+                if on.size == 0:
+                    continue
+                val = pin.get(j - 1, pin.get(j))
+                if val is None:
+                    surf = self.surfaces[int(on[0])]
+                    val = p[j - 2, i] - float(surf.distance(p[j - 2, i])) * np.asarray(surf.normal)
+                pin[j - 1] = pin[j] = np.asarray(val, dtype=float)
+            for j, val in pin.items():
+                if j >= 1:
+                    lbx[pix[j - 1, i]] = val
+                    ubx[pix[j - 1, i]] = val
         return lbx, ubx, lbg, ubg
 
     def group(self, name: str) -> ConstraintGroup:
@@ -443,19 +514,41 @@ class TransitionProblem:
         raise KeyError(name)
 
     # -- solver -------------------------------------------------------------------------------------
-    def solver(self, ipopt_options: dict[str, Any] | None = None) -> Any:
-        """The IPOPT solver, built once per problem (and per process)."""
+    def solver(self, ipopt_options: dict[str, Any] | None = None, *, quick: bool = False) -> Any:
+        """The IPOPT solver, built once per problem (and per process; forked children inherit it).
+
+        ``quick``: the same NLP with an iteration cap of ``QUICK_MAX_ITER``, for the presolve of
+        a start's guessed sequence (a feasible one converges in 20 to 60 iterations; an
+        infeasible one may otherwise run to the 500-iteration cap)."""
+        if quick:
+            if self._quick is None:
+                self._quick = self._build_solver({"ipopt.max_iter": QUICK_MAX_ITER, **(ipopt_options or {})})
+            return self._quick
         if self._solver is None:
-            opts = {
-                "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.max_iter": 500, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
-                "ipopt.bound_relax_factor": 0.0, "ipopt.mu_strategy": "adaptive",
-                "ipopt.linear_solver": "mumps", "expand": True,
-            }
-            opts.update(ipopt_options or {})
-            nlp = {"x": self.x, "p": self.P, "f": self.f, "g": self.g}
-            self._solver = ca.nlpsol("transition", "ipopt", nlp, opts)
+            self._solver = self._build_solver(ipopt_options or {})
         return self._solver
+
+    def _build_solver(self, extra: dict[str, Any]) -> Any:
+        opts = {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": 500, "ipopt.tol": 1e-8, "ipopt.constr_viol_tol": 1e-8,
+            "ipopt.bound_relax_factor": 0.0, "ipopt.mu_strategy": "adaptive",
+            "ipopt.linear_solver": "mumps", "expand": True,
+        }
+        opts.update(extra)
+        nlp = {"x": self.x, "p": self.P, "f": self.f, "g": self.g}
+        return ca.nlpsol("transition", "ipopt", nlp, opts)
+
+    def solve_nlp(self, x0: np.ndarray, P: np.ndarray, bounds: tuple[np.ndarray, ...], *,
+                  quick: bool = False) -> NlpOutcome:
+        """One IPOPT solve from ``x0`` (clipped into the bounds) with parameters ``P``."""
+        lbx, ubx, lbg, ubg = bounds
+        solver = self.solver(quick=quick)
+        sol = solver(x0=np.clip(x0, lbx, ubx), p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        return NlpOutcome(np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)),
+                          str(stats.get("return_status", "unknown")),
+                          np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
 
     def evaluate(self, x: np.ndarray, P: np.ndarray) -> dict[str, Any]:
         """Cost terms and constraint values at a point (for reports)."""
@@ -487,4 +580,22 @@ class TransitionProblem:
 
 def build_problem(scenario: Scenario, structure: ProblemStructure | None = None) -> TransitionProblem:
     """Build (but do not solve) the NLP; inspect ``.groups``, ``.var.index`` and ``.bounds()``."""
-    return TransitionProblem(scenario, structure or ProblemStructure.from_settings(scenario.planner))
+    structure = structure or ProblemStructure.from_settings(scenario.planner)
+    return TransitionProblem(scenario, structure)
+
+
+def same_task(a: Scenario, b: Scenario) -> bool:
+    """Same robot, surfaces and stances (planner settings aside): a built problem serves both."""
+    if a is b:
+        return True
+    try:
+        return bool(replace(a, planner=b.planner) == b)
+    except (TypeError, ValueError):  # fields that do not compare (arrays): be safe and rebuild
+        return False
+
+
+def fits(problem: TransitionProblem, scenario: Scenario) -> bool:
+    """Can ``problem`` solve ``scenario`` with its settings, without a rebuild?"""
+    s = scenario.planner
+    return (problem.structure == ProblemStructure.from_settings(s) and same_task(problem.scenario, scenario)
+            and problem.contacts == contact_table(scenario, s))

@@ -1,93 +1,197 @@
 #!/usr/bin/env python3
-"""Planner benchmark: median solve times and iteration counts, printed as tables.
+"""Planner benchmark: this tree against a baseline commit, measured in the same run.
 
-1. The nominal parallel-wall plan as `silvia plan` runs it (every start, parallel processes),
-   median over --repeats runs, solver built once.
-2. One start (start 0, in-process) for M = 2 .. 8 rounds, median over --repeats runs, with its
-   IPOPT iterations, and the time ratio to M = 2 (linear growth would be M/2).
-3. One fixed-sequence solve (the 3-3 tripod, contacts imposed: no complementarity) for scale.
-4. With --compare-methods: the penalty and the Scholtes homotopy on the nominal case, on S_mu 5.5
-   and on M = 4 (one full multi-start run each: converged starts, iterations, time).
+Cases (each timed sample is one call; the table shows medians):
+- ``nominal``: the parallel-wall plan as `silvia plan` runs it (every start, parallel processes,
+  solver built once beforehand), with the scenario's default settings of each tree;
+- ``nominal-ms3``: the same with ``--min-support 3`` (the old path's way to a safe plan);
+- ``fixed``: one fixed-sequence solve (the 3-3 tripod, contacts imposed);
+- ``start-M`` for M = 2 .. --max-rounds: one free start, in-process; sample r uses start r mod 5
+  (start 0 interpolates, starts 1..4 guess different sequence types), so the median spans starts.
 
-Timings are wall clock on a shared machine: read medians, not single runs.
-Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8]
+The baseline (default: the commit before the speed work) is exported with ``git archive`` into a
+temporary folder; this tree and the baseline each run in a worker process of their own, and the
+workers take turns sample by sample, so a load change on this shared machine hits both alike.
+Read the ratio, not the absolute times, and note the load average printed with the table.
+
+Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baseline REV | --no-baseline]
+       [--cases nominal,fixed,start-2,...]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
-from planner.fixed import solve_fixed_sequence
-from planner.problem import build_problem
-from planner.solve import plan_transition, solve_start
-from silvia.scenario import load_scenario
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE = "f6d6f08"  # main before the speed work of issue 7
+TRIPOD = [["LF", "LR", "RM"], ["LM", "RF", "RR"]]
 
 
-def median_time(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), min(times), max(times), out
+# -- worker: runs inside one tree (its PYTHONPATH), answers one sample per request ----------------
+class Worker:
+    def __init__(self) -> None:
+        from silvia.scenario import load_scenario
+
+        self.sc = load_scenario("parallel-wall")
+        self.problems: dict[Any, Any] = {}
+
+    def problem(self, key: Any, sc: Any) -> tuple[Any, float]:
+        from planner.problem import build_problem
+
+        if key not in self.problems:
+            t0 = time.perf_counter()
+            pr = build_problem(sc)
+            pr.solver()
+            self.problems[key] = (pr, time.perf_counter() - t0)
+        return self.problems[key]
+
+    def sample(self, case: str, r: int) -> dict[str, Any]:
+        from planner.fixed import solve_fixed_sequence
+        from planner.solve import plan_transition, solve_start
+
+        if case in ("nominal", "nominal-ms3"):
+            sc = self.sc if case == "nominal" else self.sc.with_settings(min_support_legs=3)
+            pr, build = self.problem(case, sc)
+            t0 = time.perf_counter()
+            res = plan_transition(sc, problem=pr, diagnose=False)
+            dt = time.perf_counter() - t0
+            ok = sum(s.success for s in res.starts)
+            return {"t": dt, "build": build, "iters": sum(s.iterations for s in res.starts),
+                    "info": f"{ok}/{len(res.starts)} conv, best {res.best.sequence.name if res.best else '-'}"}
+        if case == "fixed":
+            pr, build = self.problem("nominal", self.sc)
+            t0 = time.perf_counter()
+            res = solve_fixed_sequence(pr, self.sc.planner, TRIPOD)
+            return {"t": time.perf_counter() - t0, "build": build, "iters": res.iterations,
+                    "info": "ok" if res.success else res.status}
+        if case.startswith("start-"):
+            m = int(case.split("-")[1])
+            sc = self.sc.with_settings(rounds=m)
+            pr, build = self.problem(("rounds", m), sc)
+            k = r % 5
+            t0 = time.perf_counter()
+            res = solve_start(pr, sc.planner, k)
+            return {"t": time.perf_counter() - t0, "build": build, "iters": res.iterations,
+                    "info": f"start {k}: {'ok' if res.success else res.status}", "ok": bool(res.success)}
+        raise ValueError(case)
+
+
+def worker_main() -> int:
+    w = Worker()
+    print(json.dumps({"ready": True}), flush=True)
+    for line in sys.stdin:
+        case, r = line.split()
+        try:
+            out = w.sample(case, int(r))
+        except Exception as exc:  # report, keep serving: one broken case must not lose the table
+            out = {"t": float("nan"), "iters": 0, "info": f"error: {type(exc).__name__}: {exc}"}
+        print(json.dumps(out), flush=True)
+    return 0
+
+
+# -- driver ---------------------------------------------------------------------------------------
+class Remote:
+    def __init__(self, name: str, tree: Path):
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        self.name = name
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker"], cwd=str(tree),
+                                     env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        json.loads(self.proc.stdout.readline())
+
+    def ask(self, case: str, r: int) -> dict[str, Any]:
+        self.proc.stdin.write(f"{case} {r}\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+def export_tree(rev: str, dest: Path) -> Path:
+    tar = dest / "baseline.tar"
+    subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(tar), rev], check=True)
+    with tarfile.open(tar) as tf:
+        tf.extractall(dest / "tree")
+    return dest / "tree"
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--max-rounds", type=int, default=8)
-    ap.add_argument("--starts", type=int, default=None, help="starts for the full nominal solve (default: the scenario's)")
-    ap.add_argument("--compare-methods", action="store_true", help="also compare the penalty and Scholtes homotopies")
+    ap.add_argument("--baseline", default=BASELINE, help=f"git revision of the old path (default {BASELINE})")
+    ap.add_argument("--no-baseline", action="store_true", help="measure this tree only")
+    ap.add_argument("--cases", default=None, help="comma-separated subset (default: nominal, fixed, start-2..max)")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    sc = load_scenario("parallel-wall")
-    if args.starts:
-        sc = sc.with_settings(starts=args.starts)
+    if args.worker:
+        return worker_main()
+    cases = (args.cases.split(",") if args.cases else
+             ["nominal", "fixed"] + [f"start-{m}" for m in range(2, args.max_rounds + 1)])
+    with tempfile.TemporaryDirectory() as tmp:
+        remotes = [Remote("new", ROOT)]
+        if not args.no_baseline:
+            remotes.insert(0, Remote(f"old ({args.baseline})", export_tree(args.baseline, Path(tmp))))
+        load0 = os.getloadavg()
+        rows = []
+        for case in cases:
+            samples: dict[str, list[dict[str, Any]]] = {rm.name: [] for rm in remotes}
+            for r in range(args.repeats):
+                for rm in remotes:  # take turns: both trees see the same load
+                    samples[rm.name].append(rm.ask(case, r))
+            rows.append((case, samples))
+            line = [f"{case:<12}"]
+            for rm in remotes:
+                s = samples[rm.name]
+                line.append(f"{rm.name}: {statistics.median(x['t'] for x in s):.3f} s")
+            print("  ".join(line), flush=True)
+        load1 = os.getloadavg()
+        for rm in remotes:
+            rm.close()
 
-    t0 = time.perf_counter()
-    problem = build_problem(sc)
-    problem.solver()
-    build = time.perf_counter() - t0
-    print(f"build (NLP + IPOPT solver): {build:.3f} s, {problem.var.n} variables, {problem.g.shape[0]} constraint rows")
-
-    med, lo, hi, res = median_time(lambda: plan_transition(sc, problem=problem, diagnose=False), args.repeats)
-    iters = sum(r.iterations for r in res.starts)
-    print(f"\nnominal plan ({sc.planner.starts} starts, parallel): median {med:.2f} s (min {lo:.2f}, max {hi:.2f}) "
-          f"over {args.repeats} runs; {iters} IPOPT iterations in all; best {res.best.sequence.name if res.best else '-'}")
-
-    tripod = [["LF", "LR", "RM"], ["LM", "RF", "RR"]]
-    med, lo, hi, r = median_time(lambda: solve_fixed_sequence(problem, sc.planner, tripod), args.repeats)
-    print(f"fixed 3-3 tripod (contacts imposed): median {med * 1000:.0f} ms, {r.iterations} iterations")
-
-    print(f"\none start (start 0, in-process), median of {args.repeats}:")
-    print(f"{'M':>3} {'vars':>6} {'rows':>6} {'median s':>9} {'min s':>7} {'iters':>6} {'ms/iter':>8} {'t/t(M=2)':>9} {'M/2':>5}  status")
-    base = None
-    for m in range(2, args.max_rounds + 1):
-        s = sc.with_settings(rounds=m)
-        pr = build_problem(s)
-        pr.solver()
-        med, lo, hi, r = median_time(lambda pr=pr, s=s: solve_start(pr, s.planner, 0), args.repeats)
-        base = base or med
-        print(f"{m:>3} {pr.var.n:>6} {pr.g.shape[0]:>6} {med:>9.3f} {lo:>7.3f} {r.iterations:>6} "
-              f"{1000 * med / max(r.iterations, 1):>8.2f} {med / base:>9.2f} {m / 2:>5.1f}  {r.status}")
-
-    if args.compare_methods:
-        from silvia.scenario import ComplementaritySchedule
-
-        methods = {"penalty": sc.planner.complementarity,
-                   "scholtes": ComplementaritySchedule("scholtes", 1.0, 1e-8, 0.1, 1e-6)}
-        print("\ncomplementarity method (one multi-start run each):")
-        print(f"{'method':<9} {'case':<10} {'time s':>7} {'converged':>10} {'iters':>7}  sequences found")
-        for case, kw in (("nominal", {}), ("S_mu 5.5", {"s_mu": 5.5}), ("M = 4", {"rounds": 4})):
-            for name, sched in methods.items():
-                t0 = time.perf_counter()
-                res = plan_transition(sc.with_settings(complementarity=sched, **kw), diagnose=False)
-                ok = sum(r.success for r in res.starts)
-                seqs = ", ".join(c.sequence.name for c in res.candidates)
-                print(f"{name:<9} {case:<10} {time.perf_counter() - t0:>7.1f} {ok:>4}/{len(res.starts):<5} "
-                      f"{sum(r.iterations for r in res.starts):>7}  {seqs}")
+    print(f"\nload average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; {os.cpu_count()} cores; "
+          f"medians of {args.repeats}")
+    names = [rm.name for rm in remotes]
+    hdr = f"| case | " + " | ".join(f"{n} median s (iters)" for n in names)
+    hdr += " | ratio old/new |" if len(names) == 2 else " |"
+    print(hdr)
+    print("|" + "---|" * (hdr.count("|") - 1))
+    base = {}
+    for case, samples in rows:
+        cells, meds = [], []
+        for n in names:
+            s = samples[n]
+            med = statistics.median(x["t"] for x in s)
+            meds.append(med)
+            it = statistics.median(x["iters"] for x in s)
+            fails = [x["info"] for x in s if "error" in x["info"] or x.get("ok") is False]
+            cells.append(f"{med:.3f} ({it:.0f})" + (f" [{len(fails)} not ok]" if fails else ""))
+        if case.startswith("start-"):
+            base.setdefault("m2", meds)
+        ratio = f" | {meds[0] / meds[1]:.1f}x |" if len(meds) == 2 else " |"
+        print(f"| {case} | " + " | ".join(cells) + ratio)
+    print("\nper-sample detail (first tree, then second):")
+    for case, samples in rows:
+        for n in names:
+            print(f"  {case:<12} {n:<16} " + "; ".join(f"{x['t']:.3f}s {x['info']}" for x in samples[n]))
+    if "m2" in base:
+        print("\ngrowth with M (one start, t(M)/t(M=2); linear would be M/2):")
+        for case, samples in rows:
+            if case.startswith("start-"):
+                m = int(case.split("-")[1])
+                g = [statistics.median(x["t"] for x in samples[n]) / base["m2"][k] for k, n in enumerate(names)]
+                print(f"  M = {m}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, g)) + f"  (M/2 = {m / 2:.1f})")
     return 0
 
 

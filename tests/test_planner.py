@@ -47,12 +47,27 @@ def problem(scenario):
 def test_built_problem_has_the_constraint_families(scenario):
     pr = build_problem(scenario)
     names = {g.name for g in pr.groups}
-    assert {"equilibrium_force", "equilibrium_moment", "kinematics", "non_penetration", "complementarity",
-            "friction", "torque", "no_slip", "step_body", "step_rotation", "step_foot", "switchability"} <= names
+    assert {"equilibrium_force", "equilibrium_moment", "kinematics", "non_penetration",
+            "friction", "torque", "step_body", "step_rotation", "step_foot"} <= names
+    # the penalty homotopy (default) has the complementarity products in its cost, not as rows
+    assert not {"complementarity", "no_slip", "switchability"} & names
     M, N = pr.M, pr.N
     assert pr.group("equilibrium_force").stop - pr.group("equilibrium_force").start == 3 * (M + 1)
-    assert pr.group("switchability").stop - pr.group("switchability").start == N * (M - 1)
     assert pr.var.index["q"].shape == (M + 1, N, 3)
+    # forces only where a foot can touch: round 0 on the surface it stands on, the last round on
+    # the goal's wall, in between the ground or its own side's wall (the other is out of step reach)
+    names_s = [x.name for x in pr.surfaces]
+    assert pr.contacts[0][pr.legs.index("LF")] == (names_s.index("ground"),)
+    assert pr.contacts[M][pr.legs.index("RM")] == (names_s.index("right_wall"),)
+    assert set(pr.contacts[1][pr.legs.index("LR")]) == {names_s.index("ground"), names_s.index("left_wall")}
+    lbx, ubx = pr.bounds(scenario.planner)[:2]
+    F = pr.var.index["F"]
+    assert np.all(ubx[F[1, pr.legs.index("LR"), names_s.index("right_wall")]] == 0.0)
+
+    sch = scenario.with_settings(complementarity=scenario.planner.complementarity.__class__("scholtes", 1.0, 1e-8, 0.1, 1e-6))
+    prs = build_problem(sch)
+    assert {"complementarity", "no_slip", "switchability"} <= {g.name for g in prs.groups}
+    assert prs.group("switchability").stop - prs.group("switchability").start == N * (M - 1)
 
     off = build_problem(scenario, ProblemStructure(2, False, "bound", "sphere", "norm"))
     names_off = {g.name for g in off.groups}
@@ -80,12 +95,24 @@ def solved_point(problem, scenario):
     return res.x
 
 
+@pytest.fixture(scope="module")
+def scholtes_problem(scenario):
+    """The same variables with the Scholtes rows F·d <= sigma built (the penalty build has none)."""
+    sch = scenario.planner.complementarity.__class__("scholtes", 1.0, 1e-8, 0.1, 1e-6)
+    return build_problem(scenario.with_settings(complementarity=sch))
+
+
 def _violated_groups(problem, scenario, x):
     lbx, ubx, lbg, ubg = problem.bounds(scenario.planner)
     P = problem.parameters(scenario.planner, 1e-6, 0.0)
     g = problem.evaluate(x, P)["g"]
     bad = (g < lbg - 1e-6) | (g > ubg + 1e-6)
     return {grp.name for grp in problem.groups if bad[grp.start:grp.stop].any()}
+
+
+def test_scholtes_rows_hold_at_the_fixed_sequence_solution(scholtes_problem, scenario, solved_point):
+    assert _violated_groups(scholtes_problem, scenario, solved_point) == set()
+    assert scholtes_problem.max_complementarity(solved_point, scholtes_problem.parameters(scenario.planner, 1e-6)) < 1e-6
 
 
 def test_solution_satisfies_every_family(problem, scenario, solved_point):
@@ -101,7 +128,7 @@ def test_solution_satisfies_every_family(problem, scenario, solved_point):
     ("load_far_foot", "complementarity"),
     ("jump_body", "step_body"),
 ])
-def test_each_family_flags_its_violation(problem, scenario, solved_point, perturb, family):
+def test_each_family_flags_its_violation(problem, scholtes_problem, scenario, solved_point, perturb, family):
     x = solved_point.copy()
     ix = problem.var.index
     legs, names = problem.legs, [s.name for s in problem.surfaces]
@@ -116,12 +143,16 @@ def test_each_family_flags_its_violation(problem, scenario, solved_point, pertur
     elif perturb == "move_loaded_foot":  # RR is loaded in round 1 and must not move from round 0
         x[ix["p"][0, legs.index("RR"), 0]] += 0.05
     elif perturb == "foot_into_wall":
-        x[ix["p"][1, legs.index("LF"), 1]] = 0.65
+        x[ix["p"][0, legs.index("LF"), 1]] = 0.65  # round 1: LF has moved to the left wall
     elif perturb == "load_far_foot":  # LM is on the ground in round 1: no force on the wall 0.1 m away
         x[F[1, legs.index("LM"), lwall, 2]] = 0.3
     elif perturb == "jump_body":
         x[ix["com"][0, 2]] += 0.5
-    assert family in _violated_groups(problem, scenario, x)
+    if family in ("no_slip", "complementarity"):  # rows of the Scholtes build; the penalty's products
+        assert family in _violated_groups(scholtes_problem, scenario, x)
+        assert problem.max_complementarity(x, problem.parameters(scenario.planner, 1.0, 1.0)) > 1e-3
+    else:
+        assert family in _violated_groups(problem, scenario, x)
 
 
 # -- nominal case -----------------------------------------------------------------------------------

@@ -1,0 +1,133 @@
+"""One start: presolve of the guessed sequence, the complementarity homotopy, the polish; and
+several starts in parallel processes.
+
+Per start: the start's guessed sequence is first solved with its contacts fixed
+(:mod:`planner.fixed`); if that is feasible, its solution is the starting point and the homotopy
+begins at a penalty that keeps it complementary. Otherwise the complementarity schedule of the
+settings runs from the guess (by default a penalty rho·sum(F·d) with rho growing tenfold per stage;
+optionally the Scholtes relaxation F·d <= sigma), each stage warm-started from the previous primal
+solution. The solver is built once; rho and sigma are parameters. A start counts as converged only
+if its largest complementarity product is below the schedule's tolerance; its contact mode is then
+fixed and solved once more (the polish). Starts run in separate processes (fork: the children
+inherit the built solver).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from planner.fixed import run_stages, solve_move_rounds
+from planner.guess import initial_guess, start_move_rounds
+from planner.problem import TransitionProblem
+from planner.results import StartResult
+from silvia.scenario import PlannerSettings
+
+__all__ = ["run_starts", "solve_start"]
+
+log = logging.getLogger(__name__)
+
+PRESOLVED_PENALTY = 1000.0  # after a feasible presolve the homotopy starts at this x the first penalty
+
+
+def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
+                relax: frozenset[str] = frozenset(), x0: np.ndarray | None = None,
+                bounds: tuple[np.ndarray, ...] | None = None,
+                stages: list[tuple[float, float]] | None = None, polish: bool = True) -> StartResult:
+    """Run the complementarity homotopy from one initial guess, then polish its contact mode.
+
+    ``x0``, ``bounds`` and ``stages`` replace the start's guess, the settings' bounds and the
+    (sigma, rho) schedule.
+    """
+    t0 = time.perf_counter()
+    bounds = bounds if bounds is not None else problem.bounds(settings, relax=relax)
+    pre_iters = 0
+    if x0 is None:
+        x0, pre_iters, informed = _sequence_informed_guess(problem, settings, start, relax)
+        if informed and stages is None:
+            stages = _after_presolve(settings)
+    res = run_stages(problem, settings, start, x0, bounds,
+                     stages if stages is not None else settings.complementarity.stages(), check_goal=not polish)
+    res.iterations += pre_iters
+    if res.success and polish:
+        x, n, status = _polish(problem, settings, res.x, relax)
+        res.iterations += n
+        if x is None:
+            res = StartResult(start, False, f"polish failed: {status}", res.iterations, 0.0, None)
+        else:
+            miss = problem.goal_error(x)
+            ok = miss <= settings.goal_tolerance
+            res = StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)",
+                              res.iterations, 0.0, x if ok else None)
+    res.time_s = time.perf_counter() - t0
+    return res
+
+
+def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
+                             relax: frozenset[str]) -> tuple[np.ndarray, int, bool]:
+    """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
+    about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
+    mr = start_move_rounds(problem, settings, start)
+    if mr is None:
+        return initial_guess(problem, settings, start), 0, False
+    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True)
+    if pre.success and pre.x is not None:
+        return pre.x, pre.iterations, True
+    return initial_guess(problem, settings, start), pre.iterations, False
+
+
+def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray,
+            relax: frozenset[str]) -> tuple[np.ndarray | None, int, str]:
+    """Fix the contact mode the homotopy found and solve once more without complementarity, so that
+    unloaded feet carry exactly no force and loaded feet sit exactly on their surface, unmoved."""
+    v = problem.unpack(x)
+    loaded = v["F"][..., 2] > settings.force_threshold  # (M+1, N, S)
+    lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
+    out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg))
+    return (out.x if out.ok else None), out.iterations, out.status
+
+
+def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:
+    """From a complementary feasible point, skip the stages that would relax complementarity away.
+
+    Penalty: start at 1000 x the first penalty. Measured on the nominal case (9 presolved starts):
+    starting at 10x took 474 iterations and drifted into modes that move a leg twice (4-4);
+    100x took 311 and 1000x 266, both finding the same best sequences plus 2-4 (docs/planner.md)."""
+    stages = settings.complementarity.stages()
+    if settings.complementarity.method == "penalty":
+        kept = [st for st in stages if st[1] >= PRESOLVED_PENALTY * settings.complementarity.start]
+        return kept or stages[-1:]
+    return stages[-2:]
+
+
+
+# -- parallel starts ------------------------------------------------------------------------------
+_WORKER: dict[str, Any] = {}  # per worker process: the problem inherited through fork
+
+
+def _init_worker(problem: TransitionProblem, settings: PlannerSettings, relax: frozenset[str]) -> None:
+    _WORKER.update(problem=problem, settings=settings, relax=relax)
+
+
+def _run_start(start: int) -> StartResult:
+    return solve_start(_WORKER["problem"], _WORKER["settings"], start, relax=_WORKER["relax"])
+
+
+def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: list[int], *,
+               relax: frozenset[str] = frozenset(), workers: int | None = None) -> list[StartResult]:
+    """Solve several starts, in parallel processes when there is more than one."""
+    workers = min(len(starts), workers or os.cpu_count() or 1)
+    if workers <= 1 or "fork" not in mp.get_all_start_methods():
+        return [solve_start(problem, settings, k, relax=relax) for k in starts]
+    problem.solver()  # build before forking, so every child inherits them
+    problem.solver(quick=True)
+    ctx = mp.get_context("fork")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(problem, settings, relax)) as pool:
+        return list(pool.map(_run_start, starts))
