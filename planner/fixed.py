@@ -29,7 +29,7 @@ log = logging.getLogger(__name__)
 
 def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int, x0: np.ndarray,
                bounds: tuple[np.ndarray, ...], stages: list[tuple[float, float]], *,
-               check_goal: bool = True, quick: bool = False) -> StartResult:
+               check_goal: bool = True, kind: str = "homotopy") -> StartResult:
     """IPOPT once per (sigma, rho) stage, each warm-started from the last, stopping at the first
     penalised stage that is complementary; then the complementarity (and, optionally, goal) check.
     A smooth solve with the contacts imposed is the one-stage case [(1, 0)]."""
@@ -37,7 +37,7 @@ def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int
     iters, status, x, P = 0, "not run", np.clip(x0, bounds[0], bounds[1]), None
     for sigma, rho in stages:
         P = problem.parameters(settings, sigma, rho)
-        out = problem.solve_nlp(x, P, bounds, quick=quick)
+        out = problem.solve_nlp(x, P, bounds, kind=kind)
         iters += out.iterations
         status = out.status
         if not out.ok:
@@ -119,7 +119,7 @@ def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr:
     (``quick``: with the presolve's iteration cap)."""
     bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
     x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter), bounds[0], bounds[1])
-    return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], quick=quick)
+    return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], kind="quick" if quick else "smooth")
 
 
 def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:
@@ -146,7 +146,7 @@ def plan_sequence(scenario: Scenario, lifted: Sequence[Sequence[str]]) -> PlanRe
     sc = scenario.with_settings(rounds=len(lifted), starts=1)
     structure = ProblemStructure.from_settings(sc.planner)
     problem = build_problem(sc, structure)
-    problem.solver()
+    problem.solver(kind="smooth")
     build = time.perf_counter() - t0
     t1 = time.perf_counter()
     res = solve_fixed_sequence(problem, sc.planner, lifted)

@@ -89,7 +89,7 @@ def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray
     v = problem.unpack(x)
     loaded = v["F"][..., 2] > settings.force_threshold  # (M+1, N, S)
     lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
-    out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg))
+    out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind="smooth")
     return (out.x if out.ok else None), out.iterations, out.status
 
 
@@ -125,8 +125,7 @@ def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: li
     workers = min(len(starts), workers or os.cpu_count() or 1)
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
         return [solve_start(problem, settings, k, relax=relax) for k in starts]
-    problem.solver()  # build before forking, so every child inherits them
-    problem.solver(quick=True)
+    problem.prepare()  # build before forking, so every child inherits the solvers
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(problem, settings, relax)) as pool:

@@ -50,6 +50,11 @@ _EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move g
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
+_SOLVER_KINDS: dict[str, dict[str, Any]] = {
+    "homotopy": {},
+    "smooth": {"ipopt.mu_oracle": "loqo"},
+    "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
+}
 
 
 @dataclass(frozen=True)
@@ -391,8 +396,7 @@ class TransitionProblem:
         self.complementarity_residual = sum(penalty)
         self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
                   + Par("rho", 0) * self.complementarity_residual)
-        self._solver: Any = None
-        self._quick: Any = None
+        self._solvers: dict[str, Any] = {}
         self._eval: Any = None
 
     # -- data -------------------------------------------------------------------------------------
@@ -514,19 +518,25 @@ class TransitionProblem:
         raise KeyError(name)
 
     # -- solver -------------------------------------------------------------------------------------
-    def solver(self, ipopt_options: dict[str, Any] | None = None, *, quick: bool = False) -> Any:
-        """The IPOPT solver, built once per problem (and per process; forked children inherit it).
+    def solver(self, ipopt_options: dict[str, Any] | None = None, *, kind: str = "homotopy") -> Any:
+        """An IPOPT solver of this NLP, built once per problem and kind (forked children inherit it).
 
-        ``quick``: the same NLP with an iteration cap of ``QUICK_MAX_ITER``, for the presolve of
-        a start's guessed sequence (a feasible one converges in 20 to 60 iterations; an
-        infeasible one may otherwise run to the 500-iteration cap)."""
-        if quick:
-            if self._quick is None:
-                self._quick = self._build_solver({"ipopt.max_iter": QUICK_MAX_ITER, **(ipopt_options or {})})
-            return self._quick
-        if self._solver is None:
-            self._solver = self._build_solver(ipopt_options or {})
-        return self._solver
+        ``homotopy``: the complementarity stages (IPOPT's default adaptive barrier oracle).
+        ``smooth``: solves with the contact mode fixed (fixed sequences, the polish), with the
+        LOQO barrier oracle, which took 19 to 26 iterations there against 21 to 36 (it took more
+        on the penalty stages, so those keep the default). ``quick``: ``smooth`` with an iteration
+        cap of ``QUICK_MAX_ITER``, for the presolve of a start's guessed sequence (a feasible one
+        converges in 20 to 60 iterations; an infeasible one may run to the 500-iteration cap)."""
+        if kind not in self._solvers:
+            extra = dict(_SOLVER_KINDS[kind])
+            extra.update(ipopt_options or {})
+            self._solvers[kind] = self._build_solver(extra)
+        return self._solvers[kind]
+
+    def prepare(self) -> None:
+        """Build every solver a multi-start plan uses (before forking the start processes)."""
+        for kind in _SOLVER_KINDS:
+            self.solver(kind=kind)
 
     def _build_solver(self, extra: dict[str, Any]) -> Any:
         opts = {
@@ -540,10 +550,10 @@ class TransitionProblem:
         return ca.nlpsol("transition", "ipopt", nlp, opts)
 
     def solve_nlp(self, x0: np.ndarray, P: np.ndarray, bounds: tuple[np.ndarray, ...], *,
-                  quick: bool = False) -> NlpOutcome:
+                  kind: str = "homotopy") -> NlpOutcome:
         """One IPOPT solve from ``x0`` (clipped into the bounds) with parameters ``P``."""
         lbx, ubx, lbg, ubg = bounds
-        solver = self.solver(quick=quick)
+        solver = self.solver(kind=kind)
         sol = solver(x0=np.clip(x0, lbx, ubx), p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         return NlpOutcome(np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)),

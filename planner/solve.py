@@ -26,8 +26,7 @@ def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose:
     t0 = time.perf_counter()
     if problem is None or not fits(problem, scenario):
         problem = build_problem(scenario, structure)
-        problem.solver()
-        problem.solver(quick=True)
+        problem.prepare()
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()
     results = run_starts(problem, settings, list(range(settings.starts)), workers=workers)

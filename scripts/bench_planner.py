@@ -12,7 +12,9 @@ Cases (each timed sample is one call; the table shows medians):
 The baseline (default: the commit before the speed work) is exported with ``git archive`` into a
 temporary folder; this tree and the baseline each run in a worker process of their own, and the
 workers take turns sample by sample, so a load change on this shared machine hits both alike.
-Read the ratio, not the absolute times, and note the load average printed with the table.
+Read the ratio, not the absolute times, and note the load average printed with the table. CPU
+seconds (this process and its reaped children) are printed too: they inflate far less than wall
+time when other jobs share the cores.
 
 Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baseline REV | --no-baseline]
        [--cases nominal,fixed,start-2,...]
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -49,7 +52,7 @@ class Worker:
         from planner.problem import build_problem
 
         if key not in self.problems:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _cpu()
             pr = build_problem(sc)
             pr.solver()
             self.problems[key] = (pr, time.perf_counter() - t0)
@@ -62,28 +65,34 @@ class Worker:
         if case in ("nominal", "nominal-ms3"):
             sc = self.sc if case == "nominal" else self.sc.with_settings(min_support_legs=3)
             pr, build = self.problem(case, sc)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _cpu()
             res = plan_transition(sc, problem=pr, diagnose=False)
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, _cpu() - c0
             ok = sum(s.success for s in res.starts)
-            return {"t": dt, "build": build, "iters": sum(s.iterations for s in res.starts),
+            return {"t": dt, "cpu": cpu, "build": build, "iters": sum(s.iterations for s in res.starts),
                     "info": f"{ok}/{len(res.starts)} conv, best {res.best.sequence.name if res.best else '-'}"}
         if case == "fixed":
             pr, build = self.problem("nominal", self.sc)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _cpu()
             res = solve_fixed_sequence(pr, self.sc.planner, TRIPOD)
-            return {"t": time.perf_counter() - t0, "build": build, "iters": res.iterations,
+            return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                     "info": "ok" if res.success else res.status}
         if case.startswith("start-"):
             m = int(case.split("-")[1])
             sc = self.sc.with_settings(rounds=m)
             pr, build = self.problem(("rounds", m), sc)
             k = r % 5
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _cpu()
             res = solve_start(pr, sc.planner, k)
-            return {"t": time.perf_counter() - t0, "build": build, "iters": res.iterations,
+            return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                     "info": f"start {k}: {'ok' if res.success else res.status}", "ok": bool(res.success)}
         raise ValueError(case)
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and of its reaped children (the parallel starts)."""
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
 def worker_main() -> int:
@@ -94,7 +103,7 @@ def worker_main() -> int:
         try:
             out = w.sample(case, int(r))
         except Exception as exc:  # report, keep serving: one broken case must not lose the table
-            out = {"t": float("nan"), "iters": 0, "info": f"error: {type(exc).__name__}: {exc}"}
+            out = {"t": float("nan"), "cpu": float("nan"), "iters": 0, "info": f"error: {type(exc).__name__}: {exc}"}
         print(json.dumps(out), flush=True)
     return 0
 
@@ -163,35 +172,40 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nload average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; {os.cpu_count()} cores; "
           f"medians of {args.repeats}")
     names = [rm.name for rm in remotes]
-    hdr = f"| case | " + " | ".join(f"{n} median s (iters)" for n in names)
-    hdr += " | ratio old/new |" if len(names) == 2 else " |"
+    hdr = "| case | " + " | ".join(f"{n}: wall s, cpu s (iters)" for n in names)
+    hdr += " | ratio old/new, wall | cpu |" if len(names) == 2 else " |"
     print(hdr)
     print("|" + "---|" * (hdr.count("|") - 1))
     base = {}
     for case, samples in rows:
-        cells, meds = [], []
+        cells, meds, cpus = [], [], []
         for n in names:
             s = samples[n]
             med = statistics.median(x["t"] for x in s)
+            cpu = statistics.median(x["cpu"] for x in s)
             meds.append(med)
+            cpus.append(cpu)
             it = statistics.median(x["iters"] for x in s)
             fails = [x["info"] for x in s if "error" in x["info"] or x.get("ok") is False]
-            cells.append(f"{med:.3f} ({it:.0f})" + (f" [{len(fails)} not ok]" if fails else ""))
+            cells.append(f"{med:.3f}, {cpu:.3f} ({it:.0f})" + (f" [{len(fails)} not ok]" if fails else ""))
         if case.startswith("start-"):
             base.setdefault("m2", meds)
-        ratio = f" | {meds[0] / meds[1]:.1f}x |" if len(meds) == 2 else " |"
+            base.setdefault("m2cpu", cpus)
+        ratio = f" | {meds[0] / meds[1]:.1f}x | {cpus[0] / cpus[1]:.1f}x |" if len(meds) == 2 else " |"
         print(f"| {case} | " + " | ".join(cells) + ratio)
     print("\nper-sample detail (first tree, then second):")
     for case, samples in rows:
         for n in names:
-            print(f"  {case:<12} {n:<16} " + "; ".join(f"{x['t']:.3f}s {x['info']}" for x in samples[n]))
+            print(f"  {case:<12} {n:<16} " + "; ".join(f"{x['t']:.3f}s/{x['cpu']:.3f}cpu {x['info']}" for x in samples[n]))
     if "m2" in base:
-        print("\ngrowth with M (one start, t(M)/t(M=2); linear would be M/2):")
+        print("\ngrowth with M (one start, t(M)/t(M=2) wall and cpu; linear would be M/2):")
         for case, samples in rows:
             if case.startswith("start-"):
                 m = int(case.split("-")[1])
                 g = [statistics.median(x["t"] for x in samples[n]) / base["m2"][k] for k, n in enumerate(names)]
-                print(f"  M = {m}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, g)) + f"  (M/2 = {m / 2:.1f})")
+                c = [statistics.median(x["cpu"] for x in samples[n]) / base["m2cpu"][k] for k, n in enumerate(names)]
+                print(f"  M = {m}: " + ", ".join(f"{n} {v:.2f} / {w:.2f}" for n, v, w in zip(names, g, c))
+                      + f"  (M/2 = {m / 2:.1f})")
     return 0
 
 
