@@ -18,6 +18,7 @@ import logging
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -120,13 +121,25 @@ def _run_start(start: int) -> StartResult:
 
 
 def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: list[int], *,
-               relax: frozenset[str] = frozenset(), workers: int | None = None) -> list[StartResult]:
-    """Solve several starts, in parallel processes when there is more than one."""
+               relax: frozenset[str] = frozenset(), workers: int | None = None,
+               on_result: Callable[[StartResult], None] | None = None) -> list[StartResult]:
+    """Solve several starts, in parallel processes when there is more than one.
+
+    ``on_result`` is called in this process with each result, in start order, as it arrives."""
     workers = min(len(starts), workers or os.cpu_count() or 1)
+    done: list[StartResult] = []
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
-        return [solve_start(problem, settings, k, relax=relax) for k in starts]
+        for k in starts:
+            done.append(solve_start(problem, settings, k, relax=relax))
+            if on_result is not None:
+                on_result(done[-1])
+        return done
     problem.prepare()  # build before forking, so every child inherits the solvers
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(problem, settings, relax)) as pool:
-        return list(pool.map(_run_start, starts))
+        for res in pool.map(_run_start, starts):
+            done.append(res)
+            if on_result is not None:
+                on_result(res)
+    return done

@@ -8,6 +8,9 @@ Every start that converges (:mod:`planner.homotopy`) is reduced to its contact s
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 from planner.diagnose import diagnose_infeasible
 from planner.homotopy import run_starts, solve_start
@@ -15,11 +18,23 @@ from planner.problem import ProblemStructure, TransitionProblem, build_problem, 
 from planner.results import Candidate, PlanResult, StartResult, to_candidate
 from silvia.scenario import Scenario
 
-__all__ = ["Candidate", "PlanResult", "StartResult", "plan_transition", "run_starts", "solve_start", "to_candidate"]
+__all__ = ["Candidate", "PlanResult", "Progress", "StartResult", "plan_transition", "run_starts", "solve_start",
+           "to_candidate"]
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What a long solve reports as it goes (``plan_transition(progress=...)``)."""
+
+    done: int
+    total: int
+    converged: int
+    best_cost: float | None  # lowest cost among converged starts so far
 
 
 def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose: bool = True,
-                    problem: TransitionProblem | None = None) -> PlanResult:
+                    problem: TransitionProblem | None = None,
+                    progress: Callable[[Progress], None] | None = None) -> PlanResult:
     """Plan with the scenario's settings. Returns every distinct sequence found, best first."""
     settings = scenario.planner
     structure = ProblemStructure.from_settings(settings)
@@ -29,7 +44,18 @@ def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose:
         problem.prepare()
     build_time = time.perf_counter() - t0
     t1 = time.perf_counter()
-    results = run_starts(problem, settings, list(range(settings.starts)), workers=workers)
+    tally: dict[str, Any] = {"done": 0, "ok": 0, "best": None}
+
+    def report(res: StartResult) -> None:
+        tally["done"] += 1
+        if res.success and res.x is not None:
+            tally["ok"] += 1
+            cost = float(problem.evaluate(res.x, problem.parameters(settings, 1.0, 0.0))["cost"])
+            tally["best"] = cost if tally["best"] is None else min(tally["best"], cost)
+        progress(Progress(tally["done"], settings.starts, tally["ok"], tally["best"]))  # type: ignore[misc]
+
+    results = run_starts(problem, settings, list(range(settings.starts)), workers=workers,
+                         on_result=report if progress is not None else None)
     candidates = [to_candidate(problem, settings, r) for r in results if r.success]
     candidates.sort(key=lambda c: c.cost)
     distinct: dict[tuple[tuple[str, ...], ...], Candidate] = {}

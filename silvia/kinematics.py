@@ -245,6 +245,27 @@ class LegKinematics:
             return self._casadi_functions()[0](q)
         return self._chain(q)[0]
 
+    def chain_points(self, q: Any) -> np.ndarray:
+        """Mount origin, each joint origin and the toe, body frame [m]: (..., n + 2, 3), numpy.
+
+        The same chain as :meth:`fk` (for drawing a leg as links); not for CasADi symbols.
+        """
+        q = np.asarray(q, dtype=float)
+        t, rmat = self._mount
+        batch = q.shape[:-1]
+        pos = np.broadcast_to(t, batch + (3,))
+        rot = np.broadcast_to(rmat, batch + (3, 3))
+        points = [pos]
+        eye = np.eye(3)
+        for k, jt in enumerate(self._joints):
+            pos = pos + rot @ jt.xyz
+            rot = rot @ jt.rfix
+            points.append(pos)
+            c, s = np.cos(q[..., k])[..., None, None], np.sin(q[..., k])[..., None, None]
+            rot = rot @ (c * eye + s * jt.skew + (1.0 - c) * jt.outer)
+        points.append(pos + rot @ self._toe)
+        return np.stack(points, axis=-2)
+
     def jacobian(self, q: Any) -> Any:
         """d toe / d q in the body frame; numpy (..., n) -> (..., 3, n), or CasADi 3xn."""
         if _is_casadi(q):
