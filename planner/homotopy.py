@@ -40,17 +40,27 @@ PRESOLVED_PENALTY = 1000.0  # after a feasible presolve the homotopy starts at t
 def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
                 relax: frozenset[str] = frozenset(), x0: np.ndarray | None = None,
                 bounds: tuple[np.ndarray, ...] | None = None,
-                stages: list[tuple[float, float]] | None = None, polish: bool = True) -> StartResult:
+                stages: list[tuple[float, float]] | None = None, polish: bool = True,
+                previous: np.ndarray | None = None) -> StartResult:
     """Run the complementarity homotopy from one initial guess, then polish its contact mode.
 
     ``x0``, ``bounds`` and ``stages`` replace the start's guess, the settings' bounds and the
-    (sigma, rho) schedule.
+    (sigma, rho) schedule. ``previous``: this start's solution under other limits (S_mu, S_tau),
+    tried first as a presolved point; the start runs as usual if that fails.
     """
     t0 = time.perf_counter()
     bounds = bounds if bounds is not None else problem.bounds(settings, relax=relax)
     pre_iters = 0
+    if previous is not None and x0 is None:
+        warm = solve_start(problem, settings, start, relax=relax, x0=previous, bounds=bounds,
+                           stages=_after_presolve(settings), polish=polish)
+        if warm.success:
+            warm.time_s = time.perf_counter() - t0
+            return warm
+        pre_iters = warm.iterations
     if x0 is None:
-        x0, pre_iters, informed = _sequence_informed_guess(problem, settings, start, relax)
+        x0, n, informed = _sequence_informed_guess(problem, settings, start, relax)
+        pre_iters += n
         if informed and stages is None:
             stages = _after_presolve(settings)
     res = run_stages(problem, settings, start, x0, bounds,
@@ -112,32 +122,37 @@ def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:
 _WORKER: dict[str, Any] = {}  # per worker process: the problem inherited through fork
 
 
-def _init_worker(problem: TransitionProblem, settings: PlannerSettings, relax: frozenset[str]) -> None:
-    _WORKER.update(problem=problem, settings=settings, relax=relax)
+def _init_worker(problem: TransitionProblem, settings: PlannerSettings, relax: frozenset[str],
+                 previous: dict[int, np.ndarray]) -> None:
+    _WORKER.update(problem=problem, settings=settings, relax=relax, previous=previous)
 
 
 def _run_start(start: int) -> StartResult:
-    return solve_start(_WORKER["problem"], _WORKER["settings"], start, relax=_WORKER["relax"])
+    return solve_start(_WORKER["problem"], _WORKER["settings"], start, relax=_WORKER["relax"],
+                       previous=_WORKER["previous"].get(start))
 
 
 def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: list[int], *,
                relax: frozenset[str] = frozenset(), workers: int | None = None,
-               on_result: Callable[[StartResult], None] | None = None) -> list[StartResult]:
+               on_result: Callable[[StartResult], None] | None = None,
+               previous: dict[int, np.ndarray] | None = None) -> list[StartResult]:
     """Solve several starts, in parallel processes when there is more than one.
 
-    ``on_result`` is called in this process with each result, in start order, as it arrives."""
+    ``on_result`` is called in this process with each result, in start order, as it arrives.
+    ``previous`` maps a start to its solution of the same task under other limits (a warm start)."""
     workers = min(len(starts), workers or os.cpu_count() or 1)
+    previous = previous or {}
     done: list[StartResult] = []
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
         for k in starts:
-            done.append(solve_start(problem, settings, k, relax=relax))
+            done.append(solve_start(problem, settings, k, relax=relax, previous=previous.get(k)))
             if on_result is not None:
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(problem, settings, relax)) as pool:
+                             initargs=(problem, settings, relax, previous)) as pool:
         for res in pool.map(_run_start, starts):
             done.append(res)
             if on_result is not None:

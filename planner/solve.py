@@ -34,8 +34,13 @@ class Progress:
 
 def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose: bool = True,
                     problem: TransitionProblem | None = None,
-                    progress: Callable[[Progress], None] | None = None) -> PlanResult:
-    """Plan with the scenario's settings. Returns every distinct sequence found, best first."""
+                    progress: Callable[[Progress], None] | None = None,
+                    warm_start: PlanResult | None = None) -> PlanResult:
+    """Plan with the scenario's settings. Returns every distinct sequence found, best first.
+
+    ``warm_start``: a result of the same task and problem structure under other limits (what a
+    sweep over S_mu or S_tau, or the daemon re-planning, has at hand): each start first tries
+    its previous solution as a presolved point (docs/planner.md has the measured gain)."""
     settings = scenario.planner
     structure = ProblemStructure.from_settings(settings)
     t0 = time.perf_counter()
@@ -54,8 +59,10 @@ def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose:
             tally["best"] = cost if tally["best"] is None else min(tally["best"], cost)
         progress(Progress(tally["done"], settings.starts, tally["ok"], tally["best"]))  # type: ignore[misc]
 
+    previous = ({r.start: r.x for r in warm_start.starts if r.success and r.x is not None}
+                if warm_start is not None and warm_start.structure == structure else None)
     results = run_starts(problem, settings, list(range(settings.starts)), workers=workers,
-                         on_result=report if progress is not None else None)
+                         on_result=report if progress is not None else None, previous=previous)
     candidates = [to_candidate(problem, settings, r) for r in results if r.success]
     candidates.sort(key=lambda c: c.cost)
     distinct: dict[tuple[tuple[str, ...], ...], Candidate] = {}

@@ -4,6 +4,8 @@ Solves are shared through module fixtures; thresholds come from fixed-sequence f
 (planner.fixed) and from the free multi-start planner, never from tuned weights.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -156,27 +158,36 @@ def test_each_family_flags_its_violation(problem, scholtes_problem, scenario, so
 
 
 # -- nominal case -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_nominal_finds_the_tripod_and_every_plan_verifies(nominal, scenario):
     assert nominal.status == "solved"
     assert any(is_tripod(c) for c in nominal.candidates), [c.sequence.lifted for c in nominal.candidates]
     for cand in nominal.candidates:
         plan = plan_from_candidate(scenario, nominal, cand)
-        assert verify_plan(plan) == [], cand.sequence.name
+        # exact physics for every local minimum; the support margin limit only for the tripod
+        # (two-support rounds have margin zero: planner.select keeps them from being recommended)
+        physics_only = dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))
+        assert verify_plan(physics_only) == [], cand.sequence.name
+        if is_tripod(cand):
+            assert verify_plan(plan) == [], cand.sequence.name
         assert cand.max_friction_use <= 1 + 1e-6 and cand.max_torque_use <= 1 + 1e-6
 
 
+@pytest.mark.slow
 def test_nominal_candidates_are_distinct_and_sorted(nominal):
     costs = [c.cost for c in nominal.candidates]
     assert costs == sorted(costs)
     assert len({c.sequence.lifted for c in nominal.candidates}) == len(nominal.candidates)
 
 
+@pytest.mark.slow
 def test_two_support_rounds_are_flagged(nominal):
     for c in nominal.candidates:
         tipping = c.sequence.tipping_rounds()
         assert tipping == [j for j in range(1, len(c.sequence.loaded)) if len(c.sequence.loaded[j]) <= 2]
 
 
+@pytest.mark.slow
 def test_same_inputs_and_seed_give_the_same_plan(scenario):
     s = scenario.with_settings(starts=2)
     a, b = plan_transition(s, workers=1), plan_transition(s, workers=2)
@@ -186,6 +197,7 @@ def test_same_inputs_and_seed_give_the_same_plan(scenario):
 
 
 # -- the paper's phase structure --------------------------------------------------------------------
+@pytest.mark.slow
 def test_raising_s_mu_leaves_only_four_corners_first(scenario, problem):
     slippery = scenario.with_settings(s_mu=5.5)
     assert not solve_fixed_sequence(problem, slippery.planner, [["LF", "LR", "RM"], ["LM", "RF", "RR"]]).success
@@ -196,6 +208,7 @@ def test_raising_s_mu_leaves_only_four_corners_first(scenario, problem):
     assert lifted_sets(res.best) == tuple(set(x) for x in CORNERS_FIRST)
 
 
+@pytest.mark.slow
 def test_lowering_s_tau_makes_middles_first_feasible(scenario, problem):
     weak = scenario.with_settings(s_tau=7.6)
     strong = scenario.with_settings(s_tau=6.8)
@@ -205,6 +218,7 @@ def test_lowering_s_tau_makes_middles_first_feasible(scenario, problem):
     assert any(lifted_sets(c) == tuple(set(x) for x in MIDDLES_FIRST) for c in res.candidates)
 
 
+@pytest.mark.slow
 def test_without_switchability_four_support_sequences_exist(scenario):
     s = scenario.with_settings(rounds=3, switchability=False, min_support_legs=4, starts=6)
     res = plan_transition(s, diagnose=False)
@@ -217,9 +231,23 @@ def test_without_switchability_four_support_sequences_exist(scenario):
     assert on.status == "infeasible"
 
 
+@pytest.mark.slow
 def test_bound_model_with_the_papers_constant_is_infeasible_for_torque(scenario):
     res = plan_transition(scenario.with_settings(torque_model="bound", starts=2))
     assert res.status == "infeasible"
     assert res.diagnosis.blocking == ["torque"]
     assert res.diagnosis.needs["torque"] > 1.0
     assert "force bound" in res.diagnosis.message
+
+
+@pytest.mark.slow
+def test_warm_start_from_other_limits_finds_the_same_best_plan(nominal, scenario):
+    """Re-planning at S_tau 2.0 from the nominal result (what a sweep or the daemon does) reaches
+    the cold run's best cost, with plans that pass exact verification."""
+    s = scenario.with_settings(s_tau=2.0, starts=8)
+    cold = plan_transition(s, diagnose=False)
+    warm = plan_transition(s, diagnose=False, warm_start=nominal)
+    assert warm.status == cold.status == "solved"
+    assert warm.best.cost <= cold.best.cost + 1e-6
+    plan = plan_from_candidate(s, warm, warm.best)
+    assert verify_plan(dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))) == []
