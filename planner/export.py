@@ -7,7 +7,7 @@ import datetime as _dt
 
 import numpy as np
 
-from planner.solve import Candidate, PlanResult
+from planner.results import Candidate, PlanResult
 from silvia import __version__
 from silvia.kinematics import RobotKinematics
 from silvia.margin import MarginResult, characteristic_length, round_margin
