@@ -104,8 +104,6 @@ def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
 
 def _check_output(out: Path, args: argparse.Namespace) -> None:
     """Everything about -o that can be wrong is found before the solve, not after it."""
-    from silvia.scenario import load_scenario  # noqa: F401  (the scenario is loaded by the caller)
-
     folder = out.parent if str(out.parent) else Path(".")
     if out.is_dir():
         raise ConfigError(f"-o {out} is a folder; give a file name such as {out / 'plan.yaml'}")
@@ -251,6 +249,9 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
             lines.append(f"  {r.candidate.sequence.name:<6} cost {r.candidate.cost:.5f}  lifts "
                          f"{_lifted_text(r.candidate.sequence.lifted):<24} least margin {r.min_margin:.3f} "
                          f"(round {r.weakest_round})" + (f", and {len(r.mirrors)} mirror image" if r.mirrors else ""))
+            if r.min_margin < sel.robot_limit:
+                lines.append(f"      FLAGGED: round {r.weakest_round} (support {' '.join(r.candidate.sequence.loaded[r.weakest_round])}) "
+                             f"is below the robot's margin {sel.robot_limit:g}: tipping risk")
             lines.append(f"      write it: {_sequence_command(args, r.candidate.sequence.lifted, min_margin=s.min_margin)}")
     if sel.below:
         lines.append(f"not recommended, a round below margin {sel.limit:g} (tipping risk):")
