@@ -14,6 +14,7 @@ one turn (0..4095) at power-on, REBOOT and torque enable in Position Control mod
 from __future__ import annotations
 
 import math
+import random
 import struct
 from dataclasses import dataclass
 
@@ -80,7 +81,9 @@ class EmulatedServo:
         self.overload_s = 0.0
         self.turn_offset = 0            # whole turns removed from the continuous count [pulses]
         self.stuck_temperature_c: float | None = None
+        self.extra_heat_w = 0.0         # injected heat power (fault 'heat') [W]
         self.registered: tuple[int, bytes] | None = None
+        self._noise = random.Random(params.noise_seed * 1000 + params.id)
         self.snap_turns()
         self.refresh_present(0.0)
 
@@ -320,7 +323,7 @@ class EmulatedServo:
         scale = max(self.supply_voltage_v, 0.0) / p.nominal_voltage_v
         c.stall_nm = p.stall_torque_nm * scale
         c.stall_a = p.stall_current_a * scale
-        c.k = p.stiffness_nm_per_rad * p_gain / p.reference_p_gain
+        c.k = p.reference_stiffness_nm_per_rad * p_gain / p.reference_p_gain
         kp = p_gain / 128.0
         period = p.control_period_s
         c.ki = i_gain / 65536.0 / period / kp if kp > 0 else 0.0
@@ -385,7 +388,8 @@ class EmulatedServo:
         self.torque_nm = tau
         self.current_a = current = tau / p.torque_constant_nm_per_a
         # First-order thermal model, integrated exactly over dt.
-        power = current * current * p.winding_resistance_ohm + max(self.supply_voltage_v, 0.0) * p.standby_current_a
+        power = (current * current * p.winding_resistance_ohm + max(self.supply_voltage_v, 0.0) * p.standby_current_a
+                 + self.extra_heat_w)
         t_ss = p.ambient_c + p.thermal_resistance_c_per_w * power
         self.temperature_c = t_ss + (self.temperature_c - t_ss) * math.exp(-dt / p.thermal_time_constant_s)
         # Overload: sustained current near stall.
@@ -435,7 +439,13 @@ class EmulatedServo:
     def _publish(self, c: "Control", sim_time_s: float) -> None:
         r = c.reverse
         position = 2048 + r * (_pulses(self.encoder_rad) - self.turn_offset - 2048) + c.homing
-        cur = max(-2047, min(2047, round(r * self.current_a / CURRENT_UNIT_A)))
+        current = self.current_a
+        p = self.params
+        if p.position_noise_counts > 0:
+            position += round(self._noise.gauss(0.0, p.position_noise_counts))
+        if p.current_noise_fraction > 0:
+            current *= 1.0 + self._noise.gauss(0.0, p.current_noise_fraction)
+        cur = max(-2047, min(2047, round(r * current / CURRENT_UNIT_A)))
         vel = round(r * self.velocity_rad_s / _VEL_UNIT_RAD_S)
         pwm = max(-885, min(885, round(r * self.torque_nm / c.stall_nm * 885))) if c.stall_nm > 0 else 0
         moving = 1 if abs(vel) > c.moving_threshold else 0
