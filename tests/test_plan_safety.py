@@ -225,3 +225,10 @@ def test_version_and_verbose_after_the_subcommand():
     assert proc.returncode == 0 and proc.stdout.startswith("silvia ")
     proc = _cli("verify", "-v", "/no/such/plan.yaml")
     assert proc.returncode == 2 and "file not found" in proc.stderr
+
+
+def test_output_never_overwrites_the_bundled_scenario_given_by_name(tmp_path, monkeypatch):
+    """`silvia plan parallel-wall -o <the bundled file> --force` must not replace the bundled scenario."""
+    before = BUNDLED.read_text()
+    assert main(["plan", "parallel-wall", "-o", str(BUNDLED), "--force", "--sequence", TRIPOD]) == 2
+    assert BUNDLED.read_text() == before

@@ -102,7 +102,7 @@ def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
     return scenario.with_settings(**changes) if changes else scenario
 
 
-def _check_output(out: Path, args: argparse.Namespace) -> None:
+def _check_output(out: Path, args: argparse.Namespace, scenario: Any) -> None:
     """Everything about -o that can be wrong is found before the solve, not after it."""
     folder = out.parent if str(out.parent) else Path(".")
     if out.is_dir():
@@ -114,9 +114,9 @@ def _check_output(out: Path, args: argparse.Namespace) -> None:
             pass
     except OSError as e:
         raise ConfigError(f"cannot write into output folder {folder} ({e.strerror}); choose another -o path") from None
-    scen = Path(args.scenario)
-    if scen.is_file() and out.exists() and os.path.samefile(out, scen):
-        raise ConfigError(f"-o {out} is the input scenario; a plan never overwrites it (choose another file name)")
+    for what, src in (("the input scenario", scenario.source), ("the robot description", scenario.robot.source)):
+        if src and Path(src).is_file() and out.exists() and os.path.samefile(out, src):
+            raise ConfigError(f"-o {out} is {what}; a plan never overwrites it (choose another file name)")
     if out.exists() and not args.force:
         raise ConfigError(f"-o {out} exists; add --force to overwrite it, or choose another file name")
 
@@ -313,7 +313,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path | None = args.output
     scenario = _apply_overrides(load_scenario(args.scenario), args)
     if out is not None:
-        _check_output(out, args)
+        _check_output(out, args, scenario)
     if args.sequence is not None:
         from planner.fixed import parse_sequence, plan_sequence
 
