@@ -244,7 +244,7 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
                  "that the supporting feet still hold within mu/S_mu and tau_max/S_tau; two supports, or three "
                  "in a line, cannot resist a tip about their line (margin 0)")
     if len(sel.ranked) > 1:
-        lines.append("other safe plans (best first):")
+        lines.append(f"alternatives that keep margin {sel.limit:g} (best first):")
         for r in sel.ranked[1:]:
             lines.append(f"  {r.candidate.sequence.name:<6} cost {r.candidate.cost:.5f}  lifts "
                          f"{_lifted_text(r.candidate.sequence.lifted):<24} least margin {r.min_margin:.3f} "
