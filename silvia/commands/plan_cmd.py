@@ -102,10 +102,8 @@ def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
     return scenario.with_settings(**changes) if changes else scenario
 
 
-def _check_output(out: Path, args: argparse.Namespace) -> None:
+def _check_output(out: Path, args: argparse.Namespace, scenario: Any) -> None:
     """Everything about -o that can be wrong is found before the solve, not after it."""
-    from silvia.scenario import load_scenario  # noqa: F401  (the scenario is loaded by the caller)
-
     folder = out.parent if str(out.parent) else Path(".")
     if out.is_dir():
         raise ConfigError(f"-o {out} is a folder; give a file name such as {out / 'plan.yaml'}")
@@ -116,9 +114,9 @@ def _check_output(out: Path, args: argparse.Namespace) -> None:
             pass
     except OSError as e:
         raise ConfigError(f"cannot write into output folder {folder} ({e.strerror}); choose another -o path") from None
-    scen = Path(args.scenario)
-    if scen.is_file() and out.exists() and os.path.samefile(out, scen):
-        raise ConfigError(f"-o {out} is the input scenario; a plan never overwrites it (choose another file name)")
+    for what, src in (("the input scenario", scenario.source), ("the robot description", scenario.robot.source)):
+        if src and Path(src).is_file() and out.exists() and os.path.samefile(out, src):
+            raise ConfigError(f"-o {out} is {what}; a plan never overwrites it (choose another file name)")
     if out.exists() and not args.force:
         raise ConfigError(f"-o {out} exists; add --force to overwrite it, or choose another file name")
 
@@ -246,11 +244,14 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
                  "that the supporting feet still hold within mu/S_mu and tau_max/S_tau; two supports, or three "
                  "in a line, cannot resist a tip about their line (margin 0)")
     if len(sel.ranked) > 1:
-        lines.append("other safe plans (best first):")
+        lines.append(f"alternatives that keep margin {sel.limit:g} (best first):")
         for r in sel.ranked[1:]:
             lines.append(f"  {r.candidate.sequence.name:<6} cost {r.candidate.cost:.5f}  lifts "
                          f"{_lifted_text(r.candidate.sequence.lifted):<24} least margin {r.min_margin:.3f} "
                          f"(round {r.weakest_round})" + (f", and {len(r.mirrors)} mirror image" if r.mirrors else ""))
+            if r.min_margin < sel.robot_limit:
+                lines.append(f"      FLAGGED: round {r.weakest_round} (support {' '.join(r.candidate.sequence.loaded[r.weakest_round])}) "
+                             f"is below the robot's margin {sel.robot_limit:g}: tipping risk")
             lines.append(f"      write it: {_sequence_command(args, r.candidate.sequence.lifted, min_margin=s.min_margin)}")
     if sel.below:
         lines.append(f"not recommended, a round below margin {sel.limit:g} (tipping risk):")
@@ -312,7 +313,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path | None = args.output
     scenario = _apply_overrides(load_scenario(args.scenario), args)
     if out is not None:
-        _check_output(out, args)
+        _check_output(out, args, scenario)
     if args.sequence is not None:
         from planner.fixed import parse_sequence, plan_sequence
 
