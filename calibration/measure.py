@@ -44,6 +44,7 @@ class JointSample:
     servo_positions_rad: tuple[float, float]
     servo_currents_a: tuple[float, float]       # joint frame (direction applied)
     disagreement_rad: float                     # servo 0 − servo 1
+    disagreement_se_rad: float                  # its standard error over the frames (0 for one frame)
     temperature_c: float                        # hottest sample
     frames: int
 
@@ -108,6 +109,8 @@ class Session:
                 servo_currents_a=(float(np.mean([j.servos[0].current_a for j in js])),
                                   float(np.mean([j.servos[1].current_a for j in js]))),
                 disagreement_rad=float(np.mean([j.disagreement_rad for j in js])),
+                disagreement_se_rad=float(np.std([j.disagreement_rad for j in js], ddof=1) / np.sqrt(len(js)))
+                if len(js) > 1 else 0.0,
                 temperature_c=max(j.temperature_c for j in js), frames=len(js))
         return out
 
@@ -140,7 +143,7 @@ class Session:
         logger.error("calibration aborted: %s", why)
         back = "returned to the start posture"
         try:
-            self.joints.command(self.joints.goals_rad())          # hold: the goals as they are, torque on
+            self.joints.hold()                          # the last goals re-sent as they are, torque on
             start = {k: v for k, v in self.start_goals.items() if k in self.watched}
             now = self.joints.goals_rad()
             steps = max([1] + [math.ceil(abs(start[k] - now[k]) / _RAMP_STEP_RAD) for k in start])

@@ -1,0 +1,670 @@
+"""The robot's body behind the emulator: a quasi-static compliant hexapod on point toes.
+
+Model (docs/sim.md): massless legs, the whole mass at the COM, point toes, each joint the true
+spring of its servos (:mod:`silvia.sim.springs`). Unknowns: the body pose (6), the joint angles
+(18) and the contact forces. Every stance toe is held at its contact point on its surface while
+it sticks; each stance leg's joint angles then follow from the body pose by inverse kinematics,
+and its toe force from the joint torques, f = -J_w^-T τ (J_w = R·J, the force ON the toe, world).
+The equilibrium is the body pose at which the toe forces balance gravity,
+
+    Σ f_i - m g e_z = 0,        Σ (a_i - c) × f_i = 0        (a_i contact points, c the COM),
+
+which is the minimum of the springs' and gravity's potential energy over the body pose (the
+residual is minus its gradient). It is found by damped Newton warm-started from the last step,
+with the Gauss-Newton stiffness H = Σ A_iᵀ K_i A_i, K_i = J_w^-T diag(k) J_w^-1, A_i = [I, -[r_i]×].
+
+Contacts: a toe whose normal force would go below -release_force lets go (its leg swings); a toe
+whose force leaves the friction cone slides along its surface, in the direction the leg pushes it,
+until the force is back on the cone (Δa = T (TᵀKT)^-1 Tᵀ(f_t* - f_t)); a swing toe that reaches a
+surface becomes a sticking contact there. A fall (no equilibrium, tipping, a toe sliding too far,
+a stance toe out of reach, no support left) is reported as a :class:`FallReport` in
+:attr:`RobotBody.fall` and the body stops moving.
+
+Before torque is on at every joint of every stance leg, the robot is held (supported: body at its
+start pose, the operator or a stand holds it); ``body_fixed=True`` holds it for good (a robot on a
+calibration stand, toes blocked against a surface).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import traceback
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.emulator import BusEmulator
+from silvia.robot import Robot
+from silvia.scenario import Surface
+from silvia.sim.config import SimSettings, load_sim_settings
+from silvia.sim.legs import LegChains, cross
+from silvia.sim.springs import JointSprings
+
+__all__ = ["BodyState", "Contact", "FallReport", "RobotBody", "RobotFell"]
+
+logger = logging.getLogger(__name__)
+
+FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
+
+
+@dataclass(frozen=True)
+class FallReport:
+    """Why and when the body fell. ``reason`` is one of :data:`FALL_REASONS`."""
+
+    reason: str
+    time_s: float
+    detail: str
+    legs: tuple[str, ...] = ()
+
+    def __str__(self) -> str:
+        who = f" (legs {', '.join(self.legs)})" if self.legs else ""
+        return f"fall at t={self.time_s:.3f} s: {self.reason}{who}: {self.detail}"
+
+
+class RobotFell(AssertionError):
+    """Raised by :meth:`RobotBody.assert_standing`: a test that ends in a fall fails."""
+
+
+@dataclass
+class Contact:
+    """A stance toe: its surface, the point it is held at (world) and how far it has slid."""
+
+    leg: str
+    surface: Surface
+    anchor: np.ndarray
+    slipping: bool = False
+    slip_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """One solved physics step (SI, world frame). ``forces`` are the contact forces ON the toes;
+    ``modes`` per leg: "stick", "slip" (slid during this step) or "swing"."""
+
+    time_s: float
+    com: np.ndarray
+    rpy: np.ndarray
+    q: Mapping[str, float]                  # actual joint angle per joint [rad]
+    joint_torque: Mapping[str, float]       # torque of the servos on each joint [N·m, + towards +q]
+    toes: Mapping[str, np.ndarray]          # per leg [m]
+    forces: Mapping[str, np.ndarray]        # per leg [N]; zero for swing legs
+    modes: Mapping[str, str]
+    surfaces: Mapping[str, str | None]
+    slip_m: Mapping[str, float]             # distance slid since the toe landed [m]
+    supported: bool                         # held by a stand / the operator (not on its legs)
+    iterations: int
+    fall: FallReport | None = None
+
+    @property
+    def stance_legs(self) -> tuple[str, ...]:
+        return tuple(leg for leg, m in self.modes.items() if m != "swing")
+
+    @property
+    def total_force(self) -> np.ndarray:
+        return np.sum([f for f in self.forces.values()], axis=0)
+
+    def q_array(self, joint_names: Sequence[str]) -> np.ndarray:
+        return np.array([self.q[j] for j in joint_names])
+
+
+def _rpy_of(rot: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw of R = Rz(y)·Ry(p)·Rx(r)."""
+    pitch = -math.asin(max(-1.0, min(1.0, rot[2, 0])))
+    roll = math.atan2(rot[2, 1], rot[2, 2])
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def _rot_of(rpy: Sequence[float]) -> np.ndarray:
+    from silvia.sim.legs import _rpy
+    return _rpy(*[float(x) for x in rpy])
+
+
+def _exp(w: np.ndarray) -> np.ndarray:
+    th = float(np.linalg.norm(w))
+    if th < 1e-14:
+        return np.eye(3)
+    k = w / th
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(th) * kx + (1 - math.cos(th)) * kx @ kx
+
+
+@dataclass
+class _Eval:
+    q: np.ndarray          # (S, n)
+    err: np.ndarray        # (S,) IK error [m]
+    jw: np.ndarray         # (S, 3, n) world Jacobian
+    tau: np.ndarray        # (S, n)
+    k: np.ndarray          # (S, n)
+    f: np.ndarray          # (S, 3)
+    r: np.ndarray          # (S, 3) anchor - com
+    wrench: np.ndarray     # (6,) net force, net moment about the COM
+
+
+class RobotBody:
+    """The compliant robot standing on ``surfaces``, attached to ``emulator`` by a step hook.
+
+    ``contacts``: per stance leg, (toe point [m, world], surface name). ``q0``: per leg, joint
+    angles [rad] (IK seed for stance legs; the start angles of swing legs). The shafts named after
+    the robot's joints must already sit at those angles (:func:`silvia.sim.emulated_robot` does
+    that). ``body_fixed``: the body stays where it is (calibration stand).
+    """
+
+    def __init__(self, emulator: BusEmulator, robot: Robot, surfaces: Sequence[Surface], *,
+                 com: Sequence[float], rpy: Sequence[float],
+                 contacts: Mapping[str, tuple[Sequence[float], str]],
+                 q0: Mapping[str, Sequence[float]] | None = None, body_fixed: bool = False,
+                 settings: SimSettings | None = None):
+        self.emulator = emulator
+        self.robot = robot
+        self.surfaces = {s.name: s for s in surfaces}
+        #: per surface: (tangents as columns (3, 2), normal (3,)), computed once
+        self._frames = {s.name: (np.column_stack(s.tangents), np.asarray(s.normal, dtype=float)) for s in surfaces}
+        self.settings = settings or load_sim_settings()
+        self.body_fixed = body_fixed
+        self.chains = LegChains(robot)
+        self.leg_names = robot.leg_names
+        self.n = self.chains.n
+        self.joint_names = [j.name for leg in robot.legs for j in leg.joints]
+        self.springs = JointSprings(emulator, self.joint_names, self.settings.gearbox_hold_stiffness_nm_per_rad)
+        self._shafts = [emulator.shaft(j) for j in self.joint_names]
+        self.mg = robot.mass * robot.gravity
+        self.length = robot.nominal_height      # m: compares rotations with translations
+        self.com = np.asarray(com, dtype=float).copy()
+        self.rot = _rot_of(rpy)
+        self.q = np.zeros((len(self.leg_names), self.n))
+        for li, leg in enumerate(self.leg_names):
+            if q0 is not None and leg in q0:
+                self.q[li] = np.asarray(q0[leg], dtype=float)
+            else:
+                self.q[li] = [self._shafts[li * self.n + k].angle_rad for k in range(self.n)]
+        self.contacts: dict[str, Contact] = {}
+        for leg, (p, sname) in contacts.items():
+            if leg not in self.leg_names:
+                raise ValueError(f"unknown leg {leg!r}; legs are {list(self.leg_names)}")
+            if sname not in self.surfaces:
+                raise ValueError(f"leg {leg}: unknown surface {sname!r}; surfaces are {sorted(self.surfaces)}")
+            s = self.surfaces[sname]
+            p = np.asarray(p, dtype=float)
+            self.contacts[leg] = Contact(leg, s, p - float(s.distance(p)) * np.asarray(s.normal))
+        self.supported = True
+        self._released_now: set[str] = set()
+        self._stable_key: tuple[str, ...] | None = None
+        self._stable_lam = math.inf
+        self.fall: FallReport | None = None
+        self.iterations = 0
+        self._last_forces: dict[str, np.ndarray] = {}
+        self._last_tau = np.zeros((len(self.leg_names), self.n))
+        self.springs.snapshot()
+        ev = self._evaluate(self.com, self.rot, self._stance_idx())
+        if np.any(ev.err > self.settings.reach_error_m):
+            bad = [leg for leg, e in zip(self._stance_names(), ev.err) if e > self.settings.reach_error_m]
+            raise ValueError(f"stance toe(s) of {bad} out of reach from the body pose com={self.com.tolist()}")
+        self._accept(ev)
+        self._apply()
+        self._state = self._make_state()
+        emulator.add_step_hook(self._on_step)
+
+    # -- public ------------------------------------------------------------------------------
+    def state(self) -> BodyState:
+        """The last solved step (a consistent snapshot; safe from any thread)."""
+        return self._state
+
+    def assert_standing(self) -> None:
+        """Raise :class:`RobotFell` with the fall report if the body has fallen."""
+        if self.fall is not None:
+            raise RobotFell(str(self.fall))
+
+    def detach(self) -> None:
+        """Remove the step hook and let every shaft move freely again."""
+        with self.emulator.lock:
+            try:
+                self.emulator.remove_step_hook(self._on_step)
+            except ValueError:
+                pass
+            for sh in self._shafts:
+                sh.release()
+
+    # -- step ---------------------------------------------------------------------------------
+    def _on_step(self, dt: float) -> None:
+        if self.fall is not None:
+            return
+        try:
+            self._step()
+        except Exception as e:  # a bug must not kill the emulator's clock: report it as a fall
+            logger.exception("robot body: step failed")
+            self._fall("error", f"{type(e).__name__}: {e} ({traceback.format_exc(limit=2).splitlines()[-1]})")
+        self._state = self._make_state()
+
+    def _stance_names(self) -> list[str]:
+        return [leg for leg in self.leg_names if leg in self.contacts]
+
+    def _stance_idx(self) -> np.ndarray:
+        return np.array([self.leg_names.index(leg) for leg in self._stance_names()], dtype=int)
+
+    def _step(self) -> None:
+        self.springs.snapshot()
+        for li, leg in enumerate(self.leg_names):
+            if leg not in self.contacts:
+                for k in range(self.n):
+                    j = li * self.n + k
+                    self.q[li, k] = self._shafts[j].angle_rad
+                    self.springs.track(j, self.q[li, k])
+        was_supported = self.supported
+        if self.supported and not self.body_fixed:
+            idx = self._stance_idx()
+            joints = (idx[:, None] * self.n + np.arange(self.n)).ravel()
+            if len(joints) and bool(np.all(self.springs.active[joints])):
+                self.supported = False
+                logger.info("robot body: torque on at every stance joint, the robot stands on its legs")
+        saved = (self.com.copy(), self.rot.copy(), self.q.copy(),
+                 {k: Contact(c.leg, c.surface, c.anchor.copy(), c.slipping, c.slip_m) for k, c in self.contacts.items()})
+        for c in self.contacts.values():
+            c.slipping = False
+        self._released_now: set[str] = set()
+        for _ in range(len(self.leg_names) + 1):
+            ok = self._solve(move_body=not self.supported, update_contacts=self.body_fixed or not self.supported)
+            if not ok or self.fall is not None:
+                break
+            if not self._land_swing_toes():
+                break
+        if self.fall is not None:
+            self.com, self.rot, self.q, self.contacts = saved
+            return
+        self._check_fall()
+        if self.fall is None and not was_supported and not self.supported:
+            self._check_jump(saved[0], saved[1], tuple(saved[3]))
+        if self.fall is not None:
+            self.com, self.rot, self.q, self.contacts = saved
+            return
+        self._apply()
+
+    # -- the equilibrium -------------------------------------------------------------------
+    def _evaluate(self, com: np.ndarray, rot: np.ndarray, idx: np.ndarray) -> _Eval:
+        """IK of every stance leg at the body pose, the servos' true torques, the toe forces and
+        the net wrench on the body (about the COM)."""
+        names = [self.leg_names[i] for i in idx]
+        if len(idx) == 0:
+            z = np.zeros((0, 3))
+            return _Eval(np.zeros((0, self.n)), np.zeros(0), np.zeros((0, 3, self.n)), np.zeros((0, self.n)),
+                         np.zeros((0, self.n)), z, z, np.array([0.0, 0.0, -self.mg, 0.0, 0.0, 0.0]))
+        anchors = np.array([self.contacts[leg].anchor for leg in names])
+        target = (anchors - com) @ rot + self.chains.com_b
+        q, _, jac, err = self.chains.ik(target, self.q[idx], idx, tol=self.settings.ik_tolerance_m)
+        joints = idx[:, None] * self.n + np.arange(self.n)
+        tau, k = self.springs.torque(joints, q)
+        jw = rot @ jac
+        f = -np.linalg.solve(np.swapaxes(jw, -1, -2), tau[..., None])[..., 0]
+        r = anchors - com
+        wrench = np.concatenate([f.sum(axis=0) + np.array([0.0, 0.0, -self.mg]), cross(r, f).sum(axis=0)])
+        return _Eval(q, err, jw, tau, k, f, r, wrench)
+
+    def _perturbed(self, ev: _Eval, idx: np.ndarray, coms: np.ndarray, rots: np.ndarray,
+                   anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(toe forces (B, S, 3), net wrenches (B, 6)) at B nearby poses / contact points, every
+        stance leg re-solved by IK at once. The springs are piecewise linear in q, so their torque
+        there is τ - k·Δq exactly (away from a saturation kink)."""
+        b = len(coms)
+        target = np.einsum("bsi,bij->bsj", anchors - coms[:, None], rots) + self.chains.com_b
+        q, _, jac, _ = self.chains.ik(target, np.broadcast_to(ev.q, (b,) + ev.q.shape), idx,
+                                      tol=self.settings.ik_tolerance_m)
+        tau = ev.tau - ev.k * (q - ev.q)
+        jw = rots[:, None] @ jac
+        f = -np.linalg.solve(np.swapaxes(jw, -1, -2), tau[..., None])[..., 0]
+        r = anchors - coms[:, None]
+        w = np.concatenate([f.sum(axis=1) + np.array([0.0, 0.0, -self.mg]), cross(r, f).sum(axis=1)], axis=1)
+        return f, w
+
+    def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
+                  move_body: bool) -> np.ndarray:
+        """Equations: the body's equilibrium (if it moves) and, per sliding toe, its tangential
+        force on the friction cone along the slip, T^T f - mu (n·f) s = 0 (2 each)."""
+        parts = [wrench] if move_body else []
+        for i, leg in enumerate(names):
+            if leg in sliding:
+                c = self.contacts[leg]
+                t, n = self._frames[c.surface.name]
+                f = ev_f[..., i, :]
+                parts.append(f @ t - c.surface.mu * (f @ n)[..., None] * sliding[leg][0])
+        return np.concatenate(parts, axis=-1) if parts else np.zeros(ev_f.shape[:-2] + (0,))
+
+    def _jacobian(self, ev: _Eval, idx: np.ndarray, names: list[str], sliding: dict, move_body: bool,
+                  eps: float = 1e-6) -> np.ndarray:
+        """d(residual)/d(unknowns) by finite differences: body twist (6, if it moves), then the
+        tangential position (2) of each sliding toe's contact point."""
+        anchors = np.array([self.contacts[leg].anchor for leg in names])
+        coms, rots, anc = [], [], []
+        if move_body:
+            for k in range(3):
+                dc = np.zeros(3)
+                dc[k] = eps
+                coms.append(self.com + dc)
+                rots.append(self.rot)
+                anc.append(anchors)
+            for e in np.eye(3):
+                coms.append(self.com)
+                rots.append(_exp(eps * e) @ self.rot)
+                anc.append(anchors)
+        for i, leg in enumerate(names):
+            if leg in sliding:
+                t = self._frames[self.contacts[leg].surface.name][0]
+                for k in range(2):
+                    a = anchors.copy()
+                    a[i] += eps * t[:, k]
+                    coms.append(self.com)
+                    rots.append(self.rot)
+                    anc.append(a)
+        f, w = self._perturbed(ev, idx, np.array(coms), np.array(rots), np.array(anc))
+        base = self._residual(ev.f, ev.wrench, names, sliding, move_body)
+        pert = self._residual(f, w, names, sliding, move_body)
+        return ((pert - base) / eps).T
+
+    def _solve(self, *, move_body: bool, update_contacts: bool) -> bool:
+        """Active-set Newton: solve the equilibrium with the current contacts; at the solution, let
+        go of the toe pulled hardest off its surface, or let the toes outside their friction cone
+        slide (their contact points become unknowns), and solve again."""
+        s = self.settings
+        sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
+        ev = None
+        it = 0
+        stalls, best = 0, math.inf
+        while it < s.max_iterations:
+            it += 1
+            idx = self._stance_idx()
+            names = [self.leg_names[i] for i in idx]
+            if not len(idx):
+                if self.supported:
+                    ev = self._evaluate(self.com, self.rot, idx)
+                    break
+                self._fall("support_lost", "no toe touches a surface")
+                return False
+            ev = self._evaluate(self.com, self.rot, idx)
+            res = self._residual(ev.f, ev.wrench, names, sliding, move_body)
+            force_err = np.linalg.norm(np.concatenate([res[:3], res[6:]])) if move_body else np.linalg.norm(res)
+            moment_err = np.linalg.norm(res[3:6]) if move_body else 0.0
+            if force_err <= s.force_tolerance_n and moment_err <= s.moment_tolerance_nm:
+                if not update_contacts or self._update_active_set(ev, names, sliding):
+                    break
+                continue
+            merit = float(np.linalg.norm(res / self._scale(len(res), move_body)))
+            if sliding and merit > 0.9 * best:
+                stalls += 1
+                if stalls >= 3:
+                    # no solution along the slip directions found when they started: slide along
+                    # the tangential forces as they are now, or accept a near-equilibrium (the
+                    # next step refines it; slipping is path-dependent anyway)
+                    if force_err <= s.slip_force_tolerance_n and moment_err <= s.slip_moment_tolerance_nm:
+                        break
+                    for i, leg in enumerate(names):
+                        if leg in sliding:
+                            t, n = self._frames[self.contacts[leg].surface.name]
+                            ft2 = ev.f[i] @ t
+                            if np.linalg.norm(ft2) > 1e-9:
+                                sliding[leg] = (ft2 / np.linalg.norm(ft2), sliding[leg][1])
+                    stalls = 0
+            else:
+                stalls = 0
+            best = min(best, merit)
+            jac = self._jacobian(ev, idx, names, sliding, move_body)
+            if sliding:
+                slid = {leg: self.contacts[leg].slip_m + float(np.linalg.norm(self.contacts[leg].anchor - st))
+                        for leg, (_, st) in sliding.items()}
+                far = max(slid, key=slid.get)
+                if slid[far] > s.slip_fall_m:
+                    self._fall("slip", f"{far}'s toe slid {slid[far] * 1000:.1f} mm along "
+                               f"{self.contacts[far].surface.name} (limit {s.slip_fall_m * 1000:.0f} mm) and "
+                               "friction still cannot hold it", (far,))
+                    return False
+            self._newton_update(jac, res, idx, names, sliding, move_body, ev)
+            it += self._line_search(res, idx, names, sliding, move_body)
+        else:
+            self.iterations = it
+            if sliding:
+                self._fall("slip", f"the toes of {', '.join(sliding)} keep sliding: no equilibrium within "
+                           f"{s.max_iterations} iterations", tuple(sliding))
+            else:
+                self._no_equilibrium(ev)
+            return False
+        self.iterations = it
+        for leg, (_, start) in sliding.items():
+            c = self.contacts.get(leg)
+            if c is not None:
+                c.slip_m += float(np.linalg.norm(c.anchor - start))
+                c.slipping = True
+        if ev is not None:
+            self._accept(ev)
+        return True
+
+    def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """At an equilibrium: True if every contact is consistent, else change one thing."""
+        s = self.settings
+        normals = np.array([self._frames[self.contacts[n].surface.name][1] for n in names])
+        fn = np.einsum("ij,ij->i", ev.f, normals)
+        worst = int(np.argmin(fn))
+        if fn[worst] < -s.release_force_n:
+            sliding.pop(names[worst], None)
+            self._release(names[worst])
+            return False
+        changed = False
+        for i, leg in enumerate(names):
+            c = self.contacts[leg]
+            t = self._frames[c.surface.name][0]
+            ft2 = ev.f[i] @ t
+            ftn = float(np.linalg.norm(ft2))
+            if leg in sliding:
+                d, start = sliding[leg]
+                moved = (c.anchor - start) @ t
+                if moved @ d > 1e-12:      # it would slide against its own friction: it sticks
+                    del sliding[leg]
+                    changed = True
+                continue
+            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
+                sliding[leg] = (ft2 / ftn, c.anchor.copy())
+                changed = True
+        return not changed
+
+    def _scale(self, n: int, move_body: bool) -> np.ndarray:
+        """Per equation/unknown: moments and rotations per body length, so they compare with N, m."""
+        scale = np.ones(n)
+        if move_body:
+            scale[3:6] = self.length
+        return scale
+
+    def _newton_update(self, jac: np.ndarray, res: np.ndarray, idx: np.ndarray, names: list[str],
+                       sliding: dict, move_body: bool, ev: _Eval) -> None:
+        s = self.settings
+        nb = 6 if move_body else 0
+        scale = self._scale(len(res), move_body)
+        a = jac / np.outer(scale, scale)
+        bvec = res / scale
+        # Levenberg damping: sliding toes on one plane leave directions with no stiffness at all
+        lam = (1e-6 if sliding else 1e-9) * max(float(np.abs(np.trace(a))), 1.0)
+        try:
+            dz = -np.linalg.solve(a - lam * np.eye(len(res)), bvec) / scale
+        except np.linalg.LinAlgError:
+            dz = -np.linalg.lstsq(a, bvec, rcond=None)[0] / scale
+        ratio = 1.0
+        if move_body:
+            ratio = max(ratio, np.linalg.norm(dz[:3]) / s.max_step_m, np.linalg.norm(dz[3:6]) / s.max_step_rad)
+        slide = dz[nb:].reshape(-1, 2)
+        if len(slide):
+            ratio = max(ratio, float(np.max(np.linalg.norm(slide, axis=1))) / s.max_slide_per_iteration_m)
+        self._dz = dz / ratio
+        self._from = (self.com.copy(), self.rot.copy(), {leg: self.contacts[leg].anchor.copy() for leg in names})
+        self.q[idx] = ev.q
+        self._move(self._dz, 1.0, names, sliding, move_body)
+
+    def _move(self, dz: np.ndarray, step: float, names: list[str], sliding: dict, move_body: bool) -> None:
+        com, rot, anchors = self._from
+        nb = 6 if move_body else 0
+        if move_body:
+            self.com = com + step * dz[:3]
+            self.rot = _exp(step * dz[3:6]) @ rot
+        k = nb
+        for leg in names:
+            if leg in sliding:
+                t = self._frames[self.contacts[leg].surface.name][0]
+                self.contacts[leg].anchor = anchors[leg] + step * (t @ dz[k:k + 2])
+                k += 2
+
+    def _line_search(self, res: np.ndarray, idx: np.ndarray, names: list[str], sliding: dict,
+                     move_body: bool, tries: int = 6) -> int:
+        """Halve the Newton step until the scaled residual decreases (the springs, the legs'
+        geometry and the friction cones make the equations far from linear). Returns the extra
+        evaluations spent (counted against the iteration budget)."""
+        scale = self._scale(len(res), move_body)
+        merit0 = float(np.linalg.norm(res / scale))
+        step = 1.0
+        for k in range(tries):
+            ev = self._evaluate(self.com, self.rot, idx)
+            merit = float(np.linalg.norm(self._residual(ev.f, ev.wrench, names, sliding, move_body) / scale))
+            if merit < merit0 or k == tries - 1:
+                return k
+            step *= 0.5
+            self._move(self._dz, step, names, sliding, move_body)
+        return tries
+
+    def _no_equilibrium(self, ev: _Eval | None) -> None:
+        names = self._stance_names()
+        lam = self.stability() if names else -math.inf
+        if lam < self.settings.stability_margin:
+            self._fall("tipping", f"the loaded toes ({', '.join(names)}) cannot hold the body up: it tips "
+                       f"(smallest stiffness {lam:.3g} N/m)", tuple(names))
+        else:
+            w = ev.wrench if ev is not None else np.zeros(6)
+            self._fall("no_equilibrium", f"no static equilibrium within {self.settings.max_iterations} "
+                       f"iterations (net force {np.linalg.norm(w[:3]):.3g} N, moment "
+                       f"{np.linalg.norm(w[3:]):.3g} N·m)", tuple(names))
+
+    def _accept(self, ev: _Eval) -> None:
+        idx = self._stance_idx()
+        names = [self.leg_names[i] for i in idx]
+        self.q[idx] = ev.q
+        self._last_forces = {leg: ev.f[i].copy() for i, leg in enumerate(names)}
+        self._last_err = {leg: float(ev.err[i]) for i, leg in enumerate(names)}
+        self._last_tau[idx] = ev.tau
+        joints = idx[:, None] * self.n + np.arange(self.n)
+        self.springs.settle(joints, ev.q)
+
+    def _release(self, leg: str) -> None:
+        logger.info("robot body: %s lets go of %s", leg, self.contacts[leg].surface.name)
+        del self.contacts[leg]
+        self._released_now.add(leg)
+        li = self.leg_names.index(leg)
+        self._last_tau[li] = 0.0
+        self._last_forces.pop(leg, None)
+        for k in range(self.n):
+            self._shafts[li * self.n + k].release()
+
+    def _land_swing_toes(self) -> bool:
+        """Swing toes that reached a surface become contacts; True if any did."""
+        landed = False
+        toes = self._toes_world()
+        for li, leg in enumerate(self.leg_names):
+            if leg in self.contacts:
+                continue
+            if leg in self._released_now:
+                continue
+            p = toes[li]
+            for surf in self.surfaces.values():
+                d = float(surf.distance(p))
+                if d < -self.settings.landing_depth_m:
+                    foot = p - d * np.asarray(surf.normal)
+                    if surf.contains(foot):
+                        self.contacts[leg] = Contact(leg, surf, foot)
+                        logger.info("robot body: %s lands on %s", leg, surf.name)
+                        landed = True
+                        break
+        return landed
+
+    def _toes_world(self) -> np.ndarray:
+        toe_b, _ = self.chains.fk_jac(self.q)
+        return self.com + (toe_b - self.chains.com_b) @ self.rot.T
+
+    # -- falls -----------------------------------------------------------------------------
+    def _fall(self, reason: str, detail: str, legs: tuple[str, ...] = ()) -> None:
+        if self.fall is None:
+            self.fall = FallReport(reason, self.emulator.sim_time_s, detail, legs)
+            logger.warning("robot body: %s", self.fall)
+
+    def _check_fall(self) -> None:
+        s = self.settings
+        for leg, c in self.contacts.items():
+            if c.slip_m > s.slip_fall_m:
+                self._fall("slip", f"{leg}'s toe slid {c.slip_m * 1000:.1f} mm along {c.surface.name} "
+                           f"(limit {s.slip_fall_m * 1000:.0f} mm)", (leg,))
+                return
+        for leg, e in self._last_err.items():
+            if e > s.reach_error_m:
+                self._fall("out_of_reach", f"{leg} cannot reach its contact point ({e * 1000:.1f} mm short)", (leg,))
+                return
+        if self.supported:
+            return
+        tilt = math.acos(max(-1.0, min(1.0, float(self.rot[2, 2]))))
+        if tilt > s.max_tilt_rad:
+            self._fall("tipping", f"the body tilted {math.degrees(tilt):.0f} degrees", tuple(self.contacts))
+            return
+        key = tuple(sorted(self.contacts))
+        if self.iterations > 1 or key != self._stable_key:   # the pose moved or the supports changed
+            self._stable_lam = self.stability()
+            self._stable_key = key
+        lam = self._stable_lam
+        if lam < s.stability_margin:
+            self._fall("tipping", f"the stance is unstable (smallest stiffness {lam:.3g} N/m): the body "
+                       "would tip over", tuple(self._stance_names()))
+
+    def _check_jump(self, com0: np.ndarray, rot0: np.ndarray, supports: tuple[str, ...]) -> None:
+        """A quasi-static body moves little per step; one that turns or drops far in one step lost
+        its support and went over (a real robot would be falling; a toe that catches it is luck)."""
+        s = self.settings
+        turn = math.acos(max(-1.0, min(1.0, (float(np.trace(self.rot @ rot0.T)) - 1.0) / 2.0)))
+        shift = float(np.linalg.norm(self.com - com0))
+        if turn > s.max_step_rotation_rad or shift > s.max_step_translation_m:
+            self._fall("tipping", f"the body turned {math.degrees(turn):.1f} degrees and moved {shift * 1000:.0f} mm "
+                       f"in one step (limits {math.degrees(s.max_step_rotation_rad):.0f} degrees, "
+                       f"{s.max_step_translation_m * 1000:.0f} mm): it lost its support", supports)
+
+    def stability(self) -> float:
+        """Smallest eigenvalue of the body's stiffness [N/m] (rotations scaled by the nominal
+        height), with the contacts held; below 0 the stance is unstable (it tips)."""
+        idx = self._stance_idx()
+        if not len(idx):
+            return -math.inf
+        ev = self._evaluate(self.com, self.rot, idx)
+        jac = self._jacobian(ev, idx, self._stance_names(), {}, True)
+        scale = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
+        ks = -jac / np.outer(scale, scale)
+        return float(np.linalg.eigvalsh(0.5 * (ks + ks.T))[0])
+
+    # -- feeding the emulator ------------------------------------------------------------------
+    def _apply(self) -> None:
+        for li, leg in enumerate(self.leg_names):
+            if leg not in self.contacts:
+                continue
+            for k in range(self.n):
+                j = li * self.n + k
+                self._shafts[j].clamp(self.q[li, k], -self._last_tau[li, k])
+
+    def _make_state(self) -> BodyState:
+        toes = self._toes_world()
+        q, tau, forces, modes, surf, slip = {}, {}, {}, {}, {}, {}
+        for li, leg in enumerate(self.leg_names):
+            c = self.contacts.get(leg)
+            for k in range(self.n):
+                j = li * self.n + k
+                q[self.joint_names[j]] = float(self.q[li, k])
+                if c is not None:
+                    tau[self.joint_names[j]] = float(self._last_tau[li, k])
+                else:
+                    tau[self.joint_names[j]] = float(sum(s.params.direction * s.torque_nm for s in self._shafts[j].servos))
+            forces[leg] = self._last_forces.get(leg, np.zeros(3)).copy() if c is not None else np.zeros(3)
+            modes[leg] = "swing" if c is None else ("slip" if c.slipping else "stick")
+            surf[leg] = None if c is None else c.surface.name
+            slip[leg] = 0.0 if c is None else c.slip_m
+            if c is not None:
+                toes[li] = c.anchor
+        return BodyState(self.emulator.sim_time_s, self.com.copy(), _rpy_of(self.rot), q, tau,
+                         {leg: toes[li].copy() for li, leg in enumerate(self.leg_names)}, forces, modes, surf,
+                         slip, self.supported, self.iterations, self.fall)
