@@ -1,7 +1,8 @@
 """The malformed-input corpus: every bad file is exit 2 with a message naming the file and the
 field, and never a traceback.
 
-Layout: ``tests/corpus/<kind>/COMMAND`` holds the ``silvia`` arguments with ``{file}``; every
+Layout: ``tests/corpus/<kind>/COMMAND`` holds the ``silvia`` arguments with ``{file}`` (and
+``{corpus}`` for this folder, where ``base_plan.yaml`` is a valid plan); every
 ``*.yaml`` beside it is one case whose header says ``# expect-field: <field>``. A new file kind
 (calibration, executor config, ...) is a new folder: this test picks it up unchanged.
 Regenerate the bundled cases with ``tests/corpus/generate.py``.
@@ -60,7 +61,7 @@ def test_corpus_is_large_enough() -> None:
 def test_malformed_file_is_exit_2_naming_file_and_field(case: Path, tripwires: None,
                                                         capsys: pytest.CaptureFixture[str]) -> None:
     template = (case.parent / "COMMAND").read_text().strip()
-    argv = [a.replace("{file}", str(case)) for a in shlex.split(template)]
+    argv = [a.replace("{file}", str(case)).replace("{corpus}", str(CORPUS)) for a in shlex.split(template)]
     try:
         code = cli.main(argv)
     except Accepted as e:

@@ -28,6 +28,7 @@ ROOT = HERE.parents[1]
 ROBOT = yaml.safe_load((ROOT / "silvia" / "robots" / "silvia.yaml").read_text())
 SCENARIO = yaml.safe_load((ROOT / "silvia" / "scenarios" / "parallel-wall.yaml").read_text())
 PLAN = yaml.safe_load((HERE / "base_plan.yaml").read_text())
+EXECUTOR = yaml.safe_load((ROOT / "silvia" / "config" / "executor.yaml").read_text())
 FAULTS: dict[str, Any] = {"schema": "silvia-emulator-faults/1", "seed": 1, "drop_replies": {"rate": 0.01},
                           "overheat": [{"id": 3, "at_s": 1.0}]}
 
@@ -37,6 +38,7 @@ COMMANDS = {
     "scenario": "plan {file} --starts 1",
     "plan": "verify {file}",
     "emulator_faults": "emulator --faults {file}",
+    "executor_config": "run {corpus}/base_plan.yaml --emulate --yes --config {file}",
 }
 
 BOMB = ("\nbomb_a: &a [x, x, x, x, x, x, x, x, x, x]\nbomb_b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
@@ -266,12 +268,27 @@ FAULT_CASES: list[tuple[str, str, Any, str]] = [
     ("at_s_inf", "overheat at infinite time", setp("overheat", [{"id": 3, "at_s": float("inf")}]), "overheat[0].at_s"),
 ]
 
+EXECUTOR_CASES: list[tuple[str, str, Any, str]] = [
+    ("rate_zero", "a 0 Hz loop", setp("loop.rate_hz", 0), "loop.rate_hz"),
+    ("rate_text", "rate as text", setp("loop.rate_hz", "fast"), "loop.rate_hz"),
+    ("rate_huge", "a 1e12 Hz loop", setp("loop.rate_hz", 1.0e12), "loop.rate_hz"),
+    ("loop_typo", "misspelt loop key", rename("loop.rate_hz", "rate"), "loop.rate"),
+    ("abort_above_warn", "torque warn fraction as a list", setp("torque.warn_fraction", [0.9]), "torque.warn_fraction"),
+    ("tracking_nan", "tracking abort NaN", setp("tracking.abort_rad", float("nan")), "tracking.abort_rad"),
+    ("heartbeat_negative", "negative heartbeat timeout", setp("can.heartbeat_timeout_s", -1.0), "can.heartbeat_timeout_s"),
+    ("schema_wrong", "a robot's schema", setp("schema", "silvia-robot/1"), "schema"),
+    ("temperature_missing", "no temperature section", delp("temperature"), "temperature"),
+    ("duplicate_rate", "rate written twice", lambda t: t.replace("  rate_hz: 100", "  rate_hz: 100\n  rate_hz: 200"), "loop.rate_hz"),
+    ("alias_bomb", "an alias bomb", lambda t: t + BOMB, "bomb_g"),
+]
+
 KINDS = {
     "robot": (ROBOT, ROBOT_CASES, (ROOT / "silvia" / "robots" / "silvia.yaml").read_text()),
     "servo_map": (ROBOT, SERVO_CASES, None),
     "scenario": (SCENARIO, SCENARIO_CASES, (ROOT / "silvia" / "scenarios" / "parallel-wall.yaml").read_text()),
     "plan": (PLAN, PLAN_CASES, (HERE / "base_plan.yaml").read_text()),
     "emulator_faults": (FAULTS, FAULT_CASES, None),
+    "executor_config": (EXECUTOR, EXECUTOR_CASES, (ROOT / "silvia" / "config" / "executor.yaml").read_text()),
 }
 
 

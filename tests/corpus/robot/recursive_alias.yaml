@@ -36,6 +36,16 @@ toe_contact:
   model: point
   min_margin: 0.1
 
+# Motion limits of the executor's trajectories (silvia/execution; docs/execution.md). Chosen, not
+# measured: well below the MX-106's no-load speed (45 rpm = 4.7 rad/s at 12 V) so that a paired
+# joint under load keeps up with its goal.
+motion:
+  swing_clearance_m: 0.04          # m: a swing toe lifts this far along its surface normal
+  joint_velocity_rad_s: 1.0        # rad/s, every joint, goal and expected posture
+  joint_acceleration_rad_s2: 4.0   # rad/s^2, every joint
+  min_leg_singular_value_m: 0.02   # m: smallest singular value of a loaded leg's Jacobian; below
+                                   # it the leg's Cartesian stiffness (J k^-1 J^T)^-1 is refused
+
 # Nominal stance: toe positions in each leg's mount frame for standing on flat ground at
 # body height `height` (m). Used for the sphere reach model's centre and as an IK seed.
 nominal_stance:
@@ -99,13 +109,16 @@ legs:
 servos:
   model_number: 321                # MX-106(2.0)
   min_firmware: 39                 # Protocol 2.0 on MX needs firmware 39 or later
-  baud_rate: 1000000               # bps; the Python SDK opens at most 4 Mbps
+  baud_rate: 3000000               # bps: 100 Hz goals + telemetry of 36 servos need > 1.43 Mbps
+                                   # (silvia/execution/wire.py); the Python SDK opens at most 4 Mbps
   return_delay_time_us: 0          # the default 500 µs costs 18 ms per 36-servo sync read
   status_return_level: 2           # 2: every instruction answered (write acknowledgements)
   operating_mode: 3                # 3: position control
   drive_mode: 0                    # direction is handled in software (see `direction`)
   temperature_limit_c: 75          # firmware shutdown threshold, °C
   torque_constant_nm_per_a: 1.615  # per servo, N·m/A (e-Manual, 12 V); calibration refines it
+  stall_torque_nm: 8.4             # per servo, N·m at 12 V, 5.2 A (e-Manual MX-106 spec; 8.0 at 11.1 V,
+                                   # 10.0 at 14.8 V): the nominal VJM stiffness is derived from it
   position_gains: {p: 850, i: 0, d: 0}   # control-table units (K = P/128 ...)
   monitor:                         # how the joint layer judges the bus and the pairs
     num_retry: 2                   # extra tries per transaction (each silent try costs ~34 ms)

@@ -1,0 +1,38 @@
+# corpus: rate written twice
+# expect-field: loop.rate_hz
+# Executor settings: the streaming loop and the safety monitors (silvia/execution/).
+# Every field is required: a safety threshold never falls back to a default hidden in code.
+# Units: Hz, s, rad, °C, N·m (as fractions of the plan's limit where said).
+schema: silvia-executor/1
+
+loop:
+  rate_hz: 100
+  rate_hz: 200                   # goal stream rate (one sync write of all 36 servos per tick)
+  telemetry_every: 1             # one telemetry sync read every N ticks (1: every tick)
+  wire_budget_fraction: 0.8      # a tick's bytes on the wire must fit in this fraction of the period
+  log_telemetry_every: 10        # write every Nth telemetry frame to the JSONL event log
+
+temperature:                     # relative to the servo map's temperature_limit_c (firmware shutdown)
+  warn_below_limit_c: 20         # warn at limit - 20 (55 °C with the 75 °C limit)
+  abort_below_limit_c: 10        # abort at limit - 10 (65 °C): well before the firmware cuts torque
+
+torque:                          # per joint (both servos), from current: |tau| vs tau_max / S_tau
+  warn_fraction: 0.9             # warn above 0.9 x tau_max/S_tau
+  abort_margin: 1.0              # abort above 1.0 x tau_max/S_tau (must stay below the pair's stall)
+  abort_samples: 3               # consecutive fresh samples above the limit before aborting
+
+tracking:                        # |measured - expected| per joint (expected: the compliant posture)
+  warn_rad: 0.05
+  abort_rad: 0.15
+  abort_samples: 3
+
+pair:
+  abort_samples: 5               # consecutive frames with the pair fighting or disagreeing
+
+communication:
+  stale_warn_frames: 3           # consecutive frames a servo misses before a warning
+                                 # (lost: silent for longer than the servo map's loss_window_s -> abort)
+
+can:                             # CAN safety channel (optional: --can CHANNEL)
+  heartbeat_timeout_s: 0.25      # no fresh operator heartbeat for this long -> abort
+  abort_on_heartbeat_loss: true
