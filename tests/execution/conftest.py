@@ -22,18 +22,20 @@ from silvia.plan import load_plan
 from silvia.robot import bundled_robot_path, load_robot
 
 ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
+WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what --min-support 3 finds)
 
 
 @pytest.fixture(scope="session")
 def wall_plan_file(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("plans") / "parallel-wall.yaml"
-    rc = main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1", "-o", str(out)])
+    rc = main(["plan", "parallel-wall", "--sequence", WALL_SEQUENCE, "--workers", "1", "-o", str(out)])
     assert rc == 0 and out.exists()
     return out
 
 
 @pytest.fixture()
 def wall_plan(wall_plan_file):
+    """A fresh copy per test (tests mutate it to make it wrong); the file is verified by `silvia plan`."""
     return load_plan(wall_plan_file)
 
 
@@ -138,24 +140,6 @@ def bare_rig(tmp_path, servo_map, config):
 
 
 # -- the full stack: plan -> trajectories -> executor -> emulated servos -> robot body ------------
-WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what --min-support 3 finds)
-
-
-@pytest.fixture(scope="session")
-def wall_plan():
-    """The parallel-wall plan (fixed 3-3 sequence: one smooth solve, ~2 s), verified."""
-    from planner.export import plan_from_candidate
-    from planner.fixed import parse_sequence, plan_sequence
-    from silvia.scenario import load_scenario
-    from silvia.verify import verify_plan
-
-    sc = load_scenario("parallel-wall")
-    res = plan_sequence(sc, parse_sequence(WALL_SEQUENCE, sc.robot.leg_names))
-    assert res.status == "solved"
-    plan = plan_from_candidate(sc, res, res.best)
-    assert verify_plan(plan) == []
-    return plan
-
 
 @dataclass
 class StackRun:
