@@ -125,3 +125,19 @@ def test_stiffness_from_a_calibration_falls_back_to_nominal_per_joint(servo_map,
     assert st.of("LF_hip_yaw") == pytest.approx(2 * nominal_servo_stiffness(servo_map))
     assert "cal.yaml" in st.source and "LF_hip_yaw" in st.source and "LF_knee" not in st.source
     assert stiffness_from_calibration(servo_map, None).source.startswith("nominal")
+
+
+def test_body_stiffness_is_singular_on_two_point_contacts_only():
+    from silvia.execution import body_stiffness
+
+    k = np.diag([900.0, 700.0, 1200.0])
+    com = np.array([0.0, 0.0, 0.2])
+    two = {"LM": np.array([0.0, 0.5, 0.0]), "RM": np.array([0.0, -0.5, 0.0])}
+    ev2 = np.linalg.eigvalsh(body_stiffness(two, {leg: k for leg in two}, com))
+    assert abs(ev2[0]) < 1e-9 * ev2[-1]  # turning about the LM-RM line deflects no spring
+    three = {**two, "LF": np.array([0.3, 0.45, 0.0])}
+    ev3 = np.linalg.eigvalsh(body_stiffness(three, {leg: k for leg in three}, com))
+    assert ev3[0] > 1e-3 * ev3[-1]
+    # a pure body translation d is resisted by the sum of the legs' stiffnesses
+    h = body_stiffness(three, {leg: k for leg in three}, com)
+    assert np.allclose(h[:3, :3], 3 * k)
