@@ -127,8 +127,9 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> N
     """Raise :class:`PlanRejected` listing every reason this plan must not run on ``robot``.
 
     Checks: the plan was made for this robot description and this servo map (fingerprints of
-    the canonical data); the servo map's joints are the robot's joints in order; no NaN or
-    infinity anywhere; every joint angle within the robot's limits; and ``silvia verify``
+    the canonical data); the servo map's joints are the robot's joints in order; the plan's torque
+    limit is not above the robot's; no NaN or infinity anywhere; every joint angle within the
+    robot's limits; and ``silvia verify``
     (exact physics, :func:`silvia.verify.verify_plan`) finds no violation.
     """
     reasons: list[str] = []
@@ -156,6 +157,9 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> N
     if tuple(servo_map.joint_names) != joint_order:
         reasons.append(f"the servo map's joints {list(servo_map.joint_names)} are not the robot's joints in leg order "
                        f"{list(joint_order)}")
+    if plan.parameters.tau_max > robot.tau_max:
+        reasons.append(f"the plan allows {plan.parameters.tau_max:g} N·m per joint (parameters.tau_max), more than the "
+                       f"robot description's limits.tau_max {robot.tau_max:g} N·m")
     nan = _nan_reasons(plan)
     reasons += nan
     reasons += _limit_reasons(plan, robot)

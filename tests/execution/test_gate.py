@@ -100,3 +100,9 @@ def test_a_freshly_solved_plan_goes_through_the_same_gate(robot, servo_map):
     plan.rounds[1].legs["LM"] = dataclasses.replace(lr, q=np.full(3, np.nan))
     reasons = _reasons(plan, robot, servo_map)
     assert any(r.startswith("round 1 LM: q is not finite") for r in reasons)
+
+
+def test_a_plan_allowing_more_torque_than_the_robot_is_refused(wall_plan, robot, servo_map):
+    wall_plan.parameters = dataclasses.replace(wall_plan.parameters, tau_max=40.0)
+    reasons = _reasons(wall_plan, robot, servo_map)
+    assert any("allows 40 N·m per joint" in r and "27 N·m" in r for r in reasons)
