@@ -1,11 +1,13 @@
 """Fixtures of the execution tests.
 
-- one fresh parallel-wall plan (tripod sequence, about 1 s) and the robot, servo map and nominal
-  stiffness it is executed with (the trajectory tests);
-- an emulated bus in lockstep with the loop (the executor tests). ``LinearTrajectory`` is a test
-  helper only (straight joint-space ramp, expected = goal): it lets the loop, the monitors and the
-  stop path be tested on the bare emulator, without the robot body. The transition tests use the
-  real trajectories (silvia.execution) and the body (silvia.sim).
+* one fresh parallel-wall plan (tripod sequence ``LF LR RM / LM RF RR``, about 1 s; the 3-3 plan
+  ``silvia plan --min-support 3`` finds) and the robot, servo map and nominal stiffness it is
+  executed with;
+* ``bare_rig``: the executor on the bare emulator in lockstep (no robot body), with
+  ``LinearTrajectory``, a test helper only (straight joint-space ramp, expected = goal), to test
+  the loop, the monitors and the stop path;
+* ``run_stack``: the whole stack (plan -> trajectories -> executor -> emulated servos -> robot
+  body) in lockstep, as ``silvia run --emulate --lockstep`` wires it.
 """
 
 from __future__ import annotations
@@ -61,6 +63,9 @@ def wall_trajectories(wall_plan_file, stiffness, robot, servo_map):
     from silvia.execution import build_round_trajectories
 
     return build_round_trajectories(load_plan(wall_plan_file), stiffness, robot, servo_map)
+
+
+ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
 
 
 @dataclass(frozen=True)
