@@ -36,7 +36,8 @@ from drivers.errors import DriverError
 from drivers.joints import JointBus
 from silvia.calibration_data import Calibration, JointCalibration
 
-__all__ = ["PairResult", "apply_pair_results", "measure_pairs", "provisional_offsets", "write_homing_offsets"]
+__all__ = ["PairResult", "apply_pair_results", "homing_offset_mismatches", "measure_pairs", "provisional_offsets",
+           "write_homing_offsets"]
 
 logger = logging.getLogger(__name__)
 MAX_HOMING_MODE3 = 1024          # counts: what single-turn position mode honours
@@ -58,6 +59,20 @@ class PairResult:
     @property
     def opposing(self) -> bool:
         return self.fight_currents_a[0] * self.fight_currents_a[1] < 0
+
+
+def homing_offset_mismatches(joints: JointBus, cal_joints: dict[str, JointCalibration]) -> list[str]:
+    """Servos whose Homing Offset(20) differs from what the calibration recorded (its zero offsets
+    are relative to that reading, so they would be wrong): one line per servo, empty if all agree."""
+    n = joints.map.monitor.num_retry
+    out = []
+    for name, c in cal_joints.items():
+        for k, sid in enumerate(joints.map.joint(name).servo_ids):
+            have = joints.bus.read(sid, Reg.HOMING_OFFSET, num_retry=n)
+            if have != c.homing_offsets_counts[k]:
+                out.append(f"{joints.map.describe_servo(sid)}: Homing Offset is {have} counts, the calibration "
+                           f"recorded {c.homing_offsets_counts[k]}")
+    return out
 
 
 def provisional_offsets(joints: JointBus, names: Sequence[str], samples: int = 5) -> tuple[JointBus, dict[str, float]]:

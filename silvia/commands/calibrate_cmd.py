@@ -222,6 +222,14 @@ def _open(args: argparse.Namespace, robot: Robot, base: Calibration, names: Sequ
     report = joints.bring_up()
     for w in report.warnings:
         out(f"warning: {w}")
+    from calibration.pairs import homing_offset_mismatches
+
+    wrong = homing_offset_mismatches(joints, dict(base.joints))
+    if wrong:
+        raise ConfigError("the servos' Homing Offsets do not match the calibration (its zero offsets are relative "
+                          "to them): " + "; ".join(wrong) + "; use the calibration written with them (--from), or "
+                          "run `silvia calibrate pairs` from nominal values (--from a fresh file)",
+                          source=base.source, field="joints.<joint>.homing_offsets_counts")
     if args.routine == "pairs":
         from calibration.pairs import provisional_offsets
 

@@ -62,3 +62,22 @@ def test_jacobian_prints_the_search_next_to_the_stored_constant(capsys):
     assert "max ||J^T||_inf = 0.8314 m" in out and "0.9635 m" in out
     assert "[jacobian] leg RR (6/6)" in out
     assert main(["calibrate", "jacobian", "--grid", "1"]) == 2
+
+
+def test_homing_offsets_that_do_not_match_the_calibration_are_refused(tmp_path, capsys, monkeypatch):
+    """A servo whose Homing Offset was changed behind the calibration's back: exit 2 before torque."""
+    from drivers.emulator import bus as emu_bus
+    from drivers.dynamixel.tables import Reg
+
+    original = emu_bus.BusEmulator.start
+
+    def start_with_a_changed_servo(self):
+        port = original(self)
+        self.servo(6).poke(Reg.HOMING_OFFSET, 12)
+        return port
+
+    monkeypatch.setattr(emu_bus.BusEmulator, "start", start_with_a_changed_servo)
+    assert main(["calibrate", "pairs", "--emulate", "--joints", "LF_knee", "--store", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "id 6 (LF_knee, servo 2 of 2): Homing Offset is 12 counts, the calibration recorded 0" in err
+    assert not list(tmp_path.glob("*.yaml"))
