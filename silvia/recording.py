@@ -49,6 +49,7 @@ __all__ = [
     "RunEvent",
     "RunRecorder",
     "RunTick",
+    "check_recording_path",
     "friction_use",
     "log_plan_to",
     "read_recording",
@@ -82,6 +83,16 @@ _SIM_FORCE_COLOUR = (40, 200, 220)
 
 class RecordingError(SilviaError):
     """A recording could not be created (unwritable path, bad arguments)."""
+
+
+def check_recording_path(path: str | os.PathLike[str], flag: str = "-o") -> Path:
+    """Refuse a recording path that cannot work (wrong suffix, missing folder) before anything runs."""
+    out = Path(path)
+    if out.suffix != ".rrd":
+        raise RecordingError(f"{flag} {out}: a recording file must end in .rrd (rerun opens it with: rerun {out.name})")
+    if not out.parent.is_dir():
+        raise RecordingError(f"{flag} {out}: folder {out.parent} does not exist; create it or pick another path")
+    return out
 
 
 def friction_use(f: np.ndarray, surface: Surface) -> float:
@@ -304,11 +315,7 @@ def _open_stream(path: Path, recording_id: str | None) -> rr.RecordingStream:
 
 def record_plan(plan: Plan, path: str | os.PathLike[str], *, recording_id: str | None = None) -> Path:
     """Write the plan as a ``.rrd`` file, atomically (temporary file, then rename)."""
-    out = Path(path)
-    if out.suffix != ".rrd":
-        raise RecordingError(f"recording file {out} must end in .rrd (rerun opens it with: rerun {out.name})")
-    if not out.parent.is_dir():
-        raise RecordingError(f"folder {out.parent} of the recording {out.name} does not exist; create it or pick another -o")
+    out = check_recording_path(path)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     rec = _open_stream(tmp, recording_id)
     try:
@@ -396,11 +403,7 @@ class RunRecorder:
     def __init__(self, path: str | os.PathLike[str], robot: Robot, *, joint_names: Sequence[str] | None = None,
                  plan: Plan | None = None, queue_size: int = 4096, flush_interval_s: float = 0.5,
                  posture_interval_s: float = 0.04, recording_id: str | None = None):
-        self.path = Path(path)
-        if self.path.suffix != ".rrd":
-            raise RecordingError(f"recording file {self.path} must end in .rrd")
-        if not self.path.parent.is_dir():
-            raise RecordingError(f"folder {self.path.parent} of the recording {self.path.name} does not exist")
+        self.path = check_recording_path(path, "recording")
         self.robot = robot
         self.draw = RobotDrawing(robot, joint_names)
         self.joint_names = self.draw.joint_names
@@ -630,6 +633,43 @@ class _JointBusTap:
         return frame
 
 
+class _EventLogTap:
+    """Wraps the executor's EventLog: every event is written as before, and the ones an operator
+    looks for (phases, warnings, aborts, holds, choices, round ends) also go to the recording."""
+
+    _LEVEL = {"warning": "WARN", "abort": "ERROR", "hold": "WARN"}
+    _SKIP = {"telemetry"}
+
+    def __init__(self, inner: Any, tap: "RecorderTap"):
+        self._inner = inner
+        self._tap = tap
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._inner, name)
+
+    def write(self, event: str, t: float | None = None, **fields: Any) -> Any:
+        out = self._inner.write(event, t, **fields)
+        if event not in self._SKIP:
+            try:
+                self._tap.event(t, event, _event_text(event, fields), self._LEVEL.get(event, "INFO"))
+            except Exception as e:  # the recording must never break the log or the loop
+                logger.debug("recording event %s: %s", event, e)
+        return out
+
+
+def _event_text(event: str, fields: Mapping[str, Any]) -> str:
+    parts = [str(fields[k]) for k in ("label", "phase", "choice") if fields.get(k) is not None]
+    for k in ("reason", "message"):
+        if fields.get(k):
+            parts.append(str(fields[k]))
+    f = fields.get("fault")
+    if f is not None and not fields.get("reason"):
+        parts.append(str(getattr(f, "message", f)))
+    if event == "round_end":
+        parts.append("completed" if fields.get("completed") else "NOT completed")
+    return ": ".join(parts) if parts else event
+
+
 class RecorderTap:
     """Feeds a :class:`RunRecorder` from the executor's own calls, without changing the executor.
 
@@ -638,14 +678,18 @@ class RecorderTap:
     trajectory sample, the telemetry read) is queued when the next tick starts or at
     :meth:`flush`. Everything here runs in the loop's thread and costs a few attribute copies
     plus one ``put_nowait``; the drawing happens in the recorder's thread.
-    ``body_forces()`` (optional) returns the simulated contact forces {leg: (3,)} of an emulated
-    robot; it is called at most every ``forces_every`` ticks.
+    ``body_state()`` (optional) returns the simulated body of an emulated robot (``.forces``
+    {leg: (3,)} ON the toes, ``.com``, ``.rpy``); it is called at most every ``forces_every``
+    ticks and its pose places the drawing. Without it the commanded posture is drawn at the plan
+    round's pose (``plan``; ``wrap_executor`` picks the round from the motion's label).
     """
 
-    def __init__(self, recorder: RunRecorder, rate_hz: float, *, body_forces: Any = None, forces_every: int = 5):
+    def __init__(self, recorder: RunRecorder, rate_hz: float, *, body_state: Any = None, forces_every: int = 5,
+                 plan: Plan | None = None):
         self.recorder = recorder
         self.period_s = 1.0 / rate_hz
-        self.body_forces = body_forces
+        self.body_state = body_state
+        self.plan = plan if plan is not None else recorder.plan
         self.forces_every = max(1, forces_every)
         self.names = recorder.joint_names
         self._sample: Any = None
@@ -661,8 +705,37 @@ class RecorderTap:
     def bus(self, joint_bus: Any) -> Any:
         return _JointBusTap(joint_bus, self)
 
+    def log(self, event_log: Any) -> Any:
+        return _EventLogTap(event_log, self)
+
+    def wrap_executor(self, executor: Any) -> Any:
+        """Record every trajectory this executor runs (its ``run_round`` wraps the trajectory; retry
+        and retreat reuse the wrapped one) and every event of its log; returns the executor."""
+        inner = executor.run_round
+
+        def run_round(trajectory: Any, label: str) -> Any:
+            self._begin_from_label(label)
+            out = inner(trajectory if isinstance(trajectory, _TrajectoryTap) else self.trajectory(trajectory), label)
+            self.flush()
+            return out
+
+        executor.run_round = run_round
+        if not isinstance(executor.log, _EventLogTap):
+            executor.log = self.log(executor.log)
+        return executor
+
     def trajectory(self, traj: Any) -> Any:
         return _TrajectoryTap(traj, self)
+
+    def _begin_from_label(self, label: str) -> None:
+        """'settle' -> round 0, 'round 2 retry' -> round 2: the pose the posture is drawn at."""
+        if self.plan is None:
+            return
+        words = label.split()
+        j = int(words[1]) if len(words) > 1 and words[0] == "round" and words[1].isdigit() else 0
+        if 0 <= j < len(self.plan.rounds):
+            r = self.plan.rounds[j]
+            self.recorder.begin_round(j, r.com, r.rpy)
 
     def on_tick(self, k: int, t: float) -> None:
         self.flush()
@@ -694,12 +767,14 @@ class RecorderTap:
         planned = None
         if s is not None and getattr(s, "expected_forces", None) is not None:
             planned = {leg: np.asarray(f, dtype=float) for leg, f in s.expected_forces.items()}
-        simulated = None
-        if self.body_forces is not None and self._tick % self.forces_every == 0:
+        simulated = com = rpy = None
+        if self.body_state is not None and self._tick % self.forces_every == 0:
             try:
-                simulated = {leg: np.asarray(f, dtype=float) for leg, f in self.body_forces().items()}
+                st = self.body_state()
+                simulated = {leg: np.asarray(f, dtype=float) for leg, f in st.forces.items()}
+                com, rpy = np.asarray(st.com, dtype=float), np.asarray(st.rpy, dtype=float)
             except Exception as e:  # the recording must never stop the loop
-                logger.debug("body forces: %s", e)
+                logger.debug("body state: %s", e)
         period = None if self._prev_t is None else self._t - self._prev_t
         late = None if self._t0 is None else self._t - (self._t0 + self._k * self.period_s)
         self._prev_t = self._t
@@ -707,7 +782,7 @@ class RecorderTap:
             t=self._t - (self._run_t0 or 0.0), tick=self._tick, goal_rad=goal, expected_rad=expected,
             measured_rad=measured, torque_nm=torque, temperature_c=temp,
             vjm_offset_rad=None if expected is None else goal - expected, period_s=period, late_s=late,
-            planned_forces=planned, simulated_forces=simulated, phase=getattr(s, "phase", None)))
+            planned_forces=planned, simulated_forces=simulated, phase=getattr(s, "phase", None), com=com, rpy=rpy))
         self._tick += 1
         self._k = None
 

@@ -205,7 +205,8 @@ def test_recorder_tap_records_what_the_loop_sent_and_read(plan_file, tmp_path):
 
     out = tmp_path / "tap.rrd"
     with RunRecorder(out, plan.robot, posture_interval_s=0.0) as rec:
-        tap = RecorderTap(rec, 100.0, body_forces=lambda: {"LF": np.array([0, 0, 9.0])}, forces_every=1)
+        body = SimpleNamespace(forces={"LF": np.array([0, 0, 9.0])}, com=np.array([0, 0, 0.25]), rpy=np.zeros(3))
+        tap = RecorderTap(rec, 100.0, body_state=lambda: body, forces_every=1)
         bus, traj = tap.bus(Bus()), tap.trajectory(Traj())
         for k in range(10):
             t = 5.0 + k * 0.01
@@ -225,3 +226,40 @@ def test_recorder_tap_records_what_the_loop_sent_and_read(plan_file, tmp_path):
     assert rows(rrd, "run/force_N/LF/simulated", "tick", "Scalars:scalars")[0][1] == pytest.approx([0, 0, 9.0])
     periods = [v[0] for _, v in rows(rrd, "run/tick/period_s", "tick", "Scalars:scalars")]
     assert len(periods) == 9 and periods == pytest.approx([0.01] * 9)
+
+
+@pytest.fixture(scope="module")
+def tripod_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tripod") / "tripod.yaml"
+    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1", "-o", str(out)]) == 0
+    return out
+
+
+def test_silvia_run_record_on_the_emulated_robot(tripod_file, tmp_path):
+    """``silvia run --record`` (lockstep: deterministic): every tick, the simulated forces beside the
+    planned ones, the 3D posture and the executor's events are in the file."""
+    out = tmp_path / "run.rrd"
+    log = tmp_path / "run.jsonl"
+    rc = main(["run", str(tripod_file), "--emulate", "--lockstep", "--yes", "--record", str(out), "--log", str(log)])
+    assert rc == 0
+    import json
+
+    ends = [e for e in map(json.loads, log.read_text().splitlines()) if e["event"] == "round_end"]
+    rrd = read_rrd(out)
+    ticks = [t for t, _ in rows(rrd, "run/q_cmd", "tick", "Scalars:scalars")]
+    assert len(ticks) == sum(e["stats"]["ticks"] for e in ends) and ticks == list(range(len(ticks)))
+    sim = rows(rrd, "run/force_N/LF/simulated", "tick", "Scalars:scalars")
+    planned = rows(rrd, "run/force_N/LF/planned", "tick", "Scalars:scalars")
+    assert sim and planned and np.linalg.norm(planned[-1][1]) > 20.0  # LF ends loaded on the wall
+    # at the end of the transition the simulated force of a loaded wall leg is near the planned one
+    assert np.linalg.norm(np.array(sim[-1][1]) - np.array(planned[-1][1])) < 0.15 * np.linalg.norm(planned[-1][1]) + 1.0
+    texts = [v[0] for _, v in rows(rrd, "run/events", "run_time", "TextLog:text")]
+    assert "[round_end] round 2: completed" in texts and any(t.startswith("[phase] round 1") for t in texts)
+    legs = rows(rrd, "world/robot/legs", "tick", "LineStrips3D:strips")
+    assert len(legs) > 10
+
+
+def test_silvia_run_refuses_a_bad_record_path_before_anything_moves(tripod_file, tmp_path, capsys):
+    rc = main(["run", str(tripod_file), "--emulate", "--lockstep", "--yes", "--record", str(tmp_path / "x.txt")])
+    assert rc == 2 and "--record" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

@@ -105,7 +105,8 @@ def add_command(sub: Any) -> None:
                                                        "have been made for exactly this description")
     p.add_argument("--can", metavar="CHANNEL", help="CAN safety channel (e-stop, heartbeat), e.g. can0")
     p.add_argument("--can-interface", default="socketcan", help="python-can interface of --can (default socketcan)")
-    # the daemon helper adds --record FILE.rrd here (silvia/recording.py); the loop hands it samples
+    p.add_argument("--record", type=Path, metavar="FILE.rrd",
+                   help="write a rerun recording of the run (open it with: rerun FILE.rrd); never slows the loop")
     p.set_defaults(func=run)
 
 
@@ -577,6 +578,17 @@ def _check_flags(args: argparse.Namespace) -> None:
                 raise ConfigError(f"folder {folder} does not exist; create it first", field=flag)
 
 
+def _recorder_tap(path: Path | None, prep: Prepared, session: Session) -> Any:
+    """``--record``: a RunRecorder fed through a RecorderTap (silvia/recording.py, daemon helper)."""
+    if path is None:
+        return None
+    from silvia.recording import RecorderTap, RunRecorder
+
+    recorder = RunRecorder(path, prep.robot, joint_names=prep.servo_map.joint_names, plan=prep.plan).start()
+    body = session.emulated.body if session.emulated is not None else None
+    return RecorderTap(recorder, prep.rate_hz, body_state=body.state if body is not None else None)
+
+
 def run(args: argparse.Namespace) -> int:
     from drivers.emulator import load_fault_plan
     from silvia.execution.eventlog import EventLog
@@ -584,6 +596,10 @@ def run(args: argparse.Namespace) -> int:
     from silvia.yamlio import file_sha256
 
     _check_flags(args)
+    if args.record is not None:
+        from silvia.recording import check_recording_path
+
+        check_recording_path(args.record, "--record")
     faults = load_fault_plan(args.faults) if args.faults is not None else None
     prep = prepare(args.target, robot=args.robot, config_path=args.config, calibration_path=args.calibration,
                    rate_hz=args.rate, telemetry_every=args.telemetry_every, vjm=not args.no_vjm)
@@ -628,9 +644,15 @@ def run(args: argparse.Namespace) -> int:
             session.closers.append(can_bus.shutdown)
             safety = SafetyMonitor(can_bus, heartbeat_timeout_s=prep.config.can.heartbeat_timeout_s).start()
             session.closers.append(safety.stop)
-        executor = Executor(session.joint_bus, prep.config, session.clock, torque_limit_nm=plan.parameters.tau_max /
-                            plan.parameters.s_tau, log=log, safety=safety, rate_hz=prep.rate_hz,
-                            telemetry_every=prep.telemetry_every, on_progress=_LiveLine(out, session.clock.realtime))
+        tap = _recorder_tap(args.record, prep, session)  # --record: taps the bus, trajectories and log
+        if tap is not None:
+            session.closers.append(tap.recorder.close)
+        executor = Executor(tap.bus(session.joint_bus) if tap else session.joint_bus, prep.config, session.clock,
+                            torque_limit_nm=plan.parameters.tau_max / plan.parameters.s_tau, log=log, safety=safety,
+                            rate_hz=prep.rate_hz, telemetry_every=prep.telemetry_every,
+                            on_progress=_LiveLine(out, session.clock.realtime), on_tick=tap.on_tick if tap else None)
+        if tap is not None:
+            tap.wrap_executor(executor)
         operator: Any
         if args.yes:
             operator = ScriptedOperator(default_choice="stay" if args.on_abort == "ask" else args.on_abort)

@@ -68,13 +68,13 @@ class ExecutorRoundSession:
 
             self.recorder = RunRecorder(record_dir / f"{stem}.rrd", prep.robot, joint_names=joints.map.joint_names,
                                         plan=prep.plan).start()
-            forces = (lambda: body_state().forces) if body_state is not None else None
-            self.tap = RecorderTap(self.recorder, prep.rate_hz, body_forces=forces)
+            self.tap = RecorderTap(self.recorder, prep.rate_hz, body_state=body_state)
             bus = self.tap.bus(joints)
             trajectories = [self.tap.trajectory(t) for t in trajectories]
         self.trajectories = trajectories
         p = prep.plan.parameters
-        self.executor = Executor(bus, prep.config, self.clock, torque_limit_nm=p.tau_max / p.s_tau, log=self.log,
+        self.executor = Executor(bus, prep.config, self.clock, torque_limit_nm=p.tau_max / p.s_tau,
+                                 log=self.tap.log(self.log) if self.tap else self.log,
                                  rate_hz=prep.rate_hz, telemetry_every=prep.telemetry_every,
                                  on_progress=self._on_progress, on_tick=self.tap.on_tick if self.tap else None)
         self.log.write("run_start", None, mode="daemon", plan={"source": prep.plan.source, "sequence":
@@ -174,12 +174,9 @@ class ExecutorRoundSession:
 
     # -- helpers ---------------------------------------------------------------------------------
     def _flushed(self, out: Any) -> Any:
+        """Queue the motion's last tick (warnings and aborts reach the recording through the log tap)."""
         if self.tap is not None:
             self.tap.flush()
-            if out.fault is not None:
-                self._event("abort", f"{out.label}: {out.fault.message}", "ERROR")
-            for w in out.warnings[:20]:
-                self._event("warning", f"{out.label}: {w.message}", "WARN")
         return out
 
     def _outcome(self, index: int, out: Any, status: str) -> RoundOutcome:
