@@ -102,14 +102,20 @@ class TickTiming:
         with self._lock:
             self._n = 0
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self, recent: int = 250) -> dict[str, Any]:
+        """Lateness percentiles over the buffer, and over the last ``recent`` ticks (``recent_*``)."""
         with self._lock:
-            x = self._late[: min(self._n, len(self._late))].copy()
+            m = min(self._n, len(self._late))
+            idx = (np.arange(self._n - m, self._n) % len(self._late)) if m else np.zeros(0, dtype=int)
+            x = self._late[idx].copy()  # in time order
             n = self._n
         if not len(x):
             return {"ticks": n}
+        r = x[-recent:]
         return {"ticks": n, "late_p50_ms": float(np.percentile(x, 50) * 1e3),
-                "late_p99_ms": float(np.percentile(x, 99) * 1e3), "late_max_ms": float(x.max() * 1e3)}
+                "late_p99_ms": float(np.percentile(x, 99) * 1e3), "late_max_ms": float(x.max() * 1e3),
+                "recent_ticks": int(len(r)), "recent_p50_ms": float(np.percentile(r, 50) * 1e3),
+                "recent_p99_ms": float(np.percentile(r, 99) * 1e3)}
 
     def samples(self) -> np.ndarray:
         with self._lock:

@@ -210,3 +210,37 @@ def test_start_up_adopts_a_robot_already_holding(start_daemon):
         assert "already holding" in d.output()
     finally:
         emu.stop()
+
+
+def _wait_event(c: DaemonClient, kind: str, timeout: float = 300.0) -> dict:
+    for ev in c.events(timeout):
+        if ev.get("event") == kind:
+            return ev
+    raise AssertionError(f"no {kind} event")
+
+
+def test_plan_request_solves_in_a_worker_process_and_goes_through_the_checks(start_daemon, short_tmp):
+    plans = short_tmp / "plans"
+    plans.mkdir()
+    d = start_daemon("--emulate", "--plans", str(plans))
+    with DaemonClient(d.sock, timeout_s=300) as c:
+        assert c.request("subscribe")["ok"]
+        r = c.request("plan", scenario="parallel-wall", settings={"sequence": "LF LR RM / LM RF RR", "starts": 1})
+        assert r["ok"], r
+        again = c.request("plan", scenario="parallel-wall")
+        assert not again["ok"] and again["error"]["code"] == "busy"
+        ev = _wait_event(c, "planned")
+        assert ev["ok"] and ev["loaded"], ev
+        path = Path(ev["plan"])
+        assert path.parent == plans and path.is_file()
+        st = c.request("status")["result"]
+        assert st["state"] == "ready" and st["plan"]["path"] == str(path) and st["plan"]["sequence"] == "3-3"
+        # an infeasible request: the worker's reason comes back, the loaded plan stays
+        assert c.request("plan", scenario="parallel-wall", settings={"torque_model": "bound"})["ok"]
+        ev = _wait_event(c, "planned")
+        assert not ev["ok"] and "bound" in ev["reason"], ev
+        assert c.request("status")["result"]["plan"]["path"] == str(path)
+        bad = c.request("plan", scenario="no-such-scenario")
+        assert bad["ok"]  # accepted; the worker reports the bad name
+        ev = _wait_event(c, "planned")
+        assert not ev["ok"] and "no-such-scenario" in ev["reason"]
