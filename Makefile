@@ -18,6 +18,7 @@ demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/silvia plan parallel-wall -o out/parallel-wall.plan.yaml
 	$(BIN)/silvia verify out/parallel-wall.plan.yaml
+	$(BIN)/silvia show out/parallel-wall.plan.yaml -o out/parallel-wall.plan.rrd
 	$(BIN)/python scripts/demo_bus.py out/parallel-wall.plan.yaml
 
 ## The whole test suite (what .ci/run calls).
