@@ -258,3 +258,28 @@ def test_sigkill_mid_round_leaves_the_robot_holding_and_a_restart_adopts_it(star
         assert er.body.fall is None
     finally:
         er.stop()
+
+
+def test_sigterm_during_a_round_aborts_to_hold_and_exits_with_torque_on(start_daemon, tripod_plan, exec_config):
+    from silvia.plan import load_plan
+    from silvia.sim import emulated_robot_for_plan
+
+    er = emulated_robot_for_plan(load_plan(tripod_plan), realtime=True)
+    port = er.start()
+    try:
+        d = start_daemon("--port", port, "--executor-config", str(exec_config))
+        watch = Watcher(d.sock)
+        with DaemonClient(d.sock, timeout_s=TIMEOUT) as c:
+            assert c.request("load", plan=str(tripod_plan))["ok"]
+            assert c.request("start")["ok"]
+            watch.wait_for(lambda e: e.get("event") == "progress" and e.get("label") == "round 1" and e["progress"] > 0.3)
+        d.proc.send_signal(signal.SIGTERM)
+        end = watch.round_end()
+        assert end["status"] == "aborted" and "SIGTERM" in (end["reason"] or ""), end
+        assert d.proc.wait(TIMEOUT) == 0, d.output()
+        watch.close()
+        time.sleep(1.0)
+        assert all(er.emulator.servo(i).torque_enabled for i in er.emulator.servo_ids)
+        assert er.body.fall is None, str(er.body.fall)
+    finally:
+        er.stop()
