@@ -24,16 +24,6 @@ limits:
   tau_max: 27.0            # N·m per joint: a pair of MX-106 (the paper's figure)
   max_jt_inf: 0.9635       # m: the paper's max||J^T||_inf, used by the 'bound' torque model
 
-# Motion limits of the executor's trajectories (silvia/execution; docs/execution.md). Chosen, not
-# measured: well below the MX-106's no-load speed (45 rpm = 4.7 rad/s at 12 V) so that a paired
-# joint under load keeps up with its goal.
-motion:
-  swing_clearance_m: 0.04          # m: a swing toe lifts this far along its surface normal
-  joint_velocity_rad_s: 1.0        # rad/s, every joint, goal and expected posture
-  joint_acceleration_rad_s2: 4.0   # rad/s^2, every joint
-  min_leg_singular_value_m: 0.02   # m: smallest singular value of a loaded leg's Jacobian; below
-                                   # it the leg's Cartesian stiffness (J k^-1 J^T)^-1 is refused
-
 # Toe contact: SiLVIA's toes are rubber-capped points (force, no moment). min_margin is the least
 # support margin (docs/planner.md, "Support margin": the largest push, as a fraction of m·g along
 # any axis, or twist m·g·L about any axis, L = 0.278 m, the hips' largest distance from the COM)
@@ -43,6 +33,16 @@ motion:
 toe_contact:
   model: point
   min_margin: 0.1
+
+# Motion limits of the executor's trajectories (silvia/execution; docs/execution.md). Chosen, not
+# measured: well below the MX-106's no-load speed (45 rpm = 4.7 rad/s at 12 V) so that a paired
+# joint under load keeps up with its goal.
+motion:
+  swing_clearance_m: 0.04          # m: a swing toe lifts this far along its surface normal
+  joint_velocity_rad_s: 1.0        # rad/s, every joint, goal and expected posture
+  joint_acceleration_rad_s2: 4.0   # rad/s^2, every joint
+  min_leg_singular_value_m: 0.02   # m: smallest singular value of a loaded leg's Jacobian; below
+                                   # it the leg's Cartesian stiffness (J k^-1 J^T)^-1 is refused
 
 # Nominal stance: toe positions in each leg's mount frame for standing on flat ground at
 # body height `height` (m). Used for the sphere reach model's centre and as an IK seed.
