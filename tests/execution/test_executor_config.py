@@ -53,7 +53,7 @@ def test_bad_values_name_the_field(section, key, value, match):
 def test_misspelt_field_is_refused():
     d = copy.deepcopy(BUNDLED)
     d["torque"]["abort_margn"] = 1.0
-    with pytest.raises(ConfigError, match=r"torque: unknown field\(s\) \['abort_margn'\]"):
+    with pytest.raises(ConfigError, match=r"torque\.abort_margn: unknown field\(s\) \[.abort_margn.\]"):
         executor_config_from_dict(d, source="x.yaml")
 
 
