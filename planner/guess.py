@@ -13,7 +13,6 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from planner.problem import TransitionProblem
 from silvia.scenario import PlannerSettings
@@ -39,29 +38,37 @@ def compositions(n: int, m: int) -> list[tuple[int, ...]]:
 def _support_margin_2d(points: np.ndarray, c: np.ndarray) -> float:
     """Signed horizontal distance of ``c`` (2,) inside the convex hull of ``points`` (k, 2):
     positive inside, zero on its boundary (two collinear supports), negative outside."""
-    if len(points) == 0:
+    k = len(points)
+    if k == 0:
         return -np.inf
-    if len(points) >= 3:
-        try:
-            hull = ConvexHull(points)
-            return float(-np.max(hull.equations[:, :2] @ c + hull.equations[:, 2]))
-        except QhullError:  # collinear: fall through to the segment
-            pass
+    if k >= 3:
+        # hull edges: pairs with every other point on one side; margin = least distance to them
+        i, j = np.triu_indices(k, 1)
+        d = points[j] - points[i]
+        n = np.stack([-d[:, 1], d[:, 0]], axis=1)
+        norm = np.linalg.norm(n, axis=1)
+        ok = norm > 1e-12
+        n, i, norm = n[ok] / norm[ok, None], i[ok], norm[ok]
+        side = np.einsum("ek,epk->ep", n, points[None, :, :] - points[i][:, None, :])
+        pos, neg = (side > 1e-12).any(axis=1), (side < -1e-12).any(axis=1)
+        edge = pos ^ neg  # all others strictly on one side (collinear sets have no such edge)
+        if edge.any():
+            sign = np.where(pos[edge], 1.0, -1.0)
+            return float(np.min(sign * np.einsum("ek,ek->e", n[edge], c[None] - points[i[edge]])))
     d = points - points[0]
     u = d[np.argmax(np.linalg.norm(d, axis=1))]
     if np.linalg.norm(u) < 1e-12:
         return -float(np.linalg.norm(c - points[0]))
-    t = np.clip(d @ u / (u @ u), 0.0, 1.0)
-    ends = points[0] + np.array([t.min(), t.max()])[:, None] * u
-    w = ends[1] - ends[0]
-    s = np.clip((c - ends[0]) @ w / max(w @ w, 1e-24), 0.0, 1.0)
-    return -float(np.linalg.norm(c - (ends[0] + s * w)))
+    t = d @ u / (u @ u)
+    a, b = points[0] + t.min() * u, points[0] + t.max() * u
+    s = np.clip((c - a) @ (b - a) / max((b - a) @ (b - a), 1e-24), 0.0, 1.0)
+    return -float(np.linalg.norm(c - (a + s * (b - a))))
 
 
 def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray) -> float:
     """How plausible a guessed sequence is quasi-statically: the least, over rounds 1..M, margin of
     the guessed COM inside the horizontal hull of the legs standing that round (their positions as
-    the guess places them). Used only to order which legs a start tries first."""
+    the guess places them). Used only to order which sequences the starts try first."""
     sc = problem.scenario
     p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
     pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
@@ -74,20 +81,54 @@ def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray) -> 
     return worst
 
 
-def _stratified_move_rounds(problem: TransitionProblem, start: int, seed: int) -> np.ndarray:
-    """Start k >= 1: composition (k-1) mod C of the C compositions; within a composition, starts
-    take distinct leg assignments, the quasi-statically most plausible first (the COM deepest
-    inside the standing legs' hull in every round), ties in an order shuffled by the seed."""
-    n, m = problem.N, problem.M
-    comps = compositions(n, m)
-    counts = comps[(start - 1) % len(comps)]
-    repeat = (start - 1) // len(comps)
-    labels = np.repeat(np.arange(1, m + 1), counts)
+_MARGIN_BUDGET = 120  # hull margins computed per sequence type: M rounds each, for a seeded subset of assignments
+_SORTED_TYPES = 20  # sequence types are ordered by plausibility only when there are at most this many
+
+
+def _ranked_assignments(problem: TransitionProblem, counts: tuple[int, ...], seed: int) -> tuple[list[tuple[int, ...]], float]:
+    """Leg assignments of one sequence type, the most plausible first (ties in a seeded order),
+    and the best score."""
+    labels = np.repeat(np.arange(1, problem.M + 1), counts)
     assignments = sorted(set(itertools.permutations(labels)))
     order = np.random.default_rng([seed, *counts]).permutation(len(assignments))
-    scores = np.array([_guess_support_score(problem, np.array(assignments[k])) for k in order])
-    order = order[np.argsort(-np.round(scores, 9), kind="stable")]
-    return np.array(assignments[order[repeat % len(assignments)]], dtype=int)
+    n_scored = max(1, _MARGIN_BUDGET // problem.M)
+    head, tail = order[:n_scored], order[n_scored:]
+    scores = np.array([_guess_support_score(problem, np.array(assignments[k])) for k in head])
+    rank = np.argsort(-np.round(scores, 9), kind="stable")
+    return [assignments[k] for k in np.concatenate([head[rank], tail])], float(scores.max())
+
+
+def _stratified_move_rounds(problem: TransitionProblem, start: int, seed: int) -> np.ndarray:
+    key = ("move_rounds", start, seed)
+    if key not in problem.memo:  # the ranking is the same for every start: compute it once
+        problem.memo[key] = _compute_move_rounds(problem, start, seed)
+    return problem.memo[key].copy()
+
+
+def _compute_move_rounds(problem: TransitionProblem, start: int, seed: int) -> np.ndarray:
+    """Start k >= 1: sequence type (k-1) mod C of the C compositions of the legs into rounds (the
+    quasi-statically most plausible types first when there are few), and within a type the
+    (k-1) // C-th most plausible leg assignment (the COM deepest inside the standing legs' hull
+    in every round), ties in an order shuffled by the seed."""
+    memo = problem.memo
+    if ("types", seed) not in memo:
+        comps = compositions(problem.N, problem.M)
+        if len(comps) <= _SORTED_TYPES:
+            best = [_ranked(problem, c, seed)[1] for c in comps]
+            comps = [comps[i] for i in np.argsort(-np.round(best, 9), kind="stable")]
+        memo[("types", seed)] = comps
+    comps = memo[("types", seed)]
+    counts = comps[(start - 1) % len(comps)]
+    repeat = (start - 1) // len(comps)
+    ranked, _ = _ranked(problem, counts, seed)
+    return np.array(ranked[repeat % len(ranked)], dtype=int)
+
+
+def _ranked(problem: TransitionProblem, counts: tuple[int, ...], seed: int) -> tuple[list[tuple[int, ...]], float]:
+    key = ("assignments", counts, seed)
+    if key not in problem.memo:
+        problem.memo[key] = _ranked_assignments(problem, counts, seed)
+    return problem.memo[key]
 
 
 def start_move_rounds(problem: TransitionProblem, settings: PlannerSettings, start: int) -> np.ndarray | None:

@@ -150,6 +150,8 @@ def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: li
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
+    for k in starts:
+        start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(problem, settings, relax, previous)) as pool:

@@ -397,6 +397,7 @@ class TransitionProblem:
         self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
                   + Par("rho", 0) * self.complementarity_residual)
         self._solvers: dict[str, Any] = {}
+        self.memo: dict[Any, Any] = {}  # derived data of this problem (e.g. the starts' ranked guesses)
         self._eval: Any = None
 
     # -- data -------------------------------------------------------------------------------------
