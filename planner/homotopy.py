@@ -85,7 +85,10 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
     about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
     mr = start_move_rounds(problem, settings, start)
-    if mr is None:
+    if mr is None or (settings.switchability and problem.M >= 3):
+        # the presolve does not impose switchability, and with M >= 3 a sequence that moves each
+        # leg once leaves some leg standing in two consecutive rounds, which the presolve loads:
+        # its point always failed the complementarity check (30 to 100 iterations wasted)
         return initial_guess(problem, settings, start), 0, False
     pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True)
     if pre.success and pre.x is not None:

@@ -188,12 +188,12 @@ def test_bad_sequence_is_bad_input(seq, message, capsys):
 
 def test_plans_that_fail_exact_verification_are_never_written(tmp_path, capsys):
     """A --max-jt far below the geometry's max||J^T|| (0.83 m) makes the bound model optimistic. At
-    S_tau 12 no sequence is feasible with the exact torque model (4-2, the last to go, gives way
-    near 9.1), so every solution the bound model finds exceeds the real joint torque limit and
-    nothing is written."""
+    S_tau 10 no plan is feasible with the exact torque model (the initial stance alone needs about
+    4.1 N·m at a hip against 2.7 N·m; 4-2, the last sequence to go, gives way near 9.1), so every
+    solution the bound model finds exceeds the real joint torque limit and nothing is written."""
     out = tmp_path / "unsafe.yaml"
-    code = main(["plan", "parallel-wall", "--torque-model", "bound", "--reach-model", "sphere", "--max-jt", "0.02",
-                 "--s-tau", "12", "--starts", "2", "--json", "-o", str(out)])
+    code = main(["plan", "parallel-wall", "--torque-model", "bound", "--reach-model", "sphere", "--max-jt", "0.03",
+                 "--s-tau", "10", "--starts", "2", "--json", "-o", str(out)])
     d = json.loads(capsys.readouterr().out)
     assert code == 1 and d["status"] == "infeasible" and not out.exists()
     assert d["rejected_by_verify"] and all("torque" in " ".join(r["violations"]) for r in d["rejected_by_verify"])
