@@ -85,7 +85,10 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
     about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
     mr = start_move_rounds(problem, settings, start)
-    if mr is None:
+    if mr is None or (settings.switchability and problem.M >= 3):
+        # the presolve does not impose switchability, and with M >= 3 a sequence that moves each
+        # leg once leaves some leg standing in two consecutive rounds, which the presolve loads:
+        # its point always failed the complementarity check (30 to 100 iterations wasted)
         return initial_guess(problem, settings, start), 0, False
     pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True)
     if pre.success and pre.x is not None:
@@ -150,6 +153,8 @@ def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: li
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
+    for k in starts:
+        start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(problem, settings, relax, previous)) as pool:
