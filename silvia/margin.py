@@ -146,13 +146,15 @@ def round_margin(robot, surfaces, rnd, s_mu: float, s_tau: float, kin=None,  # t
     kin = kin if kin is not None else RobotKinematics(robot)
     length = length if length is not None else characteristic_length([leg.mount_xyz for leg in robot.legs], robot.com)
     by_name = {s.name: s for s in surfaces}
+    if not (np.all(np.isfinite(rnd.com)) and np.all(np.isfinite(rnd.rpy))):
+        return MarginResult(0.0, False, None)  # a malformed round: nothing can be said, so nothing is granted
     contacts = []
     for leg, lr in rnd.legs.items():
         if lr.state != "stance":
             continue
         s = by_name[lr.surface]
-        if not np.all(np.isfinite(lr.q)):
-            return MarginResult(0.0, False, None)  # no joint angles: its torques cannot be bounded
+        if not (np.all(np.isfinite(lr.q)) and np.all(np.isfinite(lr.p))):
+            return MarginResult(0.0, False, None)  # no joint angles (or toe): its torques cannot be bounded
         jac = kin.jacobian_world(leg, rnd.rpy, lr.q)
         contacts.append(Contact(np.asarray(lr.p, dtype=float), s.rotation, s.mu / s_mu, jac, robot.tau_max / s_tau))
     return support_margin(contacts, rnd.com, robot.mass, robot.gravity, length)

@@ -127,3 +127,24 @@ def test_characteristic_length_is_the_farthest_hip_from_the_com():
     assert L == pytest.approx(np.hypot(0.22, 0.17))
     with pytest.raises(ValueError):
         support_margin(square(0.2, 1.0), [0, 0, 0.2], M, G, 0.0)
+
+
+def test_a_round_with_non_finite_numbers_gets_no_margin_and_no_crash():
+    """The executor's gate verifies in-memory plans that may hold NaN: no margin is granted, nothing raises."""
+    import dataclasses
+
+    from planner.fixed import plan_sequence
+    from planner.export import plan_from_candidate
+    from silvia.margin import round_margin
+    from silvia.scenario import load_scenario
+
+    sc = load_scenario("parallel-wall")
+    res = plan_sequence(sc, [["LF", "LR", "RM"], ["LM", "RF", "RR"]])
+    plan = plan_from_candidate(sc, res, res.best)
+    r = plan.rounds[1]
+    assert round_margin(plan.robot, plan.surfaces, r, 1.1, 1.8).margin > 0.1
+    stance = next(leg for leg, lr in r.legs.items() if lr.state == "stance")
+    for bad in (dataclasses.replace(r, com=np.array([0.0, np.nan, 0.2])),
+                dataclasses.replace(r, legs={**r.legs, stance: dataclasses.replace(r.legs[stance], p=np.array([0, np.inf, 0]))})):
+        m = round_margin(plan.robot, plan.surfaces, bad, 1.1, 1.8)
+        assert m.margin == 0.0 and not m.balanced

@@ -1,10 +1,10 @@
 # corpus: one round missing
 # expect-field: rounds
 format: silvia-plan/1
-created: '2026-12-14T20:03:40+00:00'
+created: '2026-12-14T20:58:51+00:00'
 robot:
-  source: /work/wt/reliability/silvia/robots/silvia.yaml
-  sha256: 0dc4715e97060a4c0ae00c3ed222469c32aed7ffb8131c1cf420614dd7ac4b02
+  source: silvia/robots/silvia.yaml
+  sha256: c48eb615c1fe09fdca74a284da024a4811e4e58cf676c0edaf75787ea877070b
   description:
     schema: silvia-robot/1
     name: silvia
@@ -13,6 +13,8 @@ robot:
     gravity: 9.81
     leg_names: [LF, LM, LR, RF, RM, RR]
     limits: {tau_max: 27.0, max_jt_inf: 0.9635}
+    toe_contact: {model: point, min_margin: 0.1}
+    motion: {swing_clearance_m: 0.04, joint_velocity_rad_s: 1.0, joint_acceleration_rad_s2: 4.0, min_leg_singular_value_m: 0.02}
     nominal_stance:
       height: 0.21
       toe_in_mount: [0.36, 0.0, -0.21]
@@ -146,13 +148,14 @@ robot:
     servos:
       model_number: 321
       min_firmware: 39
-      baud_rate: 1000000
+      baud_rate: 3000000
       return_delay_time_us: 0
       status_return_level: 2
       operating_mode: 3
       drive_mode: 0
       temperature_limit_c: 75
       torque_constant_nm_per_a: 1.615
+      stall_torque_nm: 8.4
       position_gains: {p: 850, i: 0, d: 0}
       monitor: {num_retry: 2, loss_window_s: 0.25, pair_disagreement_rad: 0.05, fight_current_a: 1.0,
         temperature_spread_c: 10.0}
@@ -160,78 +163,60 @@ robot:
         LF_hip_yaw:
           servos: [1, 2]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LF_hip_pitch:
           servos: [3, 4]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LF_knee:
           servos: [5, 6]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LM_hip_yaw:
           servos: [7, 8]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LM_hip_pitch:
           servos: [9, 10]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LM_knee:
           servos: [11, 12]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LR_hip_yaw:
           servos: [13, 14]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LR_hip_pitch:
           servos: [15, 16]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         LR_knee:
           servos: [17, 18]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RF_hip_yaw:
           servos: [19, 20]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RF_hip_pitch:
           servos: [21, 22]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RF_knee:
           servos: [23, 24]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RM_hip_yaw:
           servos: [25, 26]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RM_hip_pitch:
           servos: [27, 28]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RM_knee:
           servos: [29, 30]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RR_hip_yaw:
           servos: [31, 32]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RR_hip_pitch:
           servos: [33, 34]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
         RR_knee:
           servos: [35, 36]
           direction: [1, -1]
-          zero_offset_rad: [0.0, 0.0]
 scenario:
   name: parallel-wall
-  source: /work/wt/reliability/silvia/scenarios/parallel-wall.yaml
+  source: silvia/scenarios/parallel-wall.yaml
   sha256: 439d4666104629a25142648d85115dab377ed540b27333d591ceb3685476cf5a
   surfaces:
   - name: ground
@@ -265,7 +250,9 @@ scenario:
     RR:
       p: [-0.22, -0.615, 0.18]
       surface: right_wall
-  description:
+  note: file_as_written is the scenario file as written, before command-line overrides; the settings the
+    planner used are under parameters
+  file_as_written:
     schema: silvia-scenario/1
     name: parallel-wall
     description: Ground to two parallel walls 1.23 m apart (rubber pads, mu about 1)
@@ -365,114 +352,119 @@ parameters:
   goal_tolerance: 0.005
   force_threshold: 0.001
   move_threshold: 0.005
-sequence: 4-2
+  min_support: {legs: 0, force: 0.05}
+  min_margin: 0.1
+  margin_length: 0.2780287754891569
+  reach_radius: 0.5
+  weights: {terminal: 10000.0, body_step: 1.0, rotation_step: 1.0, foot_step: 1.0, force_l1: 0.1}
+  foot_step_cost: norm
+  starts: 1
+  seed: 0
+  complementarity: {method: penalty, start: 1.0, end: 100000.0, factor: 10.0, tolerance: 1.0e-06}
+  goal_constraint: true
+sequence: 3-3
 lifted:
-- [LM, LR, RF, RM]
-- [LF, RR]
+- [LF, LR, RM]
+- [LM, RF, RR]
 solver:
   planner: silvia 0.1.0 (CasADi + IPOPT, penalty complementarity homotopy)
   status: solved
-  cost: 1.8421801489220122
-  cost_terms: {terminal: 0.0, body_step: 9.76594380963527e-05, rotation_step: 6.5479368236268106e-12,
-    foot_step: 1.4349013111673419, force_l1: 4.071811783100261}
-  start: 0
-  starts: 3
+  cost: 1.8422181295504199
+  cost_terms: {terminal: 0.0, body_step: 0.0002512890520113893, rotation_step: 1.554625616895331e-05,
+    foot_step: 1.4349013111675055, force_l1: 4.070499830747341}
+  start: 1
+  starts: 1
   seed: 0
-  converged_starts: 3
-  iterations: 183
-  solve_time_s: 2.6775
+  converged_starts: 1
+  iterations: 21
+  solve_time_s: 0.1817
   max_friction_use: 1.0
   max_torque_use: 1.0
-  tipping_rounds: [1]
-  alternatives:
-  - sequence: 3-3
-    lifted:
-    - [LM, RF, RR]
-    - [LF, LR, RM]
-    cost: 1.8422181295498439
-  - sequence: 2-4
-    lifted:
-    - [LM, RM]
-    - [LF, LR, RF, RR]
-    cost: 1.8432047370264506
+  tipping_rounds: []
+  min_margin: 0.278999
+  alternatives: []
 rounds:
 - round: 0
   com: [0.0, 0.0, 0.21]
   rpy: [0.0, 0.0, 0.0]
+  margin: 0.909091
+  margin_weakest: -Fx
   legs:
     LF:
       p: [0.3, 0.46, 0.0]
-      f: [-0.0, -0.0, 16.340373]
+      f: [-0.0, -0.0, 16.340341]
       surface: ground
       state: stance
       q: [-0.269167493, 0.217589659, -1.649401882]
     LM:
       p: [0.0, 0.49, 0.0]
-      f: [-0.0, -0.0, 16.369253]
+      f: [-0.0, -0.0, 16.369319]
       surface: ground
       state: stance
       q: [-0.0, 0.223443471, -1.696124158]
     LR:
       p: [-0.3, 0.46, 0.0]
-      f: [0.0, -0.0, 16.340373]
+      f: [0.0, -0.0, 16.340341]
       surface: ground
       state: stance
       q: [0.269167493, 0.217589659, -1.649401882]
     RF:
       p: [0.3, -0.46, 0.0]
-      f: [-0.0, 0.0, 16.340373]
+      f: [-0.0, 0.0, 16.340341]
       surface: ground
       state: stance
       q: [0.269167493, 0.217589659, -1.649401882]
     RM:
       p: [0.0, -0.49, 0.0]
-      f: [0.0, 0.0, 16.369253]
+      f: [0.0, 0.0, 16.369319]
       surface: ground
       state: stance
       q: [0.0, 0.223443471, -1.696124158]
     RR:
       p: [-0.3, -0.46, 0.0]
-      f: [0.0, 0.0, 16.340373]
+      f: [0.0, 0.0, 16.340341]
       surface: ground
       state: stance
       q: [-0.269167493, 0.217589659, -1.649401882]
 - round: 1
-  com: [0.0, 0.0, 0.216987827]
-  rpy: [0.0, 0.0, -1.809e-06]
+  com: [-0.0, -0.0, 0.221209127]
+  rpy: [-0.002788033, -0.0, 0.0]
+  margin: 0.55655
+  margin_weakest: +My
   legs:
     LF:
-      p: [0.3, 0.46, 0.0]
-      f: [-0.0, -0.0, 49.05]
-      surface: ground
-      state: stance
-      q: [-0.269164346, 0.186052139, -1.623262261]
-    LM:
-      p: [-0.0, 0.615, 0.18]
+      p: [0.22, 0.615, 0.18]
       f: [0.0, 0.0, 0.0]
       surface: null
       state: swing
-      q: [2.681e-06, 0.673393011, -1.407545066]
+      q: [-0.0, 0.556165864, -1.197936205]
+    LM:
+      p: [0.0, 0.49, 0.0]
+      f: [0.0, -0.0, 47.501053]
+      surface: ground
+      state: stance
+      q: [-0.0, 0.178389867, -1.656337136]
     LR:
       p: [-0.22, 0.615, 0.18]
       f: [0.0, 0.0, 0.0]
       surface: null
       state: swing
-      q: [2.501e-06, 0.563902451, -1.200571492]
+      q: [-0.0, 0.556165864, -1.197936205]
     RF:
-      p: [0.22, -0.615, 0.18]
-      f: [0.0, 0.0, 0.0]
-      surface: null
-      state: swing
-      q: [2.501e-06, 0.563902451, -1.200571492]
+      p: [0.3, -0.46, 0.0]
+      f: [-0.0, 0.0, 25.299474]
+      surface: ground
+      state: stance
+      q: [0.269715341, 0.161581627, -1.604717347]
     RM:
       p: [0.0, -0.615, 0.18]
       f: [0.0, 0.0, 0.0]
       surface: null
       state: swing
-      q: [2.681e-06, 0.673393011, -1.407545066]
+      q: [0.0, 0.655318474, -1.404100269]
     RR:
       p: [-0.3, -0.46, 0.0]
-      f: [0.0, 0.0, 49.05]
+      f: [0.0, 0.0, 25.299474]
       surface: ground
       state: stance
-      q: [-0.269164346, 0.186052139, -1.623262261]
+      q: [-0.269715341, 0.161581627, -1.604717347]

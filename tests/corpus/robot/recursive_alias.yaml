@@ -26,6 +26,26 @@ limits:
   tau_max: 27.0            # N·m per joint: a pair of MX-106 (the paper's figure)
   max_jt_inf: 0.9635       # m: the paper's max||J^T||_inf, used by the 'bound' torque model
 
+# Toe contact: SiLVIA's toes are rubber-capped points (force, no moment). min_margin is the least
+# support margin (docs/planner.md, "Support margin": the largest push, as a fraction of m·g along
+# any axis, or twist m·g·L about any axis, L = 0.278 m, the hips' largest distance from the COM)
+# that every round of a plan must keep; `silvia plan` refuses plans below it unless asked
+# (--min-margin). 0.1 tolerates a push of 10 % of the weight, or a centre of mass 2.8 cm off
+# where the model puts it (a moment m·g·0.028 m), on top of S_mu and S_tau.
+toe_contact:
+  model: point
+  min_margin: 0.1
+
+# Motion limits of the executor's trajectories (silvia/execution; docs/execution.md). Chosen, not
+# measured: well below the MX-106's no-load speed (45 rpm = 4.7 rad/s at 12 V) so that a paired
+# joint under load keeps up with its goal.
+motion:
+  swing_clearance_m: 0.04          # m: a swing toe lifts this far along its surface normal
+  joint_velocity_rad_s: 1.0        # rad/s, every joint, goal and expected posture
+  joint_acceleration_rad_s2: 4.0   # rad/s^2, every joint
+  min_leg_singular_value_m: 0.02   # m: smallest singular value of a loaded leg's Jacobian; below
+                                   # it the leg's Cartesian stiffness (J k^-1 J^T)^-1 is refused
+
 # Nominal stance: toe positions in each leg's mount frame for standing on flat ground at
 # body height `height` (m). Used for the sphere reach model's centre and as an IK seed.
 nominal_stance:
@@ -79,21 +99,26 @@ legs:
 # Servo map: what the driver layer needs (parsed by drivers/servo_map.py; docs/drivers.md).
 # Each joint is driven by two MX-106(2.0) servos on one Protocol 2.0 bus. Joint angle from a
 # servo's raw position (pulses, 4096/rev):
-#   q = direction · (raw - 2048) · 2π/4096 - zero_offset_rad
+#   q = direction · (raw - 2048) · 2π/4096 - zero_offset
 # direction -1 marks the mirrored servo of the pair; velocity and current are multiplied by it
 # too, so the joint torque is torque_constant · (d0·I0 + d1·I1), positive towards +q.
-# zero_offset_rad comes from calibration (pair offsets); the driver refuses to enable torque on
-# a pair whose two servos disagree by more than monitor.pair_disagreement_rad.
+# zero_offset (per servo) and the calibrated torque constants are NOT here: they live in the
+# calibration file in use (silvia-calibration/1, docs/calibration.md), so calibrating never changes
+# this file's sha256. The driver refuses to enable torque on a pair whose two servos disagree by
+# more than monitor.pair_disagreement_rad.
 servos:
   model_number: 321                # MX-106(2.0)
   min_firmware: 39                 # Protocol 2.0 on MX needs firmware 39 or later
-  baud_rate: 1000000               # bps; the Python SDK opens at most 4 Mbps
+  baud_rate: 3000000               # bps: 100 Hz goals + telemetry of 36 servos need > 1.43 Mbps
+                                   # (silvia/execution/wire.py); the Python SDK opens at most 4 Mbps
   return_delay_time_us: 0          # the default 500 µs costs 18 ms per 36-servo sync read
   status_return_level: 2           # 2: every instruction answered (write acknowledgements)
   operating_mode: 3                # 3: position control
   drive_mode: 0                    # direction is handled in software (see `direction`)
   temperature_limit_c: 75          # firmware shutdown threshold, °C
   torque_constant_nm_per_a: 1.615  # per servo, N·m/A (e-Manual, 12 V); calibration refines it
+  stall_torque_nm: 8.4             # per servo, N·m at 12 V, 5.2 A (e-Manual MX-106 spec; 8.0 at 11.1 V,
+                                   # 10.0 at 14.8 V): the nominal VJM stiffness is derived from it
   position_gains: {p: 850, i: 0, d: 0}   # control-table units (K = P/128 ...)
   monitor:                         # how the joint layer judges the bus and the pairs
     num_retry: 2                   # extra tries per transaction (each silent try costs ~34 ms)
@@ -102,23 +127,23 @@ servos:
     fight_current_a: 1.0           # both currents above this with opposite sign: fighting
     temperature_spread_c: 10.0     # pair temperatures further apart: a suspect (stuck) sensor
   joints:
-    LF_hip_yaw: {servos: [1, 2], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LF_hip_pitch: {servos: [3, 4], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LF_knee: {servos: [5, 6], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LM_hip_yaw: {servos: [7, 8], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LM_hip_pitch: {servos: [9, 10], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LM_knee: {servos: [11, 12], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LR_hip_yaw: {servos: [13, 14], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LR_hip_pitch: {servos: [15, 16], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    LR_knee: {servos: [17, 18], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RF_hip_yaw: {servos: [19, 20], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RF_hip_pitch: {servos: [21, 22], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RF_knee: {servos: [23, 24], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RM_hip_yaw: {servos: [25, 26], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RM_hip_pitch: {servos: [27, 28], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RM_knee: {servos: [29, 30], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RR_hip_yaw: {servos: [31, 32], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RR_hip_pitch: {servos: [33, 34], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
-    RR_knee: {servos: [35, 36], direction: [1, -1], zero_offset_rad: [0.0, 0.0]}
+    LF_hip_yaw: {servos: [1, 2], direction: [1, -1]}
+    LF_hip_pitch: {servos: [3, 4], direction: [1, -1]}
+    LF_knee: {servos: [5, 6], direction: [1, -1]}
+    LM_hip_yaw: {servos: [7, 8], direction: [1, -1]}
+    LM_hip_pitch: {servos: [9, 10], direction: [1, -1]}
+    LM_knee: {servos: [11, 12], direction: [1, -1]}
+    LR_hip_yaw: {servos: [13, 14], direction: [1, -1]}
+    LR_hip_pitch: {servos: [15, 16], direction: [1, -1]}
+    LR_knee: {servos: [17, 18], direction: [1, -1]}
+    RF_hip_yaw: {servos: [19, 20], direction: [1, -1]}
+    RF_hip_pitch: {servos: [21, 22], direction: [1, -1]}
+    RF_knee: {servos: [23, 24], direction: [1, -1]}
+    RM_hip_yaw: {servos: [25, 26], direction: [1, -1]}
+    RM_hip_pitch: {servos: [27, 28], direction: [1, -1]}
+    RM_knee: {servos: [29, 30], direction: [1, -1]}
+    RR_hip_yaw: {servos: [31, 32], direction: [1, -1]}
+    RR_hip_pitch: {servos: [33, 34], direction: [1, -1]}
+    RR_knee: {servos: [35, 36], direction: [1, -1]}
 
 loop: &l [1, *l]

@@ -7,6 +7,8 @@ com: [0.0, 0.0, 0.0]
 gravity: 9.81
 leg_names: [LF, LM, LR, RF, RM, RR]
 limits: {tau_max: 27.0, max_jt_inf: 0.9635}
+toe_contact: {model: point, min_margin: 0.1}
+motion: {swing_clearance_m: 0.04, joint_velocity_rad_s: 1.0, joint_acceleration_rad_s2: 4.0, min_leg_singular_value_m: 0.02}
 nominal_stance:
   height: 0.21
   toe_in_mount: [0.36, 0.0, -0.21]
