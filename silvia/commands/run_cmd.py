@@ -97,7 +97,9 @@ def add_command(sub: Any) -> None:
     p.add_argument("--telemetry-every", type=_count("--telemetry-every"), help="one telemetry read every N ticks")
     p.add_argument("--log", type=Path, help="JSONL event log (default: none)")
     p.add_argument("--summary-json", type=Path, help="also write the run summary as JSON here")
-    p.add_argument("--calibration", type=Path, help="a silvia-calibration/1 file (default: nominal stiffness)")
+    p.add_argument("--calibration", type=Path,
+                   help="a silvia-calibration/1 file or calibration folder (its in_use.yaml); default: nominal "
+                        "stiffness, zero offsets")
     p.add_argument("--no-vjm", action="store_true",
                    help="send the planned joint angles without the VJM offsets (to see what they are for)")
     p.add_argument("--config", type=Path, help="executor settings (silvia-executor/1; default: bundled)")
@@ -185,11 +187,17 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     calibrated = None
     if calibration_path is not None:
-        from silvia.calibration_data import load_calibration   # the calibration helper's module
+        # a file or a calibration store folder (its in_use.yaml); refused for another robot or description
+        from silvia.calibration_data import load_calibration, resolve_stiffness
+        from silvia.execution.stiffness import nominal_servo_stiffness
 
-        cal = load_calibration(calibration_path)
-        calibrated = cal.stiffness_by_joint() if hasattr(cal, "stiffness_by_joint") else dict(cal.stiffness)
-        calibration = {"source": str(calibration_path), "sha256": file_sha256(calibration_path), "kind": "calibrated"}
+        cal = load_calibration(calibration_path, robot=robot_in_use)
+        for w in cal.warnings:
+            logger.warning("%s", w)
+        calibrated, fallback = resolve_stiffness(cal, servo_map.joint_names, 2.0 * nominal_servo_stiffness(servo_map))
+        servo_map = servo_map.with_calibration(cal)          # the pairs' zero offsets and per-servo K_t
+        calibration = {"source": cal.source, "sha256": file_sha256(cal.source), "kind": "calibrated",
+                       "nominal_stiffness_joints": list(fallback), "warnings": list(cal.warnings)}
     trajectories, stiffness, vjm_report = _build_trajectories(plan, robot_in_use, servo_map, calibrated, vjm)
     return Prepared(plan=plan, robot=robot_in_use, servo_map=servo_map, config=config, trajectories=trajectories,
                     stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every)
