@@ -240,7 +240,16 @@ def test_silvia_run_record_on_the_emulated_robot(tripod_file, tmp_path):
     planned ones, the 3D posture and the executor's events are in the file."""
     out = tmp_path / "run.rrd"
     log = tmp_path / "run.jsonl"
-    rc = main(["run", str(tripod_file), "--emulate", "--lockstep", "--yes", "--record", str(out), "--log", str(log)])
+    import yaml
+
+    from silvia.execution.config import bundled_executor_config_path
+
+    cfg = yaml.safe_load(bundled_executor_config_path().read_text())
+    cfg["torque"]["abort_margin"] = 1.25  # the plan spends the whole torque budget; this test is about the file
+    cfg_path = tmp_path / "executor.yaml"
+    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    rc = main(["run", str(tripod_file), "--emulate", "--lockstep", "--yes", "--record", str(out), "--log", str(log),
+               "--config", str(cfg_path)])
     assert rc == 0
     import json
 

@@ -28,6 +28,9 @@ def add_command(sub: Any) -> None:
     p.add_argument("--executor-config", type=Path, default=None, help="executor settings YAML (silvia-executor/1)")
     p.add_argument("--record-dir", type=Path, default=None,
                    help="write a rerun recording (.rrd) of every round here")
+    p.add_argument("--lockstep", action="store_true",
+                   help="with --emulate: simulated time (the emulated robot moves only when the daemon's loops "
+                        "step it: deterministic, for tests)")
     p.add_argument("--emulate-plan", type=Path, default=None,
                    help="with --emulate: put the emulated robot in this plan's initial stance")
     p.set_defaults(func=run)
@@ -38,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from silvia.daemon.service import DaemonOptions, run_daemon
     from silvia.errors import ConfigError
 
+    if args.lockstep and not args.emulate:
+        raise ConfigError("--lockstep needs --emulate (it changes the emulator, not the hardware)", field="--lockstep")
     if args.emulate_plan is not None and not args.emulate:
         raise ConfigError("--emulate-plan needs --emulate", field="--emulate-plan")
     if args.record_dir is not None and not args.record_dir.is_dir():
@@ -45,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         return run_daemon(DaemonOptions(port=args.port, emulate=args.emulate, socket=args.socket, plans=args.plans,
                                         robot=args.robot, config=args.config, record_dir=args.record_dir,
-                                        executor_config=args.executor_config, emulate_plan=args.emulate_plan))
+                                        executor_config=args.executor_config, emulate_plan=args.emulate_plan,
+                                        lockstep=args.lockstep))
     except SocketInUse as e:
         raise ConfigError(str(e), field="--socket") from None

@@ -151,6 +151,8 @@ class Controller:
         self.joints = joints
         self._status_extra = status_extra
         self.bus_handle: Any = None
+        # lockstep emulation: ``advance(t)`` moves simulated time to t (each hold tick one period)
+        self.advance: Callable[[float], None] | None = None
         self._placer = placer
         self.settings = settings
         self._check_plan = check_plan
@@ -430,6 +432,8 @@ class Controller:
                         handle = self._placer(plan)
                         self.bus_handle, self.joints = handle, handle.joints
                         self.describe_bus = handle.describe
+                        if getattr(handle.clock, "realtime", True) is False:
+                            self.advance = handle.clock.wait_until
                     fut.set_result(None)
                 except Exception as e:
                     logger.exception("placing the emulated robot")
@@ -446,6 +450,9 @@ class Controller:
         if self.joints is None:
             return
         try:
+            if self.advance is not None:  # lockstep: the emulated robot lives one hold period on
+                clock = self.bus_handle.clock
+                clock.wait_until(clock.now() + 1.0 / self.settings.hold_rate_hz)
             hold = getattr(self.joints, "hold", None)
             if hold is not None:
                 hold()

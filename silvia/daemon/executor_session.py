@@ -47,7 +47,7 @@ class ExecutorRoundSession:
     """One loaded plan on the executor. Round ``j`` is ``prep.trajectories[j - 1]``."""
 
     def __init__(self, prep: Any, joints: Any, controller: Controller, *, record_dir: Path | None,
-                 body_state: Callable[[], Any] | None = None):
+                 body_state: Callable[[], Any] | None = None, clock: Any = None):
         from silvia.execution.clock import RealtimeClock
         from silvia.execution.eventlog import EventLog
         from silvia.execution.executor import Executor
@@ -55,7 +55,7 @@ class ExecutorRoundSession:
         self.prep = prep
         self.controller = controller
         self.joints = joints
-        self.clock = RealtimeClock()
+        self.clock = clock if clock is not None else RealtimeClock()
         stem = f"{time.strftime('%Y%m%dT%H%M%S')}-{Path(prep.plan.source or 'plan').stem}"
         self.log_path = record_dir / f"{stem}.jsonl" if record_dir else None
         self.log = EventLog(self.log_path)
@@ -210,6 +210,7 @@ def make_session_factory(opts: Any, get_bus: Callable[[], Any],
         bus = get_bus()
         has_body = bus is not None and bus.extra is not None and hasattr(bus.extra, "body")
         return ExecutorRoundSession(prep, joints, controller_ref[0], record_dir=opts.record_dir,
-                                    body_state=body_state if has_body else None)
+                                    body_state=body_state if has_body else None,
+                                    clock=bus.clock if bus is not None else None)
 
     return factory

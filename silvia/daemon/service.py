@@ -45,6 +45,7 @@ class DaemonOptions:
     record_dir: Path | None = None
     executor_config: Path | None = None
     emulate_plan: Path | None = None  # emulated robot placed in this plan's initial stance
+    lockstep: bool = False  # emulation in simulated time (tests: independent of the host's load)
 
 
 @dataclass
@@ -53,6 +54,7 @@ class _Bus:
     bus: Any
     describe: str
     extra: Any = None  # the emulated robot, when emulating
+    clock: Any = None  # the executor's loop clock (RealtimeClock, or LockstepClock on the emulator)
 
     def close(self) -> None:
         # closing the port never turns torque off (drivers' rule); an in-process emulator stops with us
@@ -65,10 +67,14 @@ class _Bus:
 
 def _open_bus(opts: DaemonOptions, robot: Any, servo_map: Any, plan: Any = None) -> _Bus:
     from drivers.joints import JointBus
+    from silvia.execution.clock import LockstepClock, RealtimeClock
 
     extra = None
+    clock: Any = RealtimeClock()
     if opts.emulate:
-        extra = _emulated_robot(plan, robot)
+        extra = _emulated_robot(plan, robot, realtime=not opts.lockstep)
+        if opts.lockstep:
+            clock = LockstepClock(extra.advance)  # EmulatedRobot / BusEmulator: servos (and body)
         from drivers.dynamixel.sdk_bus import DynamixelSdkBus
 
         bus = DynamixelSdkBus(extra.port, servo_map.bus.baud_rate, num_retry=servo_map.monitor.num_retry).open()
@@ -80,7 +86,7 @@ def _open_bus(opts: DaemonOptions, robot: Any, servo_map: Any, plan: Any = None)
         bus = DynamixelSdkBus(str(opts.port), servo_map.bus.baud_rate, num_retry=servo_map.monitor.num_retry).open()
         describe = f"{opts.port} at {servo_map.bus.baud_rate} bit/s"
     try:
-        joints = JointBus(bus, servo_map)
+        joints = JointBus(bus, servo_map, clock=clock.now)
         report = joints.bring_up()
         joints.enable_torque()
         held = sum(1 for s in report.servos if s.torque_was_on)
@@ -91,20 +97,20 @@ def _open_bus(opts: DaemonOptions, robot: Any, servo_map: Any, plan: Any = None)
         if extra is not None and hasattr(extra, "stop"):
             extra.stop()
         raise
-    return _Bus(joints, bus, describe, extra)
+    return _Bus(joints, bus, describe + (" (lockstep: simulated time)" if opts.lockstep else ""), extra, clock)
 
 
-def _emulated_robot(plan: Any, robot: Any) -> Any:
+def _emulated_robot(plan: Any, robot: Any, realtime: bool = True) -> Any:
     """The emulated servos with the simulated robot body (silvia.sim) standing in the plan's
     initial stance, realtime; without a plan, the servos alone (nothing to stand on)."""
     if plan is not None:
         from silvia.sim import emulated_robot_for_plan
 
-        er = emulated_robot_for_plan(plan, realtime=True)
+        er = emulated_robot_for_plan(plan, realtime=realtime)
     else:
         from drivers.emulator import emulator_for_robot
 
-        er = emulator_for_robot(robot.source)
+        er = emulator_for_robot(robot.source, realtime=realtime)
     er.start()
     return er
 
@@ -170,6 +176,8 @@ def run_daemon(opts: DaemonOptions) -> int:
             plans_dir=opts.plans, describe_bus=bus.describe if bus else "emulated robot not placed yet (load a plan)",
             placer=placer, status_extra=lambda: _body_status(controller_ref[0].bus_handle if controller_ref else None))
         controller.bus_handle = bus
+        if bus is not None and opts.lockstep:
+            controller.advance = bus.clock.wait_until
         controller_ref.append(controller)
         server = DaemonServer(sock_path, controller.handle, max_clients=settings.max_clients,
                               subscriber_queue=settings.subscriber_queue)

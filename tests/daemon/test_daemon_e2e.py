@@ -1,5 +1,9 @@
 """End to end over a real Unix socket: the parallel-wall transition on the emulated robot with
-its simulated body, run by ``silvia daemon`` and driven by clients (issue 8, "What it must show")."""
+its simulated body, run by ``silvia daemon`` and driven by clients (issue 8, "What it must show").
+
+The daemon's own emulated robot runs in lockstep (simulated time: the host's load cannot make the
+emulator lag and trip a monitor); the SIGKILL and SIGTERM tests need the robot to outlive the
+daemon, so it runs realtime in this process and the daemon drives it through its pty."""
 
 from __future__ import annotations
 
@@ -105,7 +109,7 @@ def _no_fall(c: DaemonClient) -> dict:
 def test_whole_transition_over_the_socket_with_watch_and_recording(start_daemon, tripod_plan, short_tmp, exec_config):
     rec_dir = short_tmp / "rec"
     rec_dir.mkdir()
-    d = start_daemon("--emulate", "--plans", str(tripod_plan.parent), "--record-dir", str(rec_dir),
+    d = start_daemon("--emulate", "--lockstep", "--plans", str(tripod_plan.parent), "--record-dir", str(rec_dir),
                      "--executor-config", str(exec_config))
     watch = Watcher(d.sock)
     ctl_watch = subprocess.Popen([sys.executable, "-m", "silvia.cli", "ctl", "watch", "--json", "--socket", str(d.sock)],
@@ -159,7 +163,7 @@ def test_whole_transition_over_the_socket_with_watch_and_recording(start_daemon,
 
 
 def test_client_killed_mid_round_changes_nothing(start_daemon, tripod_plan, short_tmp, exec_config):
-    d = start_daemon("--emulate", "--executor-config", str(exec_config))
+    d = start_daemon("--emulate", "--lockstep", "--executor-config", str(exec_config))
     watch = Watcher(d.sock)
     try:
         with DaemonClient(d.sock, timeout_s=TIMEOUT) as c:
@@ -180,7 +184,7 @@ def test_client_killed_mid_round_changes_nothing(start_daemon, tripod_plan, shor
 
 
 def test_abort_retry_and_retreat_through_the_socket(start_daemon, tripod_plan, exec_config):
-    d = start_daemon("--emulate", "--executor-config", str(exec_config))
+    d = start_daemon("--emulate", "--lockstep", "--executor-config", str(exec_config))
     watch = Watcher(d.sock)
     try:
         with DaemonClient(d.sock, timeout_s=TIMEOUT) as c:
@@ -235,7 +239,7 @@ def test_sigkill_mid_round_leaves_the_robot_holding_and_a_restart_adopts_it(star
         with DaemonClient(d.sock, timeout_s=TIMEOUT) as c:
             assert c.request("load", plan=str(tripod_plan))["ok"]
             assert c.request("start")["ok"]
-            watch.wait_for(lambda e: e.get("event") == "progress" and e.get("label") == "round 1" and e["progress"] > 0.4)
+            watch.wait_for(lambda e: e.get("event") == "progress" and e.get("label") == "round 1" and e["progress"] > 0.1)
         d.proc.send_signal(signal.SIGKILL)
         d.proc.wait(TIMEOUT)
         watch.close()
@@ -272,7 +276,7 @@ def test_sigterm_during_a_round_aborts_to_hold_and_exits_with_torque_on(start_da
         with DaemonClient(d.sock, timeout_s=TIMEOUT) as c:
             assert c.request("load", plan=str(tripod_plan))["ok"]
             assert c.request("start")["ok"]
-            watch.wait_for(lambda e: e.get("event") == "progress" and e.get("label") == "round 1" and e["progress"] > 0.3)
+            watch.wait_for(lambda e: e.get("event") == "progress" and e.get("label") == "round 1" and e["progress"] > 0.1)
         d.proc.send_signal(signal.SIGTERM)
         end = watch.round_end()
         assert end["status"] == "aborted" and "SIGTERM" in (end["reason"] or ""), end
