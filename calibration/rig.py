@@ -47,12 +47,13 @@ class Rig:
 class OperatorRig(Rig):
     """Real hardware: real time, and a person who confirms each set-up step."""
 
-    def __init__(self, out: Callable[[str], None] = print, ask: Callable[[str], str] = input,
-                 sleep: Callable[[float], None] = time.sleep, gravity: float = 9.81):
+    def __init__(self, gravity: float, lever_m: float, out: Callable[[str], None] = print,
+                 ask: Callable[[str], str] = input, sleep: Callable[[float], None] = time.sleep):
         super().__init__(out)
         self.ask = ask
         self.sleep = sleep
-        self.gravity = gravity
+        self.gravity = gravity          # m/s² (the robot description's)
+        self.lever_m = lever_m          # m: where the operator hangs the known mass (settings file)
 
     def wait(self, seconds: float) -> None:
         self.sleep(seconds)
@@ -66,7 +67,7 @@ class OperatorRig(Rig):
         if torque_nm == 0:
             self.confirm(f"{joint}: remove the load (nothing may touch the leg)")
             return
-        r = 0.2
+        r = self.lever_m
         mass = abs(torque_nm) / (self.gravity * r)
         way = "+q (the joint's positive direction)" if torque_nm > 0 else "-q"
         self.confirm(f"{joint}: apply {torque_nm:+.2f} N·m: with the link after {joint} horizontal, hang "

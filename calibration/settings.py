@@ -59,6 +59,7 @@ class TorqueConstantSettings:
     samples: int
     sample_interval_s: float
     min_r2: float
+    lever_m: float
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,6 @@ def load_settings(path: str | os.PathLike[str] = DEFAULT_SETTINGS_PATH) -> Setti
         torque_constant=TorqueConstantSettings(
             loads_nm=loads, differential_rad=t.vector("differential_rad"), settle_s=t.number("settle_s", positive=True),
             samples=t.integer("samples", minimum=1), sample_interval_s=t.number("sample_interval_s", nonnegative=True),
-            min_r2=t.number("min_r2", minimum=0.0, maximum=1.0)),
+            min_r2=t.number("min_r2", minimum=0.0, maximum=1.0), lever_m=t.number("lever_m", positive=True, maximum=1.0)),
         jacobian=JacobianSettings(j.integer("grid", minimum=3, maximum=401)),
         source=src)

@@ -178,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
     for w in base.warnings:
         out(f"warning: {w}")
     with ExitStack() as stack:
-        joints, rig, emu = _open(args, robot, base, names, stack, out)
+        joints, rig, emu = _open(args, robot, base, names, settings, stack, out)
         updates = _measure(args.routine, joints, rig, robot, base, names, settings, args, out)
         if emu is not None:
             _print_truth(args.routine, emu, joints, names, out)
@@ -192,8 +192,8 @@ def run(args: argparse.Namespace) -> int:
     return int(EXIT_OK)
 
 
-def _open(args: argparse.Namespace, robot: Robot, base: Calibration, names: Sequence[str], stack: ExitStack,
-          out: Any) -> tuple[Any, Rig, Any]:
+def _open(args: argparse.Namespace, robot: Robot, base: Calibration, names: Sequence[str], settings: Settings,
+          stack: ExitStack, out: Any) -> tuple[Any, Rig, Any]:
     from drivers.dynamixel.sdk_bus import DynamixelSdkBus
     from drivers.joints import JointBus
     from drivers.servo_map import load_servo_map
@@ -214,7 +214,7 @@ def _open(args: argparse.Namespace, robot: Robot, base: Calibration, names: Sequ
         out(f"emulated robot on {port} ({'calibration stand, a block under each toe' if args.routine == 'stiffness' else 'legs free'})")
     else:
         port = args.port
-        rig = OperatorRig(out)
+        rig = OperatorRig(robot.gravity, settings.torque_constant.lever_m, out)
     bus = DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=smap.monitor.num_retry)
     bus.open()
     stack.callback(bus.close)

@@ -46,6 +46,7 @@ torque_constant:                 # known loads on a free joint, per servo
   samples: 8
   sample_interval_s: 0.02
   min_r2: 0.99
+  lever_m: 0.20                  # hardware: the operator hangs the known mass this far from the joint axis
 
 jacobian:
   grid: 41                       # grid points per joint before the local refinement

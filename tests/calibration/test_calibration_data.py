@@ -102,7 +102,7 @@ def _knee(d):
     (lambda d: _knee(d).update(servos=[6, 5]), "joints.LF_knee.servos", "differ from the servo map's [5, 6]"),
     (lambda d: _knee(d).pop("torque_constants_nm_per_a"), "joints.LF_knee.torque_constants_nm_per_a",
      "missing required field"),
-    (lambda d: _knee(d).update(stifness={}), "joints.LF_knee", "unknown field(s) ['stifness']"),
+    (lambda d: _knee(d).update(stifness={}), "joints.LF_knee.stifness", "stiffness"),   # names it, suggests the fix
     (lambda d: d["joints"].pop("RR_knee"), "joints", "missing ['RR_knee']"),
     (lambda d: d.update(schema="silvia-calibration/2"), "schema", "version 2 is not supported"),
     (lambda d: d.update(date="yesterday"), "date", "expected an ISO 8601 date"),
