@@ -32,7 +32,8 @@ from typing import Any
 from drivers.dynamixel.tables import BAUD_CODES, MX106_MODEL_NUMBER, POSITION_CENTER, PULSES_PER_REV
 from silvia.calibration_data import Calibration
 from silvia.errors import ConfigError
-from silvia.yamlio import Validator, load_yaml_file
+from silvia.robot import Robot, load_robot
+from silvia.yamlio import Validator
 
 __all__ = [
     "BusSettings",
@@ -43,6 +44,7 @@ __all__ = [
     "load_servo_map",
     "parse_servo_map",
     "robot_joint_names",
+    "servo_map_from_robot",
 ]
 
 RAD_PER_PULSE = 2.0 * math.pi / PULSES_PER_REV
@@ -54,7 +56,7 @@ DRIVE_MODE_REVERSE_BIT = 0x01
 
 _SERVOS_KEYS = (
     "model_number", "min_firmware", "baud_rate", "return_delay_time_us", "status_return_level",
-    "operating_mode", "drive_mode", "temperature_limit_c", "torque_constant_nm_per_a",
+    "operating_mode", "drive_mode", "temperature_limit_c", "torque_constant_nm_per_a", "stall_torque_nm",
     "position_gains", "monitor", "joints",
 )
 _JOINT_KEYS = ("servos", "direction")
@@ -137,6 +139,7 @@ class ServoMap:
     model_number: int = MX106_MODEL_NUMBER
     min_firmware: int = 39
     torque_constant_nm_per_a: float = 1.615   # N·m/A per servo, at the output shaft
+    stall_torque_nm: float = 8.4              # N·m per servo at full PWM (885), 12 V (e-Manual)
     source: str | None = None
 
     def __post_init__(self) -> None:
@@ -329,6 +332,7 @@ def parse_servo_map(servos: Any, *, source: str | None = None,
     model = v.integer("model_number", MX106_MODEL_NUMBER, minimum=0, maximum=65535)
     min_fw = v.integer("min_firmware", 39, minimum=0, maximum=255)
     kt = v.number("torque_constant_nm_per_a", 1.615, positive=True)
+    stall = v.number("stall_torque_nm", 8.4, positive=True)
     bus = _parse_bus(v)
     monitor = _parse_monitor(v)
     jv = v.child("joints")
@@ -349,17 +353,26 @@ def parse_servo_map(servos: Any, *, source: str | None = None,
         order = {n: i for i, n in enumerate(expected_joints)}
         joints = tuple(sorted(joints, key=lambda j: order[j.name]))
     return ServoMap(joints=joints, bus=bus, monitor=monitor, model_number=model, min_firmware=min_fw,
-                    torque_constant_nm_per_a=kt, source=source)
+                    torque_constant_nm_per_a=kt, stall_torque_nm=stall, source=source)
 
 
-def load_servo_map(robot_path: str | os.PathLike[str], calibration: Calibration | None = None) -> ServoMap:
-    """Read the servo map from a robot description file, checked against the robot's joints.
+def servo_map_from_robot(robot: Robot, calibration: Calibration | None = None) -> ServoMap:
+    """The servo map of a loaded robot description (its ``servos:`` data), checked against its joints.
 
     With ``calibration`` the map carries its zero offsets and torque constants.
     """
-    src = str(robot_path)
-    data = load_yaml_file(robot_path)
-    if "servos" not in data:
-        raise ConfigError("no 'servos:' section (the servo map) in the robot description", source=src, field="servos")
-    smap = parse_servo_map(data["servos"], source=src, expected_joints=robot_joint_names(data, source=src))
+    if "servos" not in robot.data:
+        raise ConfigError("no 'servos:' section (the servo map) in the robot description", source=robot.source,
+                          field="servos")
+    joints = tuple(j.name for leg in robot.legs for j in leg.joints)
+    smap = parse_servo_map(robot.data["servos"], source=robot.source, expected_joints=joints)
     return smap if calibration is None else smap.with_calibration(calibration)
+
+
+def load_servo_map(robot: str | os.PathLike[str] | Robot = "silvia", calibration: Calibration | None = None) -> ServoMap:
+    """The servo map of a robot (name, path or loaded Robot): the robot is loaded and validated by
+    :func:`silvia.robot.load_robot`, the one loader, then its ``servos:`` data is parsed.
+
+    With ``calibration`` the map carries its zero offsets and torque constants.
+    """
+    return servo_map_from_robot(robot if isinstance(robot, Robot) else load_robot(robot), calibration)

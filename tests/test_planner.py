@@ -4,6 +4,7 @@ Solves are shared through module fixtures; thresholds come from fixed-sequence f
 (planner.fixed) and from the free multi-start planner, never from tuned weights.
 """
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -13,6 +14,8 @@ from planner.fixed import solve_fixed_sequence
 from planner.problem import ProblemStructure, build_problem
 from planner.solve import plan_transition
 from planner.export import plan_from_candidate
+from planner.select import select_candidates
+from silvia.margin import round_margin
 from silvia.scenario import load_scenario
 from silvia.verify import verify_plan
 
@@ -159,18 +162,35 @@ def test_each_family_flags_its_violation(problem, scholtes_problem, scenario, so
 
 # -- nominal case -----------------------------------------------------------------------------------
 @pytest.mark.slow
-def test_nominal_finds_the_tripod_and_every_plan_verifies(nominal, scenario):
-    assert nominal.status == "solved"
-    assert any(is_tripod(c) for c in nominal.candidates), [c.sequence.lifted for c in nominal.candidates]
-    for cand in nominal.candidates:
-        plan = plan_from_candidate(scenario, nominal, cand)
-        # exact physics for every local minimum; the support margin limit only for the tripod
-        # (two-support rounds have margin zero: planner.select keeps them from being recommended)
-        physics_only = dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))
-        assert verify_plan(physics_only) == [], cand.sequence.name
-        if is_tripod(cand):
-            assert verify_plan(plan) == [], cand.sequence.name
-        assert cand.max_friction_use <= 1 + 1e-6 and cand.max_torque_use <= 1 + 1e-6
+def test_nominal_recommends_the_tripod_with_every_margin_above_the_robots(nominal, scenario):
+    """`silvia plan parallel-wall`: the recommended plan is a 3-3 tripod, safe in every round; the cheaper
+    4-2 and 2-4 stand on two legs in some round and are refused; nothing fails verification."""
+    res = copy.copy(nominal)
+    sel = select_candidates(scenario, res)
+    assert sel.status == "solved" and sel.rejected == []
+    assert is_tripod(sel.best.candidate), [c.candidate.sequence.lifted for c in sel.ranked]
+    limit = scenario.robot.toe_contact.min_margin
+    assert min(sel.best.margins) > limit and sel.limit == limit
+    assert verify_plan(plan_from_candidate(scenario, res, sel.best.candidate)) == []
+    assert all(r.min_margin >= limit for r in sel.ranked)
+    assert any(lifted_sets(r.candidate) == tuple(set(x) for x in CORNERS_FIRST) for r in sel.below)
+    assert all(r.min_margin < limit for r in sel.below)
+    # the two tripods are mirror images: one entry
+    assert len(sel.best.mirrors) == 1 and is_tripod(sel.best.mirrors[0])
+
+
+@pytest.mark.slow
+def test_min_margin_zero_still_finds_the_four_two_and_flags_it(nominal, scenario):
+    s0 = scenario.with_settings(min_margin=0.0)
+    res = copy.copy(nominal)
+    res.settings = s0.planner
+    sel = select_candidates(s0, res)
+    assert sel.below == [] and is_tripod(sel.best.candidate)  # the safe plan still ranks first
+    corners = [r for r in sel.ranked if lifted_sets(r.candidate) == tuple(set(x) for x in CORNERS_FIRST)]
+    assert corners and corners[0].min_margin == 0.0 and corners[0].rounds_below(sel.robot_limit) == [1]
+    for r in sel.ranked:
+        assert verify_plan(plan_from_candidate(s0, res, r.candidate)) == []
+        assert r.candidate.max_friction_use <= 1 + 1e-6 and r.candidate.max_torque_use <= 1 + 1e-6
 
 
 @pytest.mark.slow
@@ -181,10 +201,19 @@ def test_nominal_candidates_are_distinct_and_sorted(nominal):
 
 
 @pytest.mark.slow
-def test_two_support_rounds_are_flagged(nominal):
+def test_rounds_on_two_legs_have_zero_margin_and_tripods_do_not(nominal, scenario):
+    """The tipping flag and the support margin agree on every plan the search found."""
+    seen_tripod = False
     for c in nominal.candidates:
-        tipping = c.sequence.tipping_rounds()
-        assert tipping == [j for j in range(1, len(c.sequence.loaded)) if len(c.sequence.loaded[j]) <= 2]
+        plan = plan_from_candidate(scenario, nominal, c)
+        for j in range(1, len(plan.rounds)):
+            m = round_margin(plan.robot, plan.surfaces, plan.rounds[j], plan.parameters.s_mu, plan.parameters.s_tau)
+            if j in c.sequence.tipping_rounds():
+                assert m.margin == 0.0, (c.sequence.lifted, j)
+            elif is_tripod(c):
+                seen_tripod = True
+                assert m.margin > 0.2, (c.sequence.lifted, j, m)
+    assert seen_tripod
 
 
 @pytest.mark.slow
@@ -220,7 +249,7 @@ def test_lowering_s_tau_makes_middles_first_feasible(scenario, problem):
 
 @pytest.mark.slow
 def test_without_switchability_four_support_sequences_exist(scenario):
-    s = scenario.with_settings(rounds=3, switchability=False, min_support_legs=4, starts=6)
+    s = scenario.with_settings(rounds=3, switchability=False, min_support_legs=4, starts=6, min_margin=0.0)
     res = plan_transition(s, diagnose=False)
     assert res.status == "solved"
     for c in res.candidates:
