@@ -12,6 +12,7 @@ start:
 planning:
   timeout_s: 600                    # a solve in the worker process is killed after this long
   niceness: 10                      # the worker runs at lower CPU priority than the control loop
+  workers: 1                        # planner processes (silvia plan --workers): leave the other cores to the loop
 
 socket:
   name: silvia/daemon.sock          # default path under $XDG_RUNTIME_DIR (--socket overrides it)

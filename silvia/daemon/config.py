@@ -32,6 +32,7 @@ def load_daemon_settings(path: str | os.PathLike[str] | None = None) -> DaemonSe
         start_posture_tolerance_rad=start.number("posture_tolerance_rad", positive=True),
         plan_timeout_s=planning.number("timeout_s", positive=True),
         plan_niceness=planning.integer("niceness", minimum=0),
+        plan_workers=planning.integer("workers", minimum=1),
         max_clients=sock.integer("max_clients", minimum=1),
         subscriber_queue=sock.integer("subscriber_queue", minimum=1),
         socket_name=name,

@@ -79,6 +79,7 @@ class DaemonSettings:
     start_posture_tolerance_rad: float
     plan_timeout_s: float
     plan_niceness: int
+    plan_workers: int
     max_clients: int
     subscriber_queue: int
     socket_name: str

@@ -29,15 +29,17 @@ class PlanFailed(SilviaError):
 class WorkerPlanner:
     """Callable ``planner(scenario, settings) -> Path`` of the written plan."""
 
-    def __init__(self, out_dir: Path, *, timeout_s: float, niceness: int):
+    def __init__(self, out_dir: Path, *, timeout_s: float, niceness: int, workers: int = 1):
         self.out_dir = out_dir
+        self.workers = workers
         self.timeout_s = timeout_s
         self.niceness = niceness
 
     def __call__(self, scenario: str, settings: dict[str, Any]) -> Path:
         stem = Path(scenario).stem if scenario.endswith((".yaml", ".yml")) else Path(scenario).name
         out = self.out_dir / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}.plan.yaml"
-        cmd = [sys.executable, "-m", "silvia.cli", "plan", *plan_cli_args(scenario, settings), "-o", str(out), "--json"]
+        cmd = [sys.executable, "-m", "silvia.cli", "plan", *plan_cli_args(scenario, settings), "--workers", str(self.workers),
+               "-o", str(out), "--json"]
         nice = self.niceness
 
         def lower_priority() -> None:  # in the child, before exec
