@@ -258,6 +258,11 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
         raise ConfigError(f"folder {folder} does not exist; create it first", source=str(p))
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
     try:
+        # mkstemp creates the file 0600; a plan or calibration is a normal file, so give it the
+        # permissions any other file made here gets (0666 less the umask)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()

@@ -117,3 +117,4 @@ def test_the_checker_sees_a_violation(tmp_path: Path) -> None:
     targets = _imports("silvia.verify", bad)
     assert targets == [("planner.solve", 2)]
     assert layer(targets[0][0]) > layer("silvia.verify")
+

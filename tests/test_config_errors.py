@@ -107,3 +107,17 @@ def test_bundled_files_load():
     assert sc.robot.leg_names == ("LF", "LM", "LR", "RF", "RM", "RR")
     assert sc.planner.s_mu == 1.1 and sc.planner.s_tau == 1.8 and sc.planner.rounds == 2
     assert abs(sc.surface("left_wall").origin[1] - sc.surface("right_wall").origin[1]) == pytest.approx(1.23)
+
+
+def test_atomic_writes_get_the_usual_file_permissions(tmp_path) -> None:
+    """A plan written atomically is readable like any other file (mkstemp alone makes it 0600)."""
+    import os
+
+    from silvia.yamlio import atomic_write_text
+
+    umask = os.umask(0o022)
+    try:
+        p = atomic_write_text(tmp_path / "plan.yaml", "a: 1\n")
+    finally:
+        os.umask(umask)
+    assert (p.stat().st_mode & 0o777) == 0o644
