@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.export import plan_from_candidate
-from planner.solve import Candidate, PlanResult
+from planner.results import Candidate, Diagnosis, PlanResult
 from silvia.kinematics import RobotKinematics
 from silvia.margin import Contact, characteristic_length, support_margin
 from silvia.plan import Plan
@@ -246,8 +246,6 @@ def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries:
     else:
         status = "infeasible"
     if result.status == "solved" and not kept:
-        from planner.diagnose import Diagnosis
-
         result.diagnosis = Diagnosis([], {}, False, "the planner's solutions all fail exact verification "
                                      "(see 'rejected' below); the planning model is not conservative here")
     if status != "solved":

@@ -99,7 +99,9 @@ def add_command(sub: Any) -> None:
     p.add_argument("--telemetry-every", type=_count("--telemetry-every"), help="one telemetry read every N ticks")
     p.add_argument("--log", type=Path, help="JSONL event log (default: none)")
     p.add_argument("--summary-json", type=Path, help="also write the run summary as JSON here")
-    p.add_argument("--calibration", type=Path, help="a silvia-calibration/1 file (default: nominal stiffness)")
+    p.add_argument("--calibration", type=Path,
+                   help="a silvia-calibration/1 file or calibration folder (its in_use.yaml); default: nominal "
+                        "stiffness, zero offsets")
     p.add_argument("--no-vjm", action="store_true",
                    help="send the planned joint angles without the VJM offsets (to see what they are for)")
     p.add_argument("--config", type=Path, help="executor settings (silvia-executor/1; default: bundled)")
@@ -107,7 +109,8 @@ def add_command(sub: Any) -> None:
                                                        "have been made for exactly this description")
     p.add_argument("--can", metavar="CHANNEL", help="CAN safety channel (e-stop, heartbeat), e.g. can0")
     p.add_argument("--can-interface", default="socketcan", help="python-can interface of --can (default socketcan)")
-    # the daemon helper adds --record FILE.rrd here (silvia/recording.py); the loop hands it samples
+    p.add_argument("--record", type=Path, metavar="FILE.rrd",
+                   help="write a rerun recording of the run (open it with: rerun FILE.rrd); never slows the loop")
     p.set_defaults(func=run)
 
 
@@ -188,11 +191,15 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     cal = None
     if calibration_path is not None:
+        # a file or a calibration store folder (its in_use.yaml); refused for another robot or description
         from silvia.calibration_data import load_calibration
 
         cal = load_calibration(calibration_path, robot=robot_in_use)
-        calibration = {"source": str(calibration_path), "sha256": file_sha256(calibration_path) if Path(
-            calibration_path).is_file() else None, "kind": "calibrated"}
+        for w in cal.warnings:
+            logger.warning("%s", w)
+        servo_map = servo_map.with_calibration(cal)          # the pairs' zero offsets and per-servo K_t
+        calibration = {"source": cal.source, "sha256": file_sha256(cal.source), "kind": "calibrated",
+                       "warnings": list(cal.warnings)}
     trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm)
     calibration["stiffness"] = getattr(stiffness, "source", None)
     return Prepared(plan=plan, robot=robot_in_use, servo_map=servo_map, config=config, trajectories=trajectories,
@@ -608,6 +615,17 @@ def _check_flags(args: argparse.Namespace) -> None:
                 raise ConfigError(f"folder {folder} does not exist; create it first", field=flag)
 
 
+def _recorder_tap(path: Path | None, prep: Prepared, session: Session) -> Any:
+    """``--record``: a RunRecorder fed through a RecorderTap (silvia/recording.py, daemon helper)."""
+    if path is None:
+        return None
+    from silvia.recording import RecorderTap, RunRecorder
+
+    recorder = RunRecorder(path, prep.robot, joint_names=prep.servo_map.joint_names, plan=prep.plan).start()
+    body = session.emulated.body if session.emulated is not None else None
+    return RecorderTap(recorder, prep.rate_hz, body_state=body.state if body is not None else None)
+
+
 def run(args: argparse.Namespace) -> int:
     from drivers.emulator import load_fault_plan
     from silvia.execution.eventlog import EventLog
@@ -615,6 +633,10 @@ def run(args: argparse.Namespace) -> int:
     from silvia.yamlio import file_sha256
 
     _check_flags(args)
+    if args.record is not None:
+        from silvia.recording import check_recording_path
+
+        check_recording_path(args.record, "--record")
     faults = load_fault_plan(args.faults) if args.faults is not None else None
     prep = prepare(args.target, robot=args.robot, config_path=args.config, calibration_path=args.calibration,
                    rate_hz=args.rate, telemetry_every=args.telemetry_every, vjm=not args.no_vjm)
@@ -659,9 +681,15 @@ def run(args: argparse.Namespace) -> int:
             session.closers.append(can_bus.shutdown)
             safety = SafetyMonitor(can_bus, heartbeat_timeout_s=prep.config.can.heartbeat_timeout_s).start()
             session.closers.append(safety.stop)
-        executor = Executor(session.joint_bus, prep.config, session.clock, torque_limit_nm=plan.parameters.tau_max /
-                            plan.parameters.s_tau, log=log, safety=safety, rate_hz=prep.rate_hz,
-                            telemetry_every=prep.telemetry_every, on_progress=_LiveLine(out, session.clock.realtime))
+        tap = _recorder_tap(args.record, prep, session)  # --record: taps the bus, trajectories and log
+        if tap is not None:
+            session.closers.append(tap.recorder.close)
+        executor = Executor(tap.bus(session.joint_bus) if tap else session.joint_bus, prep.config, session.clock,
+                            torque_limit_nm=plan.parameters.tau_max / plan.parameters.s_tau, log=log, safety=safety,
+                            rate_hz=prep.rate_hz, telemetry_every=prep.telemetry_every,
+                            on_progress=_LiveLine(out, session.clock.realtime), on_tick=tap.on_tick if tap else None)
+        if tap is not None:
+            tap.wrap_executor(executor)
         operator: Any
         if args.yes:
             operator = ScriptedOperator(default_choice="stay" if args.on_abort == "ask" else args.on_abort)

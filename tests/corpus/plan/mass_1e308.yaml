@@ -1,10 +1,10 @@
 # corpus: a robot of 1e308 kg (used to verify OK: infinite tolerance)
 # expect-field: robot.description.mass
 format: silvia-plan/1
-created: '2026-12-14T20:18:34+00:00'
+created: '2026-12-14T21:01:49+00:00'
 robot:
-  source: /work/wt/reliability/silvia/robots/silvia.yaml
-  sha256: 66877a9fbfbdacf4bc0fee5ed9775070ed10bce28648c146835d58a45d94997b
+  source: /work/wt/lead/silvia/robots/silvia.yaml
+  sha256: c48eb615c1fe09fdca74a284da024a4811e4e58cf676c0edaf75787ea877070b
   description:
     schema: silvia-robot/1
     name: silvia
@@ -14,6 +14,7 @@ robot:
     leg_names: [LF, LM, LR, RF, RM, RR]
     limits: {tau_max: 27.0, max_jt_inf: 0.9635}
     toe_contact: {model: point, min_margin: 0.1}
+    motion: {swing_clearance_m: 0.04, joint_velocity_rad_s: 1.0, joint_acceleration_rad_s2: 4.0, min_leg_singular_value_m: 0.02}
     nominal_stance:
       height: 0.21
       toe_in_mount: [0.36, 0.0, -0.21]
@@ -147,13 +148,14 @@ robot:
     servos:
       model_number: 321
       min_firmware: 39
-      baud_rate: 1000000
+      baud_rate: 3000000
       return_delay_time_us: 0
       status_return_level: 2
       operating_mode: 3
       drive_mode: 0
       temperature_limit_c: 75
       torque_constant_nm_per_a: 1.615
+      stall_torque_nm: 8.4
       position_gains: {p: 850, i: 0, d: 0}
       monitor: {num_retry: 2, loss_window_s: 0.25, pair_disagreement_rad: 0.05, fight_current_a: 1.0,
         temperature_spread_c: 10.0}
@@ -214,7 +216,7 @@ robot:
           direction: [1, -1]
 scenario:
   name: parallel-wall
-  source: /work/wt/reliability/silvia/scenarios/parallel-wall.yaml
+  source: /work/wt/lead/silvia/scenarios/parallel-wall.yaml
   sha256: 439d4666104629a25142648d85115dab377ed540b27333d591ceb3685476cf5a
   surfaces:
   - name: ground
@@ -356,30 +358,30 @@ parameters:
   reach_radius: 0.5
   weights: {terminal: 10000.0, body_step: 1.0, rotation_step: 1.0, foot_step: 1.0, force_l1: 0.1}
   foot_step_cost: norm
-  starts: 3
+  starts: 1
   seed: 0
   complementarity: {method: penalty, start: 1.0, end: 100000.0, factor: 10.0, tolerance: 1.0e-06}
   goal_constraint: true
 sequence: 3-3
 lifted:
-- [LM, RF, RR]
 - [LF, LR, RM]
+- [LM, RF, RR]
 solver:
   planner: silvia 0.1.0 (CasADi + IPOPT, penalty complementarity homotopy)
   status: solved
-  cost: 1.8422181295581945
-  cost_terms: {terminal: 0.0, body_step: 0.00025128906391794735, rotation_step: 1.5546256861587494e-05,
-    foot_step: 1.4349013111673776, force_l1: 4.070499830700374}
-  start: 2
-  starts: 3
+  cost: 1.8422181476118573
+  cost_terms: {terminal: 0.0, body_step: 0.0002512911468590755, rotation_step: 1.5546291192456002e-05,
+    foot_step: 1.4349013111675055, force_l1: 4.070499990063002}
+  start: 1
+  starts: 1
   seed: 0
-  converged_starts: 3
-  iterations: 601
-  solve_time_s: 15.1252
+  converged_starts: 1
+  iterations: 26
+  solve_time_s: 0.0912
   max_friction_use: 1.0
   max_torque_use: 1.0
   tipping_rounds: []
-  min_margin: 0.278999
+  min_margin: 0.279
   alternatives: []
 rounds:
 - round: 0
@@ -390,121 +392,121 @@ rounds:
   legs:
     LF:
       p: [0.3, 0.46, 0.0]
-      f: [-0.0, -0.0, 20.366061]
+      f: [-0.0, -0.0, 16.340373]
       surface: ground
       state: stance
       q: [-0.269167493, 0.217589659, -1.649401882]
     LM:
       p: [0.0, 0.49, 0.0]
-      f: [0.0, -0.0, 8.318073]
+      f: [0.0, -0.0, 16.369253]
       surface: ground
       state: stance
       q: [-0.0, 0.223443471, -1.696124158]
     LR:
       p: [-0.3, 0.46, 0.0]
-      f: [0.0, -0.0, 20.36591]
+      f: [0.0, -0.0, 16.340373]
       surface: ground
       state: stance
       q: [0.269167493, 0.217589659, -1.649401882]
     RF:
       p: [0.3, -0.46, 0.0]
-      f: [-0.0, 0.0, 20.365203]
+      f: [-0.0, 0.0, 16.340373]
       surface: ground
       state: stance
       q: [0.269167493, 0.217589659, -1.649401882]
     RM:
       p: [0.0, -0.49, 0.0]
-      f: [-0.0, 0.0, 8.319401]
+      f: [-0.0, 0.0, 16.369253]
       surface: ground
       state: stance
       q: [0.0, 0.223443471, -1.696124158]
     RR:
       p: [-0.3, -0.46, 0.0]
-      f: [0.0, 0.0, 20.365354]
+      f: [0.0, 0.0, 16.340373]
       surface: ground
       state: stance
       q: [-0.269167493, 0.217589659, -1.649401882]
 - round: 1
-  com: [0.0, 0.0, 0.221209127]
-  rpy: [0.002788033, 0.0, 0.0]
+  com: [-0.0, -2.4e-08, 0.221209182]
+  rpy: [-0.002788036, -0.0, 0.0]
   margin: 0.55655
   margin_weakest: +My
-  legs:
-    LF:
-      p: [0.3, 0.46, 0.0]
-      f: [-0.0, -0.0, 25.299474]
-      surface: ground
-      state: stance
-      q: [-0.269715341, 0.161581626, -1.604717346]
-    LM:
-      p: [0.0, 0.615, 0.18]
-      f: [0.0, 0.0, 0.0]
-      surface: null
-      state: swing
-      q: [-0.0, 0.655318473, -1.404100269]
-    LR:
-      p: [-0.3, 0.46, 0.0]
-      f: [0.0, -0.0, 25.299474]
-      surface: ground
-      state: stance
-      q: [0.269715341, 0.161581626, -1.604717346]
-    RF:
-      p: [0.22, -0.615, 0.18]
-      f: [0.0, 0.0, 0.0]
-      surface: null
-      state: swing
-      q: [0.0, 0.556165863, -1.197936205]
-    RM:
-      p: [0.0, -0.49, 0.0]
-      f: [0.0, 0.0, 47.501053]
-      surface: ground
-      state: stance
-      q: [0.0, 0.178389866, -1.656337135]
-    RR:
-      p: [-0.22, -0.615, 0.18]
-      f: [0.0, 0.0, 0.0]
-      surface: null
-      state: swing
-      q: [0.0, 0.556165863, -1.197936205]
-- round: 2
-  com: [0.0, 0.0, 0.232418254]
-  rpy: [0.005576066, 0.0, 0.0]
-  margin: 0.278999
-  margin_weakest: -Fz
   legs:
     LF:
       p: [0.22, 0.615, 0.18]
       f: [0.0, 0.0, 0.0]
       surface: null
       state: swing
-      q: [-0.0, 0.508735967, -1.186347822]
+      q: [-0.0, 0.556165615, -1.197935985]
     LM:
-      p: [0.0, 0.615, 0.18]
-      f: [0.0, -53.955, 49.05]
-      surface: left_wall
+      p: [0.0, 0.49, 0.0]
+      f: [0.0, -0.0, 47.50105]
+      surface: ground
       state: stance
-      q: [-0.0, 0.614683927, -1.393970723]
+      q: [-0.0, 0.178389615, -1.656336826]
     LR:
       p: [-0.22, 0.615, 0.18]
       f: [0.0, 0.0, 0.0]
       surface: null
       state: swing
-      q: [-0.0, 0.508735967, -1.186347822]
+      q: [-0.0, 0.556165615, -1.197935985]
     RF:
-      p: [0.22, -0.615, 0.18]
-      f: [-0.0, 26.9775, 24.525]
-      surface: right_wall
+      p: [0.3, -0.46, 0.0]
+      f: [-0.0, 0.0, 25.299475]
+      surface: ground
       state: stance
-      q: [0.0, 0.527350499, -1.18877203]
+      q: [0.269715364, 0.161581389, -1.604717235]
     RM:
       p: [0.0, -0.615, 0.18]
       f: [0.0, 0.0, 0.0]
       surface: null
       state: swing
-      q: [0.0, 0.634800607, -1.396565542]
+      q: [0.0, 0.655318379, -1.404100384]
     RR:
-      p: [-0.22, -0.615, 0.18]
-      f: [-0.0, 26.9775, 24.525]
+      p: [-0.3, -0.46, 0.0]
+      f: [0.0, 0.0, 25.299475]
+      surface: ground
+      state: stance
+      q: [-0.269715364, 0.161581389, -1.604717235]
+- round: 2
+  com: [-0.0, -3.3e-08, 0.232418347]
+  rpy: [-0.005576072, -0.0, 0.0]
+  margin: 0.279
+  margin_weakest: -Fz
+  legs:
+    LF:
+      p: [0.22, 0.615, 0.18]
+      f: [0.0, -26.977504, 24.524999]
+      surface: left_wall
+      state: stance
+      q: [-0.0, 0.527350099, -1.188771693]
+    LM:
+      p: [0.0, 0.615, 0.18]
+      f: [0.0, 0.0, 0.0]
+      surface: null
+      state: swing
+      q: [-0.0, 0.63480021, -1.396565243]
+    LR:
+      p: [-0.22, 0.615, 0.18]
+      f: [0.0, -26.977504, 24.524999]
+      surface: left_wall
+      state: stance
+      q: [-0.0, 0.527350099, -1.188771693]
+    RF:
+      p: [0.22, -0.615, 0.18]
+      f: [0.0, 0.0, 0.0]
+      surface: null
+      state: swing
+      q: [0.0, 0.508735801, -1.186347975]
+    RM:
+      p: [0.0, -0.615, 0.18]
+      f: [-0.0, 53.955008, 49.050003]
       surface: right_wall
       state: stance
-      q: [0.0, 0.527350499, -1.18877203]
+      q: [0.0, 0.614683726, -1.393970849]
+    RR:
+      p: [-0.22, -0.615, 0.18]
+      f: [0.0, 0.0, 0.0]
+      surface: null
+      state: swing
+      q: [0.0, 0.508735801, -1.186347975]
