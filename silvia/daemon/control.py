@@ -168,6 +168,7 @@ class Controller:
         self._loaded: _Loaded | None = None
         self._session: RoundSession | None = None
         self._running: str | None = None  # "round 2", "retry of round 2", "retreat of round 2"
+        self._abort_pending: str | None = None  # an abort that came before the session existed
         self._progress: dict[str, Any] = {}
         self._planning: dict[str, Any] | None = None
         self._last_plan_result: dict[str, Any] | None = None
@@ -384,8 +385,13 @@ class Controller:
     def _abort(self, reason: str) -> dict[str, Any]:
         with self._lock:
             session, running = self._session, self._running
-        if running is None or session is None:
+        if running is None:
             return {"aborted": False, "state": self.state_name(), "note": "nothing was moving; the robot holds"}
+        with self._lock:
+            if self._session is None:  # accepted, executor still being built: it will not start
+                self._abort_pending = reason
+                return {"aborted": True, "running": running, "reason": reason, "note": "before it started"}
+            session = self._session
         session.abort(reason)
         return {"aborted": True, "running": running, "reason": reason}
 
@@ -394,6 +400,8 @@ class Controller:
         logger.warning("shutdown: %s", why)
         with self._lock:
             session, running = self._session, self._running
+            if running and session is None:
+                self._abort_pending = f"daemon {why}"
         if running and session is not None:
             session.abort(f"daemon {why}")
         self._stop.set()
@@ -500,6 +508,20 @@ class Controller:
                 if cmd == "start":
                     ld.started = False
             fut.set_exception(e)
+            return
+        with self._lock:
+            pending, self._abort_pending = self._abort_pending, None
+            if pending is None:  # from here on an abort reaches this motion (never an older one's)
+                clear = getattr(self._session, "clear_abort", None)
+                if clear is not None:
+                    clear()
+        if pending is not None:  # aborted while the executor was being built: nothing moves
+            with self._lock:
+                self._running = None
+                self._progress = {}
+                if cmd == "start":
+                    ld.started = False
+            fut.set_exception(Refused("aborted", f"{cmd} aborted before anything moved: {pending}"))
             return
         fut.set_result(None)
         session = self._session

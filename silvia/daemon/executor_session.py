@@ -22,6 +22,7 @@ recording through :class:`silvia.recording.RecorderTap` (wrapped JointBus and tr
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -76,12 +77,13 @@ class ExecutorRoundSession:
         self.executor = Executor(bus, prep.config, self.clock, torque_limit_nm=p.tau_max / p.s_tau,
                                  log=self.tap.log(self.log) if self.tap else self.log,
                                  rate_hz=prep.rate_hz, telemetry_every=prep.telemetry_every,
-                                 on_progress=self._on_progress, on_tick=self.tap.on_tick if self.tap else None)
+                                 on_progress=self._on_progress, on_tick=self._on_tick)
         self.log.write("run_start", None, mode="daemon", plan={"source": prep.plan.source, "sequence":
                        prep.plan.sequence, "rounds": len(prep.plan.rounds) - 1},
                        robot={"name": prep.robot.name, "source": prep.robot.source, "sha256": prep.robot.sha256},
                        calibration=prep.calibration, rate_hz=prep.rate_hz)
         self.log.sync()
+        self._abort_flag = threading.Event()  # set by abort(), held until the motion has ended
         self._settled = False
         self._aborted_motion: str | None = None  # "settle" or "round"
         self._stop_reason: str | None = None
@@ -96,9 +98,23 @@ class ExecutorRoundSession:
         if self.tap is not None:
             self.tap.event(self.clock.now(), kind, text, level)
 
+    def _on_tick(self, k: int, t: float) -> None:
+        # the executor clears its stop flag when a motion starts: an abort that came just before
+        # is re-asserted at the first tick (before any goal of the new motion is sent)
+        if self._abort_flag.is_set():
+            self.executor.request_stop()
+        if self.tap is not None:
+            self.tap.on_tick(k, t)
+
     # -- RoundSession ----------------------------------------------------------------------------
+    def clear_abort(self) -> None:
+        """A new motion was accepted: an abort meant for an earlier one does not stop it."""
+        self._abort_flag.clear()
+        self._stop_reason = None
+
     def abort(self, reason: str) -> None:
         self._stop_reason = reason
+        self._abort_flag.set()
         self.executor.request_stop()
 
     def run_round(self, index: int) -> RoundOutcome:
