@@ -12,14 +12,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-## Plan the parallel-wall transition, check the plan, then bring up the emulated servo bus and
-## hold the plan's initial stance on it (plan execution itself comes with the executor).
+## Plan the parallel-wall transition, check the plan, execute it on the emulated robot (servos +
+## simulated body, in-process), write the event log and the rerun recordings of the plan and the run.
 demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/silvia plan parallel-wall -o out/parallel-wall.plan.yaml
 	$(BIN)/silvia verify out/parallel-wall.plan.yaml
 	$(BIN)/silvia show out/parallel-wall.plan.yaml -o out/parallel-wall.plan.rrd
-	$(BIN)/python scripts/demo_bus.py out/parallel-wall.plan.yaml
+	$(BIN)/silvia run out/parallel-wall.plan.yaml --emulate --yes --log out/parallel-wall.run.jsonl --record out/parallel-wall.run.rrd
 
 ## The whole test suite (what .ci/run calls).
 test: $(STAMP)
@@ -29,6 +29,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python scripts/bench_planner.py
 	$(BIN)/python scripts/bench_bus.py
+	$(BIN)/python scripts/bench_stream.py
 
 ## The measured phase thresholds of the paper's sequences and max||J^T||_inf of the geometry.
 thresholds: $(STAMP)

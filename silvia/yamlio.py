@@ -174,7 +174,10 @@ def _advance(stack: list[list[Any]]) -> None:
 
 def parse_yaml_text(text: str, *, source: str) -> Any:
     """``yaml.safe_load`` with the limits above; every problem is a ConfigError naming ``source``."""
-    loader = _StrictLoader(text)
+    try:
+        loader = _StrictLoader(text)       # the reader refuses control characters here already
+    except yaml.YAMLError as e:
+        raise ConfigError(f"not YAML text: {getattr(e, 'reason', None) or e}", source=source) from e
     try:
         try:
             node = loader.get_single_node()
@@ -255,6 +258,11 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
         raise ConfigError(f"folder {folder} does not exist; create it first", source=str(p))
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
     try:
+        # mkstemp creates the file 0600; a plan or calibration is a normal file, so give it the
+        # permissions any other file made here gets (0666 less the umask)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()

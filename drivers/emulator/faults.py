@@ -94,7 +94,7 @@ class FaultPlan:
                          ("silence", self.silenced)):
             out += [(f"{key}[{k}]", i) for k, i in enumerate(ids or ())]
         out += [(f"stick_temperature[{k}].id", i) for k, i in enumerate(self.stuck_temperatures)]
-        for key, items in (("overheat", self.overheat), ("overload", self.overload)):
+        for key, items in (("overheat", self.overheat), ("overload", self.overload), ("heat", self.heat)):
             out += [(f"{key}[{k}].id", f.id) for k, f in enumerate(items)]
         out += [(f"heat[{k}].id", h.id) for k, h in enumerate(self.heat)]
         for k, sag in enumerate(self.voltage_sags):

@@ -12,11 +12,15 @@ State machine (one stop path, :meth:`Executor._stop`)::
                           |
                           +--abort (monitor fault, bus error, Ctrl+C)--> HOLDING
     HOLDING --retreat--> RUNNING (the executed part, reversed) --> IDLE (at the round's start)
-    HOLDING --retry----> retreat, then the round again from its start
+    HOLDING --retry----> RUNNING (the rest of the motion, from rest at the held posture)
     HOLDING --stay-----> HOLDING (the servos keep the last goal, torque on)
 
 Nothing here turns torque off: an abort sends :meth:`JointBus.hold` (the last commanded goals,
 once more) and stops streaming.
+
+Timing: deadlines are absolute, so small late ticks do not drift the schedule; a tick more than a
+whole period late shifts the schedule by its lateness (a "slip": the trajectory's time stretches,
+so the motion never runs faster than planned) and is counted.
 
 Per tick: (1) the CAN safety state (an e-stop aborts before a new goal is sent), (2) the
 trajectory sample, (3) one sync write of every joint's goal (``JointBus.command``), (4) every
@@ -66,6 +70,8 @@ class _Trajectory(Protocol):
 
     def reverse(self, until_t: float) -> "_Trajectory": ...
 
+    def resume(self, from_t: float) -> "_Trajectory": ...
+
 
 class _SafetySource(Protocol):
     def state(self) -> Any: ...
@@ -100,7 +106,6 @@ class RoundOutcome:
     stats: StatsSummary
     warnings: list[Fault] = field(default_factory=list)
     last_frame: TelemetryFrame | None = None
-    abort_tick_delay: int | None = None   # ticks between the fault's first sign and the hold (0: same tick)
 
 
 def frame_to_dict(frame: TelemetryFrame) -> dict[str, Any]:
@@ -139,7 +144,8 @@ class Executor:
                  torque_limit_nm: float, log: EventLog, safety: _SafetySource | None = None,
                  rate_hz: float | None = None, telemetry_every: int | None = None,
                  on_progress: Callable[[Progress], None] | None = None,
-                 on_tick: Callable[[int, float], None] | None = None) -> None:
+                 on_tick: Callable[[int, float], None] | None = None,
+                 on_motion_end: Callable[[RoundOutcome], None] | None = None) -> None:
         self._owner = threading.get_ident()
         self.bus = joint_bus
         self.config = config
@@ -161,8 +167,10 @@ class Executor:
         self.joint_names = smap.joint_names
         self.monitors = Monitors(config.monitors, config.can, smap, torque_limit_nm=torque_limit_nm)
         self.on_progress = on_progress
-        self.on_tick = on_tick
+        self.on_tick = on_tick              # (tick, loop time): test hooks and fault injection
+        self.on_motion_end = on_motion_end  # after every motion (round, retreat, retry), completed or not
         self.state = ExecState.IDLE
+        self.current_label: str | None = None     # the motion being streamed (or last streamed)
         self.aborted: _Aborted | None = None
         self.last_frame: TelemetryFrame | None = None
         self._progress_every = max(1, int(round(self.rate_hz / 10)))
@@ -193,25 +201,17 @@ class Executor:
         out = self._stream(back, f"{ab.label} retreat")
         return out
 
-    def retry(self) -> list[RoundOutcome]:
-        """HOLDING -> retreat to the start of the aborted motion, then run it again from its start."""
+    def retry(self) -> RoundOutcome:
+        """HOLDING -> the rest of the aborted motion, from rest at the held posture
+        (``trajectory.resume``); to redo a round from its start, retreat first, then run it."""
         self._check_thread()
         ab = self._require_holding("retry")
         self.log.write("operator_choice", self.clock.now(), choice="retry", label=ab.label, from_s=ab.at_s)
         self.log.sync()
-        outs = []
-        if ab.at_s > 0:
-            self.state = ExecState.IDLE
-            self.aborted = None
-            back = self._stream(ab.trajectory.reverse(ab.at_s), f"{ab.label} retreat (for retry)")
-            outs.append(back)
-            if not back.completed:
-                return outs
-        else:
-            self.state = ExecState.IDLE
-            self.aborted = None
-        outs.append(self._stream(ab.trajectory, f"{ab.label} retry"))
-        return outs
+        rest = ab.trajectory.resume(ab.at_s)
+        self.state = ExecState.IDLE
+        self.aborted = None
+        return self._stream(rest, f"{ab.label} retry")
 
     def stay(self) -> None:
         """HOLDING -> HOLDING: the operator keeps the robot where it is (the goals are re-sent)."""
@@ -233,6 +233,7 @@ class Executor:
     # -- the loop -----------------------------------------------------------------------------
     def _stream(self, traj: _Trajectory, label: str) -> RoundOutcome:
         self.state = ExecState.RUNNING
+        self.current_label = label
         self._stop_requested.clear()
         self.monitors.reset_counters()
         self.monitors.reset_peaks()
@@ -246,6 +247,7 @@ class Executor:
         frame: TelemetryFrame | None = None
         fault: Fault | None = None
         tt = 0.0
+        sent_t = 0.0                     # trajectory time of the last goal sent (what an abort holds)
         telemetry_count = 0
         t0 = self.clock.now()
         self.log.write("round_start", t0, label=label, duration_s=duration, rate_hz=self.rate_hz,
@@ -257,6 +259,13 @@ class Executor:
             deadline = t0 + k * self.period_s
             self.clock.wait_until(deadline)
             start = self.clock.now()
+            if start - deadline > self.period_s:
+                # the host fell more than a whole period behind: shift the schedule instead of
+                # firing late ticks back to back (the motion slows down, it never speeds up);
+                # counted as a slip in the statistics
+                t0 += start - deadline
+                stats.slips += 1
+                deadline = start
             w0 = perf()
             if self.on_tick is not None:
                 self.on_tick(k, start)
@@ -274,6 +283,7 @@ class Executor:
                     s = traj.sample(tt)
                     w_sample = perf()
                     self.bus.command(dict(zip(names, s.goal_rad.tolist())))
+                    sent_t = tt
                     w_cmd = perf()
                     if k % self.telemetry_every == 0 or k >= n_ticks:
                         frame = self.bus.read_telemetry()
@@ -309,6 +319,7 @@ class Executor:
                                                     "telemetry": w_tel - w_cmd, "monitors": w_mon - w_tel})
             if aborts:
                 fault = aborts[0]
+                tt = sent_t if k > 0 else 0.0
                 self._stop(traj, label, tt, fault, aborts, frame)
                 break
             if self.on_progress is not None and k % self._progress_every == 0:
@@ -325,8 +336,11 @@ class Executor:
                        fault=fault, peaks=self.monitors.peaks, stats=summary.as_dict(),
                        warnings=len(warnings))
         self.log.sync()
-        return RoundOutcome(label=label, completed=completed, fault=fault, stopped_at_s=tt, duration_s=duration,
-                            peaks=self.monitors.peaks, stats=summary, warnings=warnings, last_frame=frame)
+        outcome = RoundOutcome(label=label, completed=completed, fault=fault, stopped_at_s=tt, duration_s=duration,
+                               peaks=self.monitors.peaks, stats=summary, warnings=warnings, last_frame=frame)
+        if self.on_motion_end is not None:
+            self.on_motion_end(outcome)
+        return outcome
 
     def _stop(self, traj: _Trajectory, label: str, at_s: float, fault: Fault, aborts: list[Fault],
               frame: TelemetryFrame | None) -> None:

@@ -28,6 +28,7 @@ ROOT = HERE.parents[1]
 ROBOT = yaml.safe_load((ROOT / "silvia" / "robots" / "silvia.yaml").read_text())
 SCENARIO = yaml.safe_load((ROOT / "silvia" / "scenarios" / "parallel-wall.yaml").read_text())
 PLAN = yaml.safe_load((HERE / "base_plan.yaml").read_text())
+EXECUTOR = yaml.safe_load((ROOT / "silvia" / "config" / "executor.yaml").read_text())
 FAULTS: dict[str, Any] = {"schema": "silvia-emulator-faults/1", "seed": 1, "drop_replies": {"rate": 0.01},
                           "overheat": [{"id": 3, "at_s": 1.0}]}
 
@@ -37,6 +38,7 @@ COMMANDS = {
     "scenario": "plan {file} --starts 1",
     "plan": "verify {file}",
     "emulator_faults": "emulator --faults {file}",
+    "executor_config": "run {corpus}/base_plan.yaml --emulate --yes --config {file}",
 }
 
 BOMB = ("\nbomb_a: &a [x, x, x, x, x, x, x, x, x, x]\nbomb_b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
@@ -118,6 +120,10 @@ ROBOT_CASES: list[tuple[str, str, Any, str]] = [
     ("leg_extra", "a described leg not listed", setp("legs.LX", {"mount": {"xyz": [0, 0, 0]}}), "legs"),
     ("leg_unknown_key", "misspelt leg key", rename("legs.RR.toe", "foot"), "legs.RR.foot"),
     ("tau_max_zero", "zero torque limit", setp("limits.tau_max", 0.0), "limits.tau_max"),
+    ("toe_contact_model", "a toe contact model that does not exist", setp("toe_contact.model", "flat"), "toe_contact.model"),
+    ("toe_contact_margin_negative", "a negative minimum support margin", setp("toe_contact.min_margin", -0.1),
+     "toe_contact.min_margin"),
+    ("toe_contact_missing", "no toe contact declared", delp("toe_contact"), "toe_contact"),
     ("max_jt_missing", "missing max_jt_inf", delp("limits.max_jt_inf"), "limits.max_jt_inf"),
     ("limits_unknown", "unknown limits key", setp("limits.tau_min", 1.0), "limits.tau_min"),
     ("height_1e12", "nominal height of 1e12 m", setp("nominal_stance.height", 1.0e12), "nominal_stance.height"),
@@ -141,7 +147,7 @@ SERVO_CASES: list[tuple[str, str, Any, str]] = [
     ("direction_zero", "direction 0", setp(f"{SJ}.direction", [1, 0]), "servos.joints.LF_knee.direction[1]"),
     ("servos_text", "servo ids as text", setp(f"{SJ}.servos", "5,6"), "servos.joints.LF_knee.servos"),
     ("servos_list_entry", "a list where a servo id was expected", setp(f"{SJ}.servos", [[5], 6]), "servos.joints.LF_knee.servos[0]"),
-    ("zero_offset_huge", "zero offset of 1e300 rad", setp(f"{SJ}.zero_offset_rad", [1.0e300, 0.0]), "servos.joints.LF_knee.zero_offset_rad[0]"),
+    ("kt_1e300", "torque constant of 1e300 N·m/A", setp("servos.torque_constant_nm_per_a", 1.0e300), "servos.torque_constant_nm_per_a"),
     ("joint_unknown_key", "misspelt joint key", rename(f"{SJ}.direction", "directions"), "servos.joints.LF_knee"),
     ("joint_missing", "a robot joint without servos", delp(SJ), "servos.joints"),
     ("joint_extra", "servos for a joint the robot lacks", setp("servos.joints.LF_ankle", {"servos": [40, 41], "direction": [1, -1]}), "servos.joints"),
@@ -211,7 +217,7 @@ PLAN_CASES: list[tuple[str, str, Any, str]] = [
     ("lifted_text", "lifted as text", setp("lifted", "LF"), "lifted"),
     ("lifted_unknown_leg", "an unknown leg lifted", setp("lifted", [["ZZ"]]), "lifted[0]"),
     ("solver_list", "solver as a list", setp("solver", [1, 2]), "solver"),
-    ("scenario_description_text", "scenario.description as text", setp("scenario.description", "text"), "scenario.description"),
+    ("scenario_file_text", "scenario.file_as_written as text", setp("scenario.file_as_written", "text"), "scenario.file_as_written"),
     ("force_inf", "infinite contact force", setp(f"{RL}.f", [float("inf"), 0.0, 0.0]), "rounds[1].legs.LF.f[0]"),
     ("force_1e300", "contact force of 1e300 N", setp(f"{RL}.f", [1.0e300, 0.0, 0.0]), "rounds[1].legs.LF.f[0]"),
     ("q_short", "two joint angles for a three-joint leg", setp(f"{RL}.q", [0.0, 0.0]), "rounds[1].legs.LF.q"),
@@ -266,12 +272,27 @@ FAULT_CASES: list[tuple[str, str, Any, str]] = [
     ("at_s_inf", "overheat at infinite time", setp("overheat", [{"id": 3, "at_s": float("inf")}]), "overheat[0].at_s"),
 ]
 
+EXECUTOR_CASES: list[tuple[str, str, Any, str]] = [
+    ("rate_zero", "a 0 Hz loop", setp("loop.rate_hz", 0), "loop.rate_hz"),
+    ("rate_text", "rate as text", setp("loop.rate_hz", "fast"), "loop.rate_hz"),
+    ("rate_huge", "a 1e12 Hz loop", setp("loop.rate_hz", 1.0e12), "loop.rate_hz"),
+    ("loop_typo", "misspelt loop key", rename("loop.rate_hz", "rate"), "loop.rate"),
+    ("abort_above_warn", "torque warn fraction as a list", setp("torque.warn_fraction", [0.9]), "torque.warn_fraction"),
+    ("tracking_nan", "tracking abort NaN", setp("tracking.abort_rad", float("nan")), "tracking.abort_rad"),
+    ("heartbeat_negative", "negative heartbeat timeout", setp("can.heartbeat_timeout_s", -1.0), "can.heartbeat_timeout_s"),
+    ("schema_wrong", "a robot's schema", setp("schema", "silvia-robot/1"), "schema"),
+    ("temperature_missing", "no temperature section", delp("temperature"), "temperature"),
+    ("duplicate_rate", "rate written twice", lambda t: t.replace("  rate_hz: 100", "  rate_hz: 100\n  rate_hz: 200"), "loop.rate_hz"),
+    ("alias_bomb", "an alias bomb", lambda t: t + BOMB, "bomb_g"),
+]
+
 KINDS = {
     "robot": (ROBOT, ROBOT_CASES, (ROOT / "silvia" / "robots" / "silvia.yaml").read_text()),
     "servo_map": (ROBOT, SERVO_CASES, None),
     "scenario": (SCENARIO, SCENARIO_CASES, (ROOT / "silvia" / "scenarios" / "parallel-wall.yaml").read_text()),
     "plan": (PLAN, PLAN_CASES, (HERE / "base_plan.yaml").read_text()),
     "emulator_faults": (FAULTS, FAULT_CASES, None),
+    "executor_config": (EXECUTOR, EXECUTOR_CASES, (ROOT / "silvia" / "config" / "executor.yaml").read_text()),
 }
 
 
