@@ -90,6 +90,8 @@ def add_command(sub: Any) -> None:
                    help="with --emulate: simulated time, one emulator step per tick (deterministic, not realtime)")
     p.add_argument("--faults", type=Path, help="with --emulate: an emulator faults file (silvia-emulator-faults/1)")
     p.add_argument("--wire-baud", type=int, help="with --emulate: emulate the wire timing at this baud rate")
+    p.add_argument("--payload-kg", type=float, default=0.0,
+                   help="with --emulate: the simulated body carries this unplanned extra mass [kg]")
     p.add_argument("--yes", action="store_true", help="do not ask: confirm hardware motion and every round")
     p.add_argument("--on-abort", choices=("ask",) + ABORT_CHOICES, default="ask",
                    help="what to do after an abort (default: ask; with --yes: stay holding)")
@@ -97,7 +99,9 @@ def add_command(sub: Any) -> None:
     p.add_argument("--telemetry-every", type=_count("--telemetry-every"), help="one telemetry read every N ticks")
     p.add_argument("--log", type=Path, help="JSONL event log (default: none)")
     p.add_argument("--summary-json", type=Path, help="also write the run summary as JSON here")
-    p.add_argument("--calibration", type=Path, help="a silvia-calibration/1 file (default: nominal stiffness)")
+    p.add_argument("--calibration", type=Path,
+                   help="a silvia-calibration/1 file or calibration folder (its in_use.yaml); default: nominal "
+                        "stiffness, zero offsets")
     p.add_argument("--no-vjm", action="store_true",
                    help="send the planned joint angles without the VJM offsets (to see what they are for)")
     p.add_argument("--config", type=Path, help="executor settings (silvia-executor/1; default: bundled)")
@@ -105,7 +109,8 @@ def add_command(sub: Any) -> None:
                                                        "have been made for exactly this description")
     p.add_argument("--can", metavar="CHANNEL", help="CAN safety channel (e-stop, heartbeat), e.g. can0")
     p.add_argument("--can-interface", default="socketcan", help="python-can interface of --can (default socketcan)")
-    # the daemon helper adds --record FILE.rrd here (silvia/recording.py); the loop hands it samples
+    p.add_argument("--record", type=Path, metavar="FILE.rrd",
+                   help="write a rerun recording of the run (open it with: rerun FILE.rrd); never slows the loop")
     p.set_defaults(func=run)
 
 
@@ -122,6 +127,7 @@ class Prepared:
     vjm: Any
     rate_hz: float
     telemetry_every: int
+    spread: Any = None               # after the last round: the load onto every contacting leg
 
 
 def _load_target(target: str) -> Any:
@@ -183,28 +189,37 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
                           source=plan.source)
     check_plan_for_execution(plan, robot_in_use, servo_map)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
-    calibrated = None
+    cal = None
     if calibration_path is not None:
-        from silvia.calibration_data import load_calibration   # the calibration helper's module
+        # a file or a calibration store folder (its in_use.yaml); refused for another robot or description
+        from silvia.calibration_data import load_calibration
 
-        cal = load_calibration(calibration_path)
-        calibrated = cal.stiffness_by_joint() if hasattr(cal, "stiffness_by_joint") else dict(cal.stiffness)
-        calibration = {"source": str(calibration_path), "sha256": file_sha256(calibration_path), "kind": "calibrated"}
-    trajectories, stiffness, vjm_report = _build_trajectories(plan, robot_in_use, servo_map, calibrated, vjm)
+        cal = load_calibration(calibration_path, robot=robot_in_use)
+        for w in cal.warnings:
+            logger.warning("%s", w)
+        servo_map = servo_map.with_calibration(cal)          # the pairs' zero offsets and per-servo K_t
+        calibration = {"source": cal.source, "sha256": file_sha256(cal.source), "kind": "calibrated",
+                       "warnings": list(cal.warnings)}
+    trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm)
+    calibration["stiffness"] = getattr(stiffness, "source", None)
     return Prepared(plan=plan, robot=robot_in_use, servo_map=servo_map, config=config, trajectories=trajectories,
-                    stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every)
+                    stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every,
+                    spread=spread)
 
 
-def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibrated: Any, vjm: bool) -> tuple[list[Any], Any, Any]:
-    from silvia.execution.stiffness import joint_stiffness
-    from silvia.execution.trajectory import build_round_trajectories
+def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
+                        vjm: bool) -> tuple[list[Any], Any, Any, Any]:
+    from silvia.execution.stiffness import stiffness_from_calibration
+    from silvia.execution.trajectory import build_round_trajectories, spread_trajectory
     from silvia.execution.vjm import vjm_report
 
-    stiffness = joint_stiffness(servo_map, calibrated)
+    stiffness = stiffness_from_calibration(servo_map, calibration)
     trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map))
+    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map)
     if not vjm:
         trajectories = [WithoutOffsets(t) for t in trajectories]
-    return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None
+        spread = WithoutOffsets(spread)
+    return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None, spread
 
 
 class WithoutOffsets:
@@ -227,6 +242,9 @@ class WithoutOffsets:
 
     def reverse(self, until_t: float) -> "WithoutOffsets":
         return WithoutOffsets(self.inner.reverse(until_t))
+
+    def resume(self, from_t: float) -> "WithoutOffsets":
+        return WithoutOffsets(self.inner.resume(from_t))
 
 
 # -- sessions: the bus, the clock, and (emulated) the robot body ---------------------------------
@@ -252,15 +270,24 @@ class Session:
 
 
 def open_emulated_session(plan: Any, servo_map: Any, *, lockstep: bool, faults: Any = None,
-                          wire_baud: int | None = None, emulator_kwargs: dict[str, Any] | None = None) -> Session:
-    """Emulator + robot body in the plan's initial stance, SDK bus on its pty, joints brought up, torque on."""
+                          wire_baud: int | None = None, payload_kg: float = 0.0,
+                          emulator_kwargs: dict[str, Any] | None = None) -> Session:
+    """Emulator + robot body in the plan's initial stance, SDK bus on its pty, joints brought up, torque on.
+
+    ``payload_kg``: the simulated body carries this much more than the robot description says
+    (an unplanned load: what the torque monitor is for).
+    """
     from drivers.dynamixel.sdk_bus import DynamixelSdkBus
     from drivers.joints import JointBus
     from silvia.execution.clock import LockstepClock, RealtimeClock
-    from silvia.sim import emulated_robot_for_plan
+    from dataclasses import replace
+
+    from silvia.sim import emulated_robot
 
     kw = dict(emulator_kwargs or {})
-    er = emulated_robot_for_plan(plan, 0, realtime=not lockstep, faults=faults, baud=wire_baud, **kw)
+    body_robot = replace(plan.robot, mass=plan.robot.mass + payload_kg) if payload_kg else plan.robot
+    er = emulated_robot(body_robot, plan.surfaces, plan.rounds[0], realtime=not lockstep, faults=faults, baud=wire_baud,
+                        **kw)
     closers: list[Callable[[], None]] = []
     port = er.start()
     closers.append(er.stop)
@@ -313,9 +340,10 @@ class ScriptedOperator:
     abort_choices: list[str] = field(default_factory=list)
     default_choice: str = "stay"
     after_retreat_choice: str = "stop"
+    decline: tuple[str, ...] = ()        # motions to refuse ("round 2"): the run ends there, holding
 
     def confirm_round(self, label: str, description: str) -> bool:
-        return True
+        return label not in self.decline
 
     def after_abort(self, outcome: Any) -> str:
         return self.abort_choices.pop(0) if self.abort_choices else self.default_choice
@@ -346,8 +374,8 @@ class TerminalOperator:
         if self.on_abort != "ask":
             return self.on_abort
         while True:
-            a = self._ask("the posture is held (torque on). [r]etry the round, re[t]reat to where it started, "
-                          "or [s]tay holding and exit? ")
+            a = self._ask("the posture is held (torque on). [r]etry: go on from here, re[t]reat to where the round "
+                          "started, or [s]tay holding and exit? ")
             choice = {"r": "retry", "retry": "retry", "t": "retreat", "retreat": "retreat", "s": "stay",
                       "stay": "stay", "": "stay"}.get(a)
             if choice:
@@ -404,8 +432,10 @@ def _describe_round(plan: Any, j: int) -> str:
     lines = [f"round {j} of {len(plan.rounds) - 1}: move {' '.join(moving) or '-'}; loaded at the end: "
              f"{' '.join(loaded)}; body to com {np.round(r.com, 3).tolist()} m"]
     for leg in moving:
+        to = r.legs[leg].surface or (plan.rounds[j + 1].legs[leg].surface if j + 1 < len(plan.rounds)
+                                     else plan.goal_surfaces.get(leg)) or "-"
         lines.append(f"  {leg}: {np.round(prev.legs[leg].p, 3).tolist()} ({prev.legs[leg].surface}) -> "
-                     f"{np.round(r.legs[leg].p, 3).tolist()} ({r.legs[leg].surface})")
+                     f"{np.round(r.legs[leg].p, 3).tolist()} ({to})")
     return "\n".join(lines)
 
 
@@ -422,11 +452,12 @@ def _delta_wall(vjm: Any, j: int) -> dict[str, float]:
 
 
 def execute_transition(prep: Prepared, session: Session, executor: Any, operator: Any, *,
-                       out: TextIO = sys.stdout) -> TransitionResult:
+                       out: TextIO | None = None) -> TransitionResult:
     """Settle (round 0: from the adopted posture to the initial stance's VJM goals), then every round
     after the operator's go; after an abort, the operator's choice."""
     from silvia.execution.trajectory import settle_trajectory
 
+    out = out if out is not None else sys.stdout
     plan, names = prep.plan, executor.joint_names
     reports: list[RoundReport] = []
     log = executor.log
@@ -437,9 +468,13 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
         settle = WithoutOffsets(settle)
     motions: list[tuple[int, str, Any]] = [(0, "settle", settle)]
     motions += [(j, f"round {j}", t) for j, t in enumerate(prep.trajectories, start=1)]
+    if prep.spread is not None:
+        motions.append((len(prep.trajectories) + 1, "spread", prep.spread))
     final_fault = None
     for j, label, traj in motions:
-        if j > 0 and not operator.confirm_round(label, _describe_round(plan, j)):
+        if j > 0 and not operator.confirm_round(label, _describe_round(plan, j) if label != "spread" else
+                                                 "spread: body and toes stay; the load moves onto every contacting leg "
+                                                 "(the legs placed last touch with zero force)"):
             log.write("operator_choice", executor.clock.now(), choice="decline", label=label)
             log.sync()
             return TransitionResult(False, True, reports)
@@ -453,7 +488,7 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
             final_fault = outcome.fault
             choice = operator.after_abort(outcome)
             if choice == "retry":
-                outcome = executor.retry()[-1]
+                outcome = executor.retry()
                 done = outcome.completed
             elif choice == "retreat":
                 back = executor.retreat()
@@ -467,13 +502,15 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
                 else:
                     log.write("operator_choice", executor.clock.now(), choice="stop", label=label)
                     log.sync()
-                    reports.append(_report(prep, session, j, False, aborts, outcome))
+                    if 0 < j < len(plan.rounds):
+                        reports.append(_report(prep, session, j, False, aborts, outcome))
                     return TransitionResult(False, False, reports, final_fault)
             else:
                 executor.stay()
-                reports.append(_report(prep, session, j, False, aborts, outcome))
+                if 0 < j < len(plan.rounds):
+                    reports.append(_report(prep, session, j, False, aborts, outcome))
                 return TransitionResult(False, False, reports, final_fault)
-        if j > 0:
+        if 0 < j < len(plan.rounds):
             rep = _report(prep, session, j, True, aborts, outcome)
             reports.append(rep)
             log.write("round_summary", executor.clock.now(), **rep.as_dict())
@@ -557,7 +594,7 @@ class _LiveLine:
         hot = f"{pk.hottest_c:.0f}°C {pk.hottest_joint}" if math.isfinite(pk.hottest_c) else "-"
         text = (f"{p.label:<9} {p.phase:<22} {p.progress * 100:5.1f}%  hottest {hot}  torque {pk.torque_use * 100:4.0f}% "
                 f"{pk.torque_joint or ''}  tracking {pk.tracking_rad * 1e3:5.1f} mrad {pk.tracking_joint or ''}  "
-                f"{p.rate_hz:6.1f} Hz")
+                + (f"{p.rate_hz:6.1f} Hz" if math.isfinite(p.rate_hz) else "     - Hz"))
         self.out.write(("\r" + text + "\033[K") if self.tty else text + "\n")
         self.out.flush()
 
@@ -565,7 +602,8 @@ class _LiveLine:
 # -- the command ----------------------------------------------------------------------------------
 def _check_flags(args: argparse.Namespace) -> None:
     if not args.emulate:
-        for flag, val in (("--lockstep", args.lockstep), ("--faults", args.faults), ("--wire-baud", args.wire_baud)):
+        for flag, val in (("--lockstep", args.lockstep), ("--faults", args.faults), ("--wire-baud", args.wire_baud),
+                          ("--payload-kg", args.payload_kg)):
             if val:
                 raise ConfigError(f"{flag} works only with --emulate (it changes the emulator, not the hardware)")
     if args.faults is not None and not args.faults.is_file():
@@ -577,6 +615,17 @@ def _check_flags(args: argparse.Namespace) -> None:
                 raise ConfigError(f"folder {folder} does not exist; create it first", field=flag)
 
 
+def _recorder_tap(path: Path | None, prep: Prepared, session: Session) -> Any:
+    """``--record``: a RunRecorder fed through a RecorderTap (silvia/recording.py, daemon helper)."""
+    if path is None:
+        return None
+    from silvia.recording import RecorderTap, RunRecorder
+
+    recorder = RunRecorder(path, prep.robot, joint_names=prep.servo_map.joint_names, plan=prep.plan).start()
+    body = session.emulated.body if session.emulated is not None else None
+    return RecorderTap(recorder, prep.rate_hz, body_state=body.state if body is not None else None)
+
+
 def run(args: argparse.Namespace) -> int:
     from drivers.emulator import load_fault_plan
     from silvia.execution.eventlog import EventLog
@@ -584,6 +633,10 @@ def run(args: argparse.Namespace) -> int:
     from silvia.yamlio import file_sha256
 
     _check_flags(args)
+    if args.record is not None:
+        from silvia.recording import check_recording_path
+
+        check_recording_path(args.record, "--record")
     faults = load_fault_plan(args.faults) if args.faults is not None else None
     prep = prepare(args.target, robot=args.robot, config_path=args.config, calibration_path=args.calibration,
                    rate_hz=args.rate, telemetry_every=args.telemetry_every, vjm=not args.no_vjm)
@@ -616,7 +669,7 @@ def run(args: argparse.Namespace) -> int:
         log.sync()
         if args.emulate:
             session = open_emulated_session(plan, prep.servo_map, lockstep=args.lockstep, faults=faults,
-                                            wire_baud=args.wire_baud)
+                                            wire_baud=args.wire_baud, payload_kg=args.payload_kg)
         else:
             session = open_hardware_session(args.port, prep.servo_map)
         if args.can:
@@ -628,9 +681,15 @@ def run(args: argparse.Namespace) -> int:
             session.closers.append(can_bus.shutdown)
             safety = SafetyMonitor(can_bus, heartbeat_timeout_s=prep.config.can.heartbeat_timeout_s).start()
             session.closers.append(safety.stop)
-        executor = Executor(session.joint_bus, prep.config, session.clock, torque_limit_nm=plan.parameters.tau_max /
-                            plan.parameters.s_tau, log=log, safety=safety, rate_hz=prep.rate_hz,
-                            telemetry_every=prep.telemetry_every, on_progress=_LiveLine(out, session.clock.realtime))
+        tap = _recorder_tap(args.record, prep, session)  # --record: taps the bus, trajectories and log
+        if tap is not None:
+            session.closers.append(tap.recorder.close)
+        executor = Executor(tap.bus(session.joint_bus) if tap else session.joint_bus, prep.config, session.clock,
+                            torque_limit_nm=plan.parameters.tau_max / plan.parameters.s_tau, log=log, safety=safety,
+                            rate_hz=prep.rate_hz, telemetry_every=prep.telemetry_every,
+                            on_progress=_LiveLine(out, session.clock.realtime), on_tick=tap.on_tick if tap else None)
+        if tap is not None:
+            tap.wrap_executor(executor)
         operator: Any
         if args.yes:
             operator = ScriptedOperator(default_choice="stay" if args.on_abort == "ask" else args.on_abort)

@@ -79,6 +79,7 @@ class DaemonSettings:
     start_posture_tolerance_rad: float
     plan_timeout_s: float
     plan_niceness: int
+    plan_workers: int
     max_clients: int
     subscriber_queue: int
     socket_name: str
@@ -102,14 +103,20 @@ class TickTiming:
         with self._lock:
             self._n = 0
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self, recent: int = 250) -> dict[str, Any]:
+        """Lateness percentiles over the buffer, and over the last ``recent`` ticks (``recent_*``)."""
         with self._lock:
-            x = self._late[: min(self._n, len(self._late))].copy()
+            m = min(self._n, len(self._late))
+            idx = (np.arange(self._n - m, self._n) % len(self._late)) if m else np.zeros(0, dtype=int)
+            x = self._late[idx].copy()  # in time order
             n = self._n
         if not len(x):
             return {"ticks": n}
+        r = x[-recent:]
         return {"ticks": n, "late_p50_ms": float(np.percentile(x, 50) * 1e3),
-                "late_p99_ms": float(np.percentile(x, 99) * 1e3), "late_max_ms": float(x.max() * 1e3)}
+                "late_p99_ms": float(np.percentile(x, 99) * 1e3), "late_max_ms": float(x.max() * 1e3),
+                "recent_ticks": int(len(r)), "recent_p50_ms": float(np.percentile(r, 50) * 1e3),
+                "recent_p99_ms": float(np.percentile(r, 99) * 1e3)}
 
     def samples(self) -> np.ndarray:
         with self._lock:
@@ -145,6 +152,8 @@ class Controller:
         self.joints = joints
         self._status_extra = status_extra
         self.bus_handle: Any = None
+        # lockstep emulation: ``advance(t)`` moves simulated time to t (each hold tick one period)
+        self.advance: Callable[[float], None] | None = None
         self._placer = placer
         self.settings = settings
         self._check_plan = check_plan
@@ -424,6 +433,8 @@ class Controller:
                         handle = self._placer(plan)
                         self.bus_handle, self.joints = handle, handle.joints
                         self.describe_bus = handle.describe
+                        if getattr(handle.clock, "realtime", True) is False:
+                            self.advance = handle.clock.wait_until
                     fut.set_result(None)
                 except Exception as e:
                     logger.exception("placing the emulated robot")
@@ -440,6 +451,9 @@ class Controller:
         if self.joints is None:
             return
         try:
+            if self.advance is not None:  # lockstep: the emulated robot lives one hold period on
+                clock = self.bus_handle.clock
+                clock.wait_until(clock.now() + 1.0 / self.settings.hold_rate_hz)
             hold = getattr(self.joints, "hold", None)
             if hold is not None:
                 hold()

@@ -8,7 +8,8 @@ except ``request_stop``:
 - ``run_round(trajectory, label) -> RoundOutcome`` (``.completed``, ``.fault``) for the settle move
   (``silvia.execution.trajectory.settle_trajectory``, as ``silvia run`` does before round 1) and
   for each round's ``RoundTrajectory``;
-- ``retry() -> list[RoundOutcome]`` and ``retreat() -> RoundOutcome`` after an abort;
+- ``retry() -> RoundOutcome`` (the rest of the motion from rest at the held posture) and
+  ``retreat() -> RoundOutcome`` after an abort;
 - ``request_stop()`` for ``abort`` (any thread; sets a flag, the loop stops within one tick and
   holds with torque on);
 - the executor's ``log`` (``EventLog``), written to ``--record-dir`` as JSONL.
@@ -47,7 +48,7 @@ class ExecutorRoundSession:
     """One loaded plan on the executor. Round ``j`` is ``prep.trajectories[j - 1]``."""
 
     def __init__(self, prep: Any, joints: Any, controller: Controller, *, record_dir: Path | None,
-                 body_state: Callable[[], Any] | None = None):
+                 body_state: Callable[[], Any] | None = None, clock: Any = None):
         from silvia.execution.clock import RealtimeClock
         from silvia.execution.eventlog import EventLog
         from silvia.execution.executor import Executor
@@ -55,7 +56,7 @@ class ExecutorRoundSession:
         self.prep = prep
         self.controller = controller
         self.joints = joints
-        self.clock = RealtimeClock()
+        self.clock = clock if clock is not None else RealtimeClock()
         stem = f"{time.strftime('%Y%m%dT%H%M%S')}-{Path(prep.plan.source or 'plan').stem}"
         self.log_path = record_dir / f"{stem}.jsonl" if record_dir else None
         self.log = EventLog(self.log_path)
@@ -68,13 +69,13 @@ class ExecutorRoundSession:
 
             self.recorder = RunRecorder(record_dir / f"{stem}.rrd", prep.robot, joint_names=joints.map.joint_names,
                                         plan=prep.plan).start()
-            forces = (lambda: body_state().forces) if body_state is not None else None
-            self.tap = RecorderTap(self.recorder, prep.rate_hz, body_forces=forces)
+            self.tap = RecorderTap(self.recorder, prep.rate_hz, body_state=body_state)
             bus = self.tap.bus(joints)
             trajectories = [self.tap.trajectory(t) for t in trajectories]
         self.trajectories = trajectories
         p = prep.plan.parameters
-        self.executor = Executor(bus, prep.config, self.clock, torque_limit_nm=p.tau_max / p.s_tau, log=self.log,
+        self.executor = Executor(bus, prep.config, self.clock, torque_limit_nm=p.tau_max / p.s_tau,
+                                 log=self.tap.log(self.log) if self.tap else self.log,
                                  rate_hz=prep.rate_hz, telemetry_every=prep.telemetry_every,
                                  on_progress=self._on_progress, on_tick=self.tap.on_tick if self.tap else None)
         self.log.write("run_start", None, mode="daemon", plan={"source": prep.plan.source, "sequence":
@@ -140,8 +141,7 @@ class ExecutorRoundSession:
 
     def retry(self) -> RoundOutcome:
         index = self._held_index()
-        outs = [self._flushed(o) for o in self.executor.retry()]
-        last = outs[-1]
+        last = self._flushed(self.executor.retry())
         if not last.completed:
             return self._outcome(index, last, "aborted")
         if self._aborted_motion == "settle":  # the settle is done now: run the round itself
@@ -174,12 +174,9 @@ class ExecutorRoundSession:
 
     # -- helpers ---------------------------------------------------------------------------------
     def _flushed(self, out: Any) -> Any:
+        """Queue the motion's last tick (warnings and aborts reach the recording through the log tap)."""
         if self.tap is not None:
             self.tap.flush()
-            if out.fault is not None:
-                self._event("abort", f"{out.label}: {out.fault.message}", "ERROR")
-            for w in out.warnings[:20]:
-                self._event("warning", f"{out.label}: {w.message}", "WARN")
         return out
 
     def _outcome(self, index: int, out: Any, status: str) -> RoundOutcome:
@@ -213,6 +210,7 @@ def make_session_factory(opts: Any, get_bus: Callable[[], Any],
         bus = get_bus()
         has_body = bus is not None and bus.extra is not None and hasattr(bus.extra, "body")
         return ExecutorRoundSession(prep, joints, controller_ref[0], record_dir=opts.record_dir,
-                                    body_state=body_state if has_body else None)
+                                    body_state=body_state if has_body else None,
+                                    clock=bus.clock if bus is not None else None)
 
     return factory
