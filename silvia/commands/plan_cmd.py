@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shlex
 import sys
@@ -15,44 +14,9 @@ from typing import Any
 
 from silvia.errors import ConfigError
 
+from silvia.commands.args import count, nonnegative_float, positive_float
 from silvia.exit_codes import EXIT_OK
 from silvia.exit_codes import EXIT_NEGATIVE as EXIT_INFEASIBLE
-
-
-def _positive(name: str):  # type: ignore[no-untyped-def]
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(x) or x <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
-        return x
-    return parse
-
-
-def _nonnegative(name: str):  # type: ignore[no-untyped-def]
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(x) or x < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text!r}")
-        return x
-    return parse
-
-
-def _count(name: str, lo: int, hi: int):  # type: ignore[no-untyped-def]
-    def parse(text: str) -> int:
-        try:
-            x = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
-        if not lo <= x <= hi:
-            raise argparse.ArgumentTypeError(f"{name} must be between {lo} and {hi}, got {x}")
-        return x
-    return parse
 
 
 def add_command(sub: Any) -> None:
@@ -61,24 +25,24 @@ def add_command(sub: Any) -> None:
                        "pass exact verification and keep the robot's support margin in every round are recommended "
                        "and written. Exit 0 solved, 1 no (safe) plan (nothing written), 2 bad input.")
     p.add_argument("scenario", help="a bundled scenario name (e.g. parallel-wall) or a scenario YAML path")
-    p.add_argument("--s-mu", type=_positive("--s-mu"), help="friction safety factor S_mu (> 0)")
-    p.add_argument("--s-tau", type=_positive("--s-tau"), help="torque safety factor S_tau (> 0)")
-    p.add_argument("--rounds", type=_count("--rounds", 1, 20), help="number of rounds M")
+    p.add_argument("--s-mu", type=positive_float("--s-mu"), help="friction safety factor S_mu (> 0)")
+    p.add_argument("--s-tau", type=positive_float("--s-tau"), help="torque safety factor S_tau (> 0)")
+    p.add_argument("--rounds", type=count("--rounds", 1, 20), help="number of rounds M")
     p.add_argument("--no-switchability", action="store_true", help="allow a leg to stay loaded in consecutive rounds")
     p.add_argument("--torque-model", choices=["full", "bound"], help="full: |J(q)^T f| <= tau_max/S_tau; bound: the paper's force bound")
     p.add_argument("--reach-model", choices=["full", "sphere"], help="full: exact kinematics and joint limits; sphere: the paper's reach sphere")
-    p.add_argument("--max-jt", type=_positive("--max-jt"), help="max||J^T||_inf [m] for the bound model (overrides the robot's constant)")
-    p.add_argument("--min-support", type=_count("--min-support", 0, 6), dest="min_support",
+    p.add_argument("--max-jt", type=positive_float("--max-jt"), help="max||J^T||_inf [m] for the bound model (overrides the robot's constant)")
+    p.add_argument("--min-support", type=count("--min-support", 0, 6), dest="min_support",
                    help="every round keeps at least K loaded legs (0 = off, the paper's formulation)")
-    p.add_argument("--min-margin", type=_nonnegative("--min-margin"), dest="min_margin",
+    p.add_argument("--min-margin", type=nonnegative_float("--min-margin"), dest="min_margin",
                    help="least support margin of every round, as a fraction of m·g (default: the robot's "
                         "toe_contact.min_margin; 0 shows and may write every verified plan, flagged)")
     p.add_argument("--sequence", metavar="'LF LR RM / LM RF RR'",
                    help="impose this contact sequence (legs moving in each round, rounds split by '/'): "
                         "no search, one smooth solve; the number of rounds follows from it")
-    p.add_argument("--starts", type=_count("--starts", 1, 256), help="number of initial guesses")
-    p.add_argument("--seed", type=_count("--seed", 0, 2**31 - 1), help="seed of the initial guesses")
-    p.add_argument("--workers", type=_count("--workers", 1, 64), help="parallel processes (default: CPU count)")
+    p.add_argument("--starts", type=count("--starts", 1, 256), help="number of initial guesses")
+    p.add_argument("--seed", type=count("--seed", 0, 2**31 - 1), help="seed of the initial guesses")
+    p.add_argument("--workers", type=count("--workers", 1, 64), help="parallel processes (default: CPU count)")
     p.add_argument("-o", "--output", type=Path, help="write the recommended plan here (YAML, written atomically)")
     p.add_argument("--force", action="store_true", help="overwrite the -o file if it exists")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")

@@ -28,6 +28,7 @@ from typing import Any, Protocol, TextIO
 
 import numpy as np
 
+from silvia.commands.args import count, positive_float
 from silvia.errors import ConfigError
 from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
 
@@ -51,30 +52,6 @@ ABORT_CHOICES = ("retry", "retreat", "stay")
 
 
 # -- arguments ------------------------------------------------------------------------------------
-def _positive_float(name: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(x) or x <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
-        return x
-    return parse
-
-
-def _count(name: str) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            x = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
-        if x < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {x}")
-        return x
-    return parse
-
-
 def add_command(sub: Any) -> None:
     p = sub.add_parser(
         "run", help="execute a plan on the emulated robot or on hardware",
@@ -95,8 +72,8 @@ def add_command(sub: Any) -> None:
     p.add_argument("--yes", action="store_true", help="do not ask: confirm hardware motion and every round")
     p.add_argument("--on-abort", choices=("ask",) + ABORT_CHOICES, default="ask",
                    help="what to do after an abort (default: ask; with --yes: stay holding)")
-    p.add_argument("--rate", type=_positive_float("--rate"), help="stream rate [Hz] (default: executor config, 100)")
-    p.add_argument("--telemetry-every", type=_count("--telemetry-every"), help="one telemetry read every N ticks")
+    p.add_argument("--rate", type=positive_float("--rate"), help="stream rate [Hz] (default: executor config, 100)")
+    p.add_argument("--telemetry-every", type=count("--telemetry-every"), help="one telemetry read every N ticks")
     p.add_argument("--log", type=Path, help="JSONL event log (default: none)")
     p.add_argument("--summary-json", type=Path, help="also write the run summary as JSON here")
     p.add_argument("--calibration", type=Path,
