@@ -27,7 +27,26 @@ from dataclasses import dataclass, field
 
 from drivers.emulator.servo import EmulatedServo
 
-__all__ = ["Shaft"]
+__all__ = ["Shaft", "servo_torque"]
+
+
+def servo_torque(servos: list[EmulatedServo], controls: list, phi: float) -> tuple[float, float]:
+    """(torque [N·m] the servos with torque on put on a shaft at angle ``phi`` [rad, joint frame],
+    their linear stiffness [N·m/rad]: the sum of the unsaturated k_i).
+
+    The one spring law of a paired joint, Σ_i s_i·sat(k_i (goal_i − (s_i·phi + e_i))): the shaft
+    dynamics below and the robot body behind the emulator (silvia.sim) both use it.
+    """
+    torque, stiffness = 0.0, 0.0
+    for s, c in zip(servos, controls):
+        if not c.active:
+            continue
+        p = s.params
+        tau, saturated = s.spring_torque(c, p.direction * phi + p.zero_offset_error_rad)
+        torque += p.direction * tau
+        if not saturated:
+            stiffness += c.k
+    return torque, stiffness
 
 
 @dataclass
@@ -72,21 +91,11 @@ class Shaft:
             self._after(controls, phi, dt, sim_time_s)
             return
         if any(c.active for c in controls):
-            force = self.external_torque_nm
-            k_lin = 0.0
-            damping = 0.0
-            v_max = math.inf
-            for s, c in zip(self.servos, controls):
-                if not c.active:
-                    continue
-                p = s.params
-                tau, saturated = s.spring_torque(c, p.direction * phi + p.zero_offset_error_rad)
-                force += p.direction * tau
-                if not saturated:
-                    k_lin += c.k
-                damping += c.damping
-                v_max = min(v_max, c.speed_limit)
-            damping = max(damping, 1e-9)
+            spring, k_lin = servo_torque(self.servos, controls, phi)
+            force = self.external_torque_nm + spring
+            on = [c for c in controls if c.active]
+            damping = max(sum(c.damping for c in on), 1e-9)
+            v_max = min(c.speed_limit for c in on)
             dphi = dt * force / (damping + dt * k_lin)
         else:
             friction = sum(s.params.backdrive_friction_nm for s in self.servos)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.emulator import BusEmulator
+from drivers.emulator.physics import servo_torque
 
 __all__ = ["JointSprings"]
 
@@ -66,14 +67,7 @@ class JointSprings:
             t = 0.0
             stiff = 0.0
             if self.active[k]:
-                for s, c in zip(j.servos, self._controls[k]):
-                    if not c.active:
-                        continue
-                    p = s.params
-                    tau_i, sat = s.spring_torque(c, p.direction * qq + p.zero_offset_error_rad)
-                    t += p.direction * tau_i
-                    if not sat:
-                        stiff += c.k
+                t, stiff = servo_torque(j.servos, self._controls[k], qq)
             else:
                 raw = self.hold_k * (j.hold_rad - qq)
                 if abs(raw) >= j.friction_nm:
