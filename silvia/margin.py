@@ -129,7 +129,10 @@ def support_margin(contacts: Sequence[Contact], com: Sequence[float], mass: floa
     if res.status == 2:  # infeasible even at t = 0: gravity alone is not balanced
         return MarginResult(0.0, False, None)
     if res.status != 0:
-        raise RuntimeError(f"support margin LP failed: {res.message}")
+        # HiGHS gave up (iteration limit, numerical trouble): the margin is unknown, so the round
+        # counts as fragile (0) rather than crashing the planner or the verifier
+        log.warning("support margin LP did not solve (%s); the round is taken as margin 0", res.message)
+        return MarginResult(0.0, True, "unknown (LP did not solve)")
     t = float(res.x[-1])
     weakest = None
     if t < _T_CAP * (1 - 1e-9):

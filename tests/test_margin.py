@@ -148,3 +148,19 @@ def test_a_round_with_non_finite_numbers_gets_no_margin_and_no_crash():
                 dataclasses.replace(r, legs={**r.legs, stance: dataclasses.replace(r.legs[stance], p=np.array([0, np.inf, 0]))})):
         m = round_margin(plan.robot, plan.surfaces, bad, 1.1, 1.8)
         assert m.margin == 0.0 and not m.balanced
+
+
+def test_an_lp_that_does_not_solve_gives_margin_zero_not_a_crash(monkeypatch):
+    """A solver failure must make the round fragile (refused by default), never a traceback."""
+    import types
+
+    import silvia.margin as margin
+
+    def failing(*args, **kwargs):
+        return types.SimpleNamespace(status=4, message="HiGHS Status 15: numerical difficulties", x=None)
+
+    monkeypatch.setattr(margin.so, "linprog", failing)
+    rot = np.eye(3)
+    contacts = [margin.Contact(np.array(p, dtype=float), rot, 0.9) for p in ([0.3, 0.3, 0], [-0.3, 0.3, 0], [0, -0.3, 0])]
+    res = margin.support_margin(contacts, [0.0, 0.0, 0.2], 10.0, 9.81, 0.28)
+    assert res.margin == 0.0 and "unknown" in res.weakest
