@@ -13,13 +13,14 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 ## Plan the parallel-wall transition, check the plan, execute it on the emulated robot (servos +
-## simulated body, in-process), write the event log and the rerun recordings of the plan and the run.
+## simulated body, in-process, in lockstep: deterministic), write the event log and the rerun recordings
+## of the plan and the run. Without --lockstep the same run goes on the wall clock (README).
 demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/silvia plan parallel-wall -o out/parallel-wall.plan.yaml
 	$(BIN)/silvia verify out/parallel-wall.plan.yaml
 	$(BIN)/silvia show out/parallel-wall.plan.yaml -o out/parallel-wall.plan.rrd
-	$(BIN)/silvia run out/parallel-wall.plan.yaml --emulate --yes --log out/parallel-wall.run.jsonl --record out/parallel-wall.run.rrd
+	$(BIN)/silvia run out/parallel-wall.plan.yaml --emulate --lockstep --yes --log out/parallel-wall.run.jsonl --record out/parallel-wall.run.rrd
 
 ## The whole test suite (what .ci/run calls).
 test: $(STAMP)
