@@ -48,7 +48,6 @@ __all__ = [
 ]
 
 RAD_PER_PULSE = 2.0 * math.pi / PULSES_PER_REV
-MAX_SERVO_ID = 252
 SDK_MAX_BAUD = 4_000_000          # dynamixel_sdk's PortHandler cannot open 4.5 Mbps
 POSITION_MODES = {3: "position", 4: "extended position", 5: "current-based position"}
 JOINT_KINDS = ("hip_yaw", "hip_pitch", "knee")
@@ -252,12 +251,7 @@ def _parse_joint(name: str, v: Validator) -> JointServos:
     ids_v.sequence(length=2)
     ids = []
     for k in range(2):
-        c = ids_v.child(k)
-        if isinstance(c.data, bool) or not isinstance(c.data, int):
-            raise c.error(f"expected an integer servo id, got {c.data!r}")
-        if not 0 <= c.data <= MAX_SERVO_ID:
-            raise c.error(f"servo id must be in 0..{MAX_SERVO_ID} (253..255 are reserved), got {c.data}")
-        ids.append(int(c.data))
+        ids.append(ids_v.child(k).as_servo_id())
     if ids[0] == ids[1]:
         raise ids_v.error(f"the two servos of a joint need different ids, got {ids}")
     dirs = []

@@ -212,10 +212,7 @@ def _parse_joint(name: str, v: Validator) -> JointCalibration:
     sv.sequence(length=2)
     ids = []
     for k in range(2):
-        c = sv.child(k)
-        if isinstance(c.data, bool) or not isinstance(c.data, int) or not 0 <= c.data <= 252:
-            raise c.error(f"expected a servo id 0..252, got {c.data!r}")
-        ids.append(int(c.data))
+        ids.append(sv.child(k).as_servo_id())
     offsets = _pair(v, "zero_offsets_rad")
     for k, off in enumerate(offsets):
         if abs(off) >= math.pi:

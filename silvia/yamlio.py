@@ -286,6 +286,10 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+MAX_SERVO_ID = 252
+"""Largest servo id of Dynamixel Protocol 2.0 (0xFD..0xFF are reserved, 0xFE is broadcast)."""
+
+
 class Validator:
     """Typed access to a parsed YAML mapping; every error names the source file and field path.
 
@@ -389,6 +393,16 @@ class Validator:
         if isinstance(value, str) and value.strip().lower() in {".nan", "nan"}:
             return math.nan
         return None
+
+    def as_servo_id(self) -> int:
+        """This value as a Dynamixel Protocol 2.0 servo id (0..252; 253..255 are reserved).
+
+        One check for every file that names servos (servo map, calibration, emulator faults)."""
+        if isinstance(self.data, bool) or not isinstance(self.data, int):
+            raise self.error(f"expected an integer servo id, got {self.data!r}")
+        if not 0 <= self.data <= MAX_SERVO_ID:
+            raise self.error(f"servo id must be in 0..{MAX_SERVO_ID} (253..255 are reserved), got {self.data}")
+        return int(self.data)
 
     def as_number(self, *, positive: bool = False, nonnegative: bool = False,
                   minimum: float | None = None, maximum: float | None = None) -> float:

@@ -115,15 +115,12 @@ def _ids(v: Validator, key: str) -> tuple[int, ...] | None:
     seq = c.sequence()
     out = []
     for i in range(len(seq)):
-        e = c.child(i)
-        if isinstance(e.data, bool) or not isinstance(e.data, int) or not 0 <= e.data <= 252:
-            raise e.error(f"expected a servo id 0..252, got {e.data!r}")
-        out.append(int(e.data))
+        out.append(c.child(i).as_servo_id())
     return tuple(out)
 
 
 def _servo_id(v: Validator) -> int:
-    return v.integer("id", minimum=0, maximum=252)
+    return v.child("id").as_servo_id()
 
 
 def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> FaultPlan:
