@@ -148,7 +148,6 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     from silvia.execution.gate import check_plan_for_execution
     from silvia.execution.wire import check_rate, wire_budget
     from silvia.robot import load_robot
-    from silvia.verify import verify_plan
     from silvia.yamlio import file_sha256
 
     config = load_executor_config(config_path)
@@ -159,12 +158,7 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     check_rate(rate, wire_budget(len(servo_map.servo_ids), servo_map.bus.baud_rate, servo_map.bus.return_delay_time_us,
                                  telemetry_bytes=TELEMETRY_LENGTH, budget_fraction=config.loop.wire_budget_fraction))
     plan = _load_target(target) if isinstance(target, (str, Path)) else target
-    violations = verify_plan(plan)
-    if violations:
-        lines = "\n  ".join(str(v) for v in violations)
-        raise ConfigError(f"the plan does not pass `silvia verify` ({len(violations)} violations):\n  {lines}",
-                          source=plan.source)
-    check_plan_for_execution(plan, robot_in_use, servo_map)
+    check_plan_for_execution(plan, robot_in_use, servo_map)   # silvia verify's checks included
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     cal = None
     if calibration_path is not None:
