@@ -91,12 +91,18 @@ def to_candidate(problem: TransitionProblem, settings: PlannerSettings, res: Sta
     names = [s.name for s in problem.surfaces]
     seq = contact_sequence(problem.legs, names, p, Fc[..., 2], force_threshold=settings.force_threshold,
                            move_threshold=settings.move_threshold)
+    rot = np.stack([s.rotation for s in problem.surfaces])  # (S, 3, 3) contact -> world
     for j in range(M + 1):
         for i in range(N):
             keep = seq.surfaces[j][i]
-            for s, name in enumerate(names):
-                if name != keep:
-                    Fc[j, i, s] = 0.0
+            # a toe in a corner (on the ground and at a wall's foot) may load both surfaces; a plan
+            # names one surface per toe, so its whole force is expressed in the frame of the surface
+            # carrying the most (silvia.verify then checks that surface's cone with all of it)
+            total = np.einsum("sab,sb->a", rot, Fc[j, i]) if keep is not None else None
+            Fc[j, i] = 0.0
+            if total is not None:
+                k = names.index(keep)
+                Fc[j, i, k] = rot[k].T @ total
     Fc *= mg
     f = np.einsum("sab,jisb->jia", np.stack([s.rotation for s in problem.surfaces]), Fc)
     if "q" in v:

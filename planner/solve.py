@@ -12,6 +12,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from planner.diagnose import diagnose_infeasible
 from planner.homotopy import run_starts, solve_start
 from planner.problem import ProblemStructure, TransitionProblem, build_problem, fits
@@ -35,12 +37,15 @@ class Progress:
 def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose: bool = True,
                     problem: TransitionProblem | None = None,
                     progress: Callable[[Progress], None] | None = None,
-                    warm_start: PlanResult | None = None) -> PlanResult:
+                    warm_start: PlanResult | None = None,
+                    presolved: dict[int, np.ndarray] | None = None) -> PlanResult:
     """Plan with the scenario's settings. Returns every distinct sequence found, best first.
 
     ``warm_start``: a result of the same task and problem structure under other limits (what a
     sweep over S_mu or S_tau, or the daemon re-planning, has at hand): each start first tries
-    its previous solution as a presolved point (docs/planner.md has the measured gain)."""
+    its previous solution as a presolved point (docs/planner.md has the measured gain).
+    ``presolved``: start -> a point of this problem to try first in the same way (e.g. a solution
+    of one round fewer with a round inserted, :mod:`planner.rounds`); it overrides ``warm_start``."""
     settings = scenario.planner
     structure = ProblemStructure.from_settings(settings)
     t0 = time.perf_counter()
@@ -61,6 +66,8 @@ def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose:
 
     previous = ({r.start: r.x for r in warm_start.starts if r.success and r.x is not None}
                 if warm_start is not None and warm_start.structure == structure else None)
+    if presolved is not None:
+        previous = {**(previous or {}), **presolved}
     results = run_starts(problem, settings, list(range(settings.starts)), workers=workers,
                          on_result=report if progress is not None else None, previous=previous)
     candidates = [to_candidate(problem, settings, r) for r in results if r.success]

@@ -18,6 +18,7 @@ from silvia.robot import MAX_LENGTH_M, Robot, load_robot, resolve_robot_path
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
 __all__ = [
+    "DEFAULT_MAX_ROUNDS",
     "ComplementaritySchedule",
     "FootState",
     "PlannerSettings",
@@ -33,6 +34,7 @@ __all__ = [
 
 SCENARIO_SCHEMA = "silvia-scenario/1"
 _SCENARIOS_DIR = Path(__file__).parent / "scenarios"
+DEFAULT_MAX_ROUNDS = 6  # limit of `rounds: auto` when no max_rounds is given (six legs, each moving once)
 TorqueModel = Literal["full", "bound"]
 ReachModel = Literal["full", "sphere"]
 
@@ -165,6 +167,8 @@ class PlannerSettings:
     force_threshold: float  # fraction of m g: a foot carrying less is unloaded
     move_threshold: float  # m: a foot moving more than this in a round counts as lifted
     min_margin: float | None = None  # least support margin of every round; None: the robot's toe_contact.min_margin
+    rounds_auto: bool = False  # rounds: auto: planner.rounds searches M = 1..max_rounds (``rounds`` is then the limit)
+    max_rounds: int = DEFAULT_MAX_ROUNDS  # upper limit of that search
 
     def margin_limit(self, robot: Robot) -> float:
         """The support margin every round of a plan must keep (these settings, else the robot's)."""
@@ -232,6 +236,7 @@ _PLANNER_KEYS = [
     "rounds", "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "reach_radius",
     "max_jt_inf", "step_limits", "weights", "foot_step_cost", "starts", "seed", "complementarity",
     "goal_tolerance", "force_threshold", "move_threshold", "min_support", "goal_constraint", "min_margin",
+    "max_rounds",
 ]
 
 
@@ -246,8 +251,9 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
     ms.reject_unknown(["legs", "force"])
     body = sl.vector("body", 3, positive=True)
     rot = sl.vector("rotation", 3, positive=True)
+    rounds_auto, max_rounds = _rounds_auto_from(v)
     settings = PlannerSettings(
-        rounds=v.integer("rounds", minimum=1, maximum=20),
+        rounds=max_rounds if rounds_auto else v.integer("rounds", minimum=1, maximum=20),
         s_mu=v.number("s_mu", positive=True),
         s_tau=v.number("s_tau", positive=True),
         switchability=v.boolean("switchability"),
@@ -274,8 +280,18 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         force_threshold=v.number("force_threshold", positive=True, maximum=0.5),
         move_threshold=v.number("move_threshold", positive=True),
         min_margin=v.number("min_margin", nonnegative=True) if v.has("min_margin") else None,
+        rounds_auto=rounds_auto, max_rounds=max_rounds,
     )
     return settings
+
+
+def _rounds_auto_from(v: Validator) -> tuple[bool, int]:
+    """``rounds: auto`` (search the smallest M, planner.rounds) and its limit ``max_rounds``."""
+    auto = v.raw("rounds", None) == "auto"
+    if isinstance(v.raw("rounds", None), str) and not auto:
+        raise v.error(f"must be a whole number of rounds (1 to 20) or 'auto', got {v.raw('rounds')!r}", "rounds")
+    limit = v.integer("max_rounds", minimum=1, maximum=20) if v.has("max_rounds") else DEFAULT_MAX_ROUNDS
+    return auto, limit
 
 
 def _schedule_from(v: Validator) -> ComplementaritySchedule:

@@ -27,7 +27,10 @@ def add_command(sub: Any) -> None:
     p.add_argument("scenario", help="a bundled scenario name (e.g. parallel-wall) or a scenario YAML path")
     p.add_argument("--s-mu", type=positive_float("--s-mu"), help="friction safety factor S_mu (> 0)")
     p.add_argument("--s-tau", type=positive_float("--s-tau"), help="torque safety factor S_tau (> 0)")
-    p.add_argument("--rounds", type=count("--rounds", 1, 20), help="number of rounds M")
+    p.add_argument("--rounds", type=_rounds_arg, help="number of rounds M (1 to 20), or 'auto': the smallest M "
+                   "with a safe, verified plan, tried from 1 up to --max-rounds")
+    p.add_argument("--max-rounds", type=count("--max-rounds", 1, 20), dest="max_rounds",
+                   help="upper limit of --rounds auto (default: the scenario's planner.max_rounds, else 6)")
     p.add_argument("--no-switchability", action="store_true", help="allow a leg to stay loaded in consecutive rounds")
     p.add_argument("--torque-model", choices=["full", "bound"], help="full: |J(q)^T f| <= tau_max/S_tau; bound: the paper's force bound")
     p.add_argument("--reach-model", choices=["full", "sphere"], help="full: exact kinematics and joint limits; sphere: the paper's reach sphere")
@@ -50,7 +53,12 @@ def add_command(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-_OVERRIDES = (("s_mu", "s_mu"), ("s_tau", "s_tau"), ("rounds", "rounds"), ("torque_model", "torque_model"),
+def _rounds_arg(text: str) -> int | str:
+    """--rounds: a whole number of rounds 1..20, or 'auto'."""
+    return "auto" if text.strip().lower() == "auto" else count("--rounds", 1, 20)(text)
+
+
+_OVERRIDES = (("s_mu", "s_mu"), ("s_tau", "s_tau"), ("torque_model", "torque_model"),
               ("reach_model", "reach_model"), ("max_jt", "max_jt_inf"), ("starts", "starts"), ("seed", "seed"),
               ("min_support", "min_support_legs"), ("min_margin", "min_margin"))
 
@@ -63,7 +71,25 @@ def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
             changes[attr] = val
     if args.no_switchability:
         changes["switchability"] = False
+    changes.update(_rounds_settings(scenario, args))
     return scenario.with_settings(**changes) if changes else scenario
+
+
+def _rounds_settings(scenario: Any, args: argparse.Namespace) -> dict[str, Any]:
+    """--rounds N | auto and --max-rounds, checked against each other and the scenario file."""
+    auto = args.rounds == "auto" or (args.rounds is None and scenario.planner.rounds_auto and args.sequence is None)
+    if args.max_rounds is not None and not auto:
+        said = f"--rounds {args.rounds}" if args.rounds is not None else f"the scenario says rounds: {scenario.planner.rounds}"
+        raise ConfigError(f"--max-rounds is the limit of --rounds auto, but {said}; add --rounds auto or drop --max-rounds")
+    if auto and args.sequence is not None:
+        raise ConfigError("--sequence fixes the number of rounds; it cannot be combined with rounds: auto "
+                          "(give --rounds N, or drop --sequence)")
+    if auto:
+        limit = args.max_rounds if args.max_rounds is not None else scenario.planner.max_rounds
+        return {"rounds_auto": True, "max_rounds": limit, "rounds": limit}
+    if args.rounds is not None:
+        return {"rounds": args.rounds, "rounds_auto": False}
+    return {"rounds_auto": False} if scenario.planner.rounds_auto else {}
 
 
 def _check_output(out: Path, args: argparse.Namespace, scenario: Any) -> None:
@@ -278,6 +304,8 @@ def run(args: argparse.Namespace) -> int:
     scenario = _apply_overrides(load_scenario(args.scenario), args)
     if out is not None:
         _check_output(out, args, scenario)
+    if scenario.planner.rounds_auto:
+        return _run_auto(scenario, out, args)
     if args.sequence is not None:
         from planner.fixed import parse_sequence, plan_sequence
 
@@ -314,3 +342,66 @@ def run(args: argparse.Namespace) -> int:
         print(text)
     sys.stdout.flush()
     return EXIT_OK if sel.best is not None else EXIT_INFEASIBLE
+
+
+def _try_line(t: Any) -> str:
+    cost = f" ({t.time_s:.1f} s, {t.cpu_s:.1f} s CPU, {t.converged}/{t.starts} starts converged" \
+           + (f", {t.warm_starts} warm-started from M = {t.rounds - 1}" if t.warm_starts else "") + ")" if t.starts else ""
+    return f"M = {t.rounds}: {t.outcome}: {t.reason}{cost}"
+
+
+def _run_auto(scenario: Any, out: Path | None, args: argparse.Namespace) -> int:
+    """--rounds auto: planner.rounds.search_rounds, its record on stderr, in the plan and the JSON."""
+    from planner.rounds import search_rounds
+    from silvia.plan import write_plan
+
+    show = not (args.quiet or args.json)
+    limit = scenario.planner.max_rounds
+    bars: list[_ProgressLine] = []
+
+    def on_start(m: int) -> Any:
+        if not show:
+            return None
+        if bars:
+            bars[-1].close()
+        sys.stderr.write(f"rounds auto: solving M = {m} ({scenario.planner.starts} starts)\n")
+        sys.stderr.flush()
+        bars.append(_ProgressLine())
+        return bars[-1]
+
+    def on_try(t: Any) -> None:
+        if bars:
+            bars[-1].close()
+        if show:
+            sys.stderr.write(f"rounds auto: {_try_line(t)}\n")
+            sys.stderr.flush()
+
+    search = search_rounds(scenario, max_rounds=limit, workers=args.workers, on_try=on_try, on_start=on_start)
+    record = search.record()
+    written = None
+    if search.chosen is not None and out is not None:
+        written = write_plan(search.plan(), out)
+    if args.json:
+        if search.result is not None and search.selection is not None:
+            d = _json(search.result, search.selection, written)
+        else:
+            d = {"status": "infeasible", "sequence": None, "plan_file": None}
+        d["rounds_search"] = record
+        if search.chosen is None:
+            d["status"] = "infeasible" if d.get("status") == "solved" else d.get("status", "infeasible")
+            d["reason"] = f"no M from {search.first} to {limit} rounds has a safe, verified plan"
+        print(json.dumps(d))
+    else:
+        lines = [f"rounds auto: M from {search.first} to {limit}, the smallest with a safe, verified plan:"]
+        lines += [f"  {_try_line(t)}" for t in search.tried]
+        if search.chosen is not None:
+            lines.append(f"  chosen: M = {search.chosen}")
+        else:
+            lines.append(f"  no M up to {limit} has a safe, verified plan; nothing written (raise --max-rounds, "
+                         f"or run --rounds N for one M with its diagnosis)")
+        text = "\n".join(lines)
+        if search.result is not None and search.selection is not None:
+            text += "\n" + _summary(search.result, search.selection, search.scenario, written, args)
+        print(text)
+    sys.stdout.flush()
+    return EXIT_OK if search.chosen is not None else EXIT_INFEASIBLE
