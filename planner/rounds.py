@@ -36,7 +36,7 @@ from planner.solve import Progress, plan_transition
 from silvia.plan import Plan
 from silvia.scenario import Scenario
 
-__all__ = ["RoundsSearch", "RoundsTry", "inserted_points", "rounds_lower_bound", "search_rounds"]
+__all__ = ["RoundsSearch", "RoundsTry", "inserted_points", "min_supports", "rounds_lower_bound", "search_rounds", "warm_points"]
 
 log = logging.getLogger(__name__)
 
@@ -208,8 +208,6 @@ def inserted_points(small: TransitionProblem, x_small: np.ndarray, big: Transiti
                 body_c, body_r = 0.5 * (com[jj - 1] + com[jj]), 0.5 * (rpy[jj - 1] + rpy[jj])
                 new_index, before, after = jj, jj - 1, jj  # between old jj - 1 and old jj
                 arrive = list(early)
-            if kind == "rest" and jj == m_small:
-                continue  # nothing after the last round to rest before: the goal is the last round
             surf = _on_surface(big, pos)
             stand = []
             for i in range(N):
@@ -256,7 +254,7 @@ def _pack(big: TransitionProblem, com: np.ndarray, rpy: np.ndarray, p: np.ndarra
     return x
 
 
-def _warm_points(prev: tuple[TransitionProblem, PlanResult], big: TransitionProblem, scenario: Scenario,
+def warm_points(prev: tuple[TransitionProblem, PlanResult], big: TransitionProblem, scenario: Scenario,
                  budget: int) -> dict[int, tuple[str, np.ndarray]]:
     """Up to ``budget`` inserted points, spread over the distinct solutions of M - 1 (best first),
     assigned to the last starts of M (the first starts keep their cold guesses)."""
@@ -341,7 +339,7 @@ def search_rounds(scenario: Scenario, *, max_rounds: int | None = None, first: i
         points: dict[int, tuple[str, np.ndarray]] = {}
         if warm and prev is not None:
             budget = int(math.floor(sc.planner.starts * warm_fraction))
-            points = _warm_points(prev, problem, sc, budget)
+            points = warm_points(prev, problem, sc, budget)
         result = plan_transition(sc, workers=workers, diagnose=False, problem=problem,
                                  progress=on_start(m) if on_start is not None else None,
                                  presolved={k: x for k, (_, x) in points.items()} or None)

@@ -6,6 +6,8 @@ Cases (each timed sample is one call; the table shows medians):
   solver built once beforehand), with the scenario's default settings of each tree;
 - ``nominal-ms3``: the same with ``--min-support 3`` (the old path's way to a safe plan);
 - ``fixed``: one fixed-sequence solve (the 3-3 tripod, contacts imposed);
+- ``rounds-auto``: `silvia plan parallel-wall --rounds auto` (planner.rounds.search_rounds: every M
+  from 1 until one has a safe, verified plan, with the selection; the solver is built per M, timed);
 - ``start-M`` for M = 2 .. --max-rounds: one free start, in-process; sample r uses start r mod 5
   (start 0 interpolates, starts 1..4 guess different sequence types), so the median spans starts.
 
@@ -77,6 +79,14 @@ class Worker:
             res = solve_fixed_sequence(pr, self.sc.planner, TRIPOD)
             return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                     "info": "ok" if res.success else res.status}
+        if case == "rounds-auto":
+            from planner.rounds import search_rounds
+
+            t0, c0 = time.perf_counter(), _cpu()
+            s = search_rounds(self.sc, workers=None)
+            return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": 0.0,
+                    "iters": sum(x.iterations for x in s.tried),
+                    "info": f"M = {s.chosen}: " + ", ".join(f"{x.rounds} {x.outcome}" for x in s.tried)}
         if case.startswith("start-"):
             m = int(case.split("-")[1])
             sc = self.sc.with_settings(rounds=m)

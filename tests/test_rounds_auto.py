@@ -1,0 +1,202 @@
+"""`silvia plan --rounds auto` (planner.rounds): the smallest M with a safe, verified plan."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from planner.rounds import inserted_points, rounds_lower_bound, search_rounds
+from silvia.cli import main
+from silvia.errors import ConfigError
+from silvia.plan import load_plan
+from silvia.scenario import DEFAULT_MAX_ROUNDS, load_scenario
+from silvia.verify import verify_plan
+
+BUNDLED = Path(__file__).resolve().parents[1] / "silvia" / "scenarios" / "parallel-wall.yaml"
+
+
+def _scenario_file(tmp_path: Path, name: str, **planner: object) -> Path:
+    d = yaml.safe_load(BUNDLED.read_text())
+    d["name"] = name
+    d["planner"].update(planner)
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(d, sort_keys=False))
+    return p
+
+
+def _run(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+# -- no solve -------------------------------------------------------------------------------------
+def test_lower_bound_counts_moves_and_supports():
+    sc = load_scenario("parallel-wall")
+    bound, why = rounds_lower_bound(sc)
+    assert bound == 2  # six legs move once, three must stay loaded: three move per round at most
+    assert "3 loaded legs" in why and "6 in all" in why
+    step = sc.planner.step_limits
+    tight = sc.with_settings(step_limits=type(step)(step.body, step.rotation, 0.2))
+    assert rounds_lower_bound(tight)[0] == 4  # every toe is 0.22 to 0.25 m from its goal: two moves each
+    # no margin limit: one support is enough, five may move per round
+    assert rounds_lower_bound(tight.with_settings(min_margin=0.0))[0] == 3
+
+
+def test_scenario_file_rounds_auto_and_its_limit(tmp_path):
+    sc = load_scenario(_scenario_file(tmp_path, "auto", rounds="auto", max_rounds=3))
+    assert sc.planner.rounds_auto and sc.planner.max_rounds == 3
+    assert not load_scenario("parallel-wall").planner.rounds_auto
+    assert load_scenario("parallel-wall").planner.max_rounds == DEFAULT_MAX_ROUNDS
+    with pytest.raises(ConfigError, match="max_rounds"):
+        load_scenario(_scenario_file(tmp_path, "bad-limit", rounds="auto", max_rounds=0))
+    with pytest.raises(ConfigError, match=r"rounds.*'auto'"):
+        load_scenario(_scenario_file(tmp_path, "bad-rounds", rounds="three"))
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--max-rounds", "3"], "--max-rounds is the limit of --rounds auto"),
+    (["--rounds", "2", "--max-rounds", "3"], "--max-rounds is the limit of --rounds auto"),
+    (["--rounds", "auto", "--sequence", "LF LR RM / LM RF RR"], "--sequence fixes the number of rounds"),
+    (["--rounds", "auto", "--max-rounds", "0"], "--max-rounds must be between 1 and 20"),
+    (["--rounds", "some"], "--rounds must be a whole number"),
+])
+def test_bad_rounds_flags_are_exit_2(argv, needle, capsys):
+    try:
+        code = main(["plan", "parallel-wall", *argv])
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    assert code == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_limit_below_the_bound_is_a_negative_answer_without_a_solve(tmp_path):
+    out = tmp_path / "plan.yaml"
+    code, stdout, err = _run(["plan", "parallel-wall", "--rounds", "auto", "--max-rounds", "1", "-o", str(out)])
+    assert code == 1
+    assert "M = 1: impossible: by construction" in stdout and "no M up to 1" in stdout
+    assert "rounds auto: M = 1: impossible" in err  # progress per M on stderr
+    assert not out.exists()
+    code, stdout, err = _run(["plan", "parallel-wall", "--rounds", "auto", "--max-rounds", "1", "--json"])
+    d = json.loads(stdout)
+    assert code == 1 and err == "" and d["status"] == "infeasible"
+    assert [t["outcome"] for t in d["rounds_search"]["tried"]] == ["impossible"]
+
+
+# -- solves ----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def nominal_auto(tmp_path_factory):
+    """`silvia plan parallel-wall --rounds auto --starts 4 --json -o ...`, run once."""
+    out = tmp_path_factory.mktemp("auto") / "plan.yaml"
+    code, stdout, err = _run(["plan", "parallel-wall", "--rounds", "auto", "--starts", "4", "--workers", "1",
+                              "--json", "-o", str(out)])
+    return code, json.loads(stdout), err, out
+
+
+def test_nominal_auto_is_two_rounds_with_one_rejected(nominal_auto):
+    code, d, err, out = nominal_auto
+    assert code == 0 and err == ""  # --json: no progress on stderr
+    rs = d["rounds_search"]
+    assert rs["chosen"] == 2 and rs["first"] == 1 and rs["max_rounds"] == DEFAULT_MAX_ROUNDS
+    tried = rs["tried"]
+    assert [(t["rounds"], t["outcome"]) for t in tried] == [(1, "impossible"), (2, "safe")]
+    assert "3 loaded legs" in tried[0]["reason"] and tried[0]["starts"] == 0  # no solve was spent on it
+    assert tried[1]["starts"] == 4 and tried[1]["time_s"] > 0 and tried[1]["iterations"] > 0
+    assert d["sequence"] == tried[1]["sequence"] and min(d["margins"]) >= d["margin_limit"]
+
+
+def test_nominal_auto_plan_file_records_the_search_and_verifies(nominal_auto):
+    _, d, _, out = nominal_auto
+    plan = load_plan(out)
+    assert plan.parameters.rounds == 2 == len(plan.rounds) - 1
+    s = plan.parameters.settings
+    assert s["rounds_auto"] is True and s["max_rounds"] == DEFAULT_MAX_ROUNDS
+    assert s["rounds_search"]["chosen"] == 2
+    assert [t["outcome"] for t in s["rounds_search"]["tried"]] == ["impossible", "safe"]
+    assert verify_plan(plan) == []
+
+
+def test_rounds_below_margin_up_to_the_limit_is_exit_1(tmp_path):
+    """A margin limit no two-round plan keeps (the tripod's weakest round is about 0.28)."""
+    out = tmp_path / "plan.yaml"
+    code, stdout, _ = _run(["plan", "parallel-wall", "--rounds", "auto", "--max-rounds", "2", "--starts", "2",
+                            "--workers", "1", "--min-margin", "0.6", "--json", "-o", str(out)])
+    d = json.loads(stdout)
+    assert code == 1 and not out.exists()
+    tried = d["rounds_search"]["tried"]
+    assert [(t["rounds"], t["outcome"]) for t in tried] == [(1, "impossible"), (2, "unsafe")]
+    assert "below margin 0.6" in tried[1]["reason"]
+    assert d["rounds_search"]["chosen"] is None and d["sequence"] is None
+
+
+def test_inserted_rounds_keep_switchability_and_the_toes():
+    """Each point of M = 3 made from the M = 2 tripod keeps the old rounds and adds a round whose
+    loaded legs are disjoint from its neighbours' (switchability), at the toes of a real round."""
+    from planner.fixed import solve_fixed_sequence
+    from planner.problem import build_problem
+
+    sc2 = load_scenario("parallel-wall").with_settings(rounds=2)
+    small = build_problem(sc2)
+    res = solve_fixed_sequence(small, sc2.planner, [["LF", "LR", "RM"], ["LM", "RF", "RR"]])
+    assert res.success
+    sc3 = sc2.with_settings(rounds=3)
+    big = build_problem(sc3)
+    pts = inserted_points(small, res.x, big, switchability=True, force_threshold=1e-3, min_loaded=3)
+    labels = [label for label, _ in pts]
+    assert labels == ["rest after round 0", "rest after round 2"]  # splits would leave < 3 supports
+    vs = small.unpack(res.x)
+    for (label, x), k in zip(pts, (1, 3)):
+        v = big.unpack(x)
+        loaded = v["F"][..., 2].max(axis=-1) > 1e-3  # (4, 6)
+        for j in range(2, 4):
+            assert not np.any(loaded[j] & loaded[j - 1]), (label, j)
+        assert loaded[k].sum() == 3
+        old = [j for j in range(4) if j != k]
+        np.testing.assert_allclose(v["F"][old], vs["F"])  # the solved rounds are kept as they were
+    # without switchability a rest round may keep every standing leg loaded (a duplicated round)
+    free = inserted_points(small, res.x, big, switchability=False, force_threshold=1e-3, min_loaded=3)
+    assert len(free) > len(pts)
+
+
+@pytest.mark.slow
+def test_m1_is_rejected_by_the_solver_too_when_not_pruned():
+    """The counting bound is only a shortcut: solving M = 1 finds no plan either."""
+    sc = load_scenario("parallel-wall").with_settings(starts=2)
+    s = search_rounds(sc, max_rounds=1, prune=False, workers=1, fallback_tries=0)
+    assert s.chosen is None
+    assert [(t.rounds, t.outcome) for t in s.tried] == [(1, "infeasible")]
+    assert s.tried[0].starts == 2 and "no start of 2 converged" in s.tried[0].reason
+
+
+@pytest.mark.slow
+def test_a_leg_that_needs_two_steps_takes_four_rounds(tmp_path):
+    """LM starts 0.25 m from its goal, the others 0.21 to 0.22 m, with a 0.22 m foot step: seven moves,
+    so M <= 2 is impossible by counting; M = 3 is solved and every plan found has a two-support round
+    (unsafe); M = 4, warm-started from M = 3, gives the safe 3-3-3-3."""
+    d = yaml.safe_load(BUNDLED.read_text())
+    feet = d["initial"]["feet"]
+    for leg, p in (("LF", [0.25, 0.50, 0.0]), ("LR", [-0.25, 0.50, 0.0]), ("RF", [0.25, -0.50, 0.0]),
+                   ("RR", [-0.25, -0.50, 0.0]), ("RM", [0.0, -0.50, 0.0]), ("LM", [0.0, 0.44, 0.0])):
+        feet[leg]["p"] = p
+    d["name"] = "lm-far"
+    d["planner"].update(rounds="auto", max_rounds=4, starts=6)
+    d["planner"]["step_limits"]["foot"] = 0.22
+    path = tmp_path / "lm-far.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    s = search_rounds(load_scenario(path), workers=1)
+    assert [(t.rounds, t.outcome) for t in s.tried] == [(1, "impossible"), (2, "impossible"), (3, "unsafe"),
+                                                       (4, "safe")]
+    assert "LM 2" in s.tried[0].reason and "7 in all" in s.tried[0].reason
+    assert s.tried[2].converged > 0 and "below margin 0.1" in s.tried[2].reason
+    assert s.chosen == 4 and s.tried[3].warm_starts >= 1
+    plan = s.plan()
+    assert len(plan.rounds) == 5 and verify_plan(plan) == []
+    assert min(r.margin for r in plan.rounds) >= 0.1
+    assert plan.parameters.settings["rounds_search"]["chosen"] == 4
