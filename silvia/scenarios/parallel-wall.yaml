@@ -37,6 +37,7 @@ goal:                            # the climbing start posture
 
 planner:
   rounds: 2                      # M, rounds after the initial stance
+  # max_rounds: 6                # with rounds: auto (the smallest M with a safe plan), the largest M tried
   s_mu: 1.1                      # friction safety factor: cone ||f_t|| <= (mu / s_mu) f_n
   s_tau: 1.8                     # torque safety factor: |tau| <= tau_max / s_tau
   switchability: true            # a leg loaded in round j-1 carries no load in round j (j >= 2)
