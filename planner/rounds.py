@@ -259,6 +259,8 @@ def warm_points(prev: tuple[TransitionProblem, PlanResult], big: TransitionProbl
     """Up to ``budget`` inserted points, spread over the distinct solutions of M - 1 (best first),
     assigned to the last starts of M (the first starts keep their cold guesses)."""
     small, res = prev
+    if big.M != small.M + 1:
+        raise ValueError(f"warm points insert one round: from {small.M} rounds to {small.M + 1}, not {big.M}")
     s = scenario.planner
     by_start = {r.start: r.x for r in res.starts if r.success and r.x is not None}
     per_solution = []
@@ -329,6 +331,7 @@ def search_rounds(scenario: Scenario, *, max_rounds: int | None = None, first: i
         if m < bound:
             t = RoundsTry(m, "impossible", f"by construction: {why}")
             tried.append(t)
+            prev = None
             if on_try is not None:
                 on_try(t)
             continue
@@ -354,8 +357,8 @@ def search_rounds(scenario: Scenario, *, max_rounds: int | None = None, first: i
         log.info("rounds auto: M = %d: %s (%s)", m, outcome, reason)
         if on_try is not None:
             on_try(t)
-        if result.starts and any(r.success for r in result.starts):
-            prev = (problem, result)
+        # the next M inserts one round into these solutions (none converged: it starts cold)
+        prev = (problem, result) if any(r.success for r in result.starts) else None
         if outcome in _OK_STATUSES:
             chosen = m
             break
