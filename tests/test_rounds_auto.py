@@ -90,6 +90,24 @@ def test_limit_below_the_bound_is_a_negative_answer_without_a_solve(tmp_path):
     assert [t["outcome"] for t in d["rounds_search"]["tried"]] == ["impossible"]
 
 
+def test_scenario_file_auto_drives_the_command(tmp_path):
+    path = _scenario_file(tmp_path, "auto1", rounds="auto", max_rounds=1)
+    code, stdout, _ = _run(["plan", str(path), "-q"])
+    assert code == 1 and "M from 1 to 1" in stdout
+    code, stdout, _ = _run(["plan", str(path), "-q", "--max-rounds", "2", "--rounds", "1"])
+    assert code == 2  # --max-rounds with a fixed --rounds, even when the file says auto
+
+
+def test_sequence_on_an_auto_scenario_fixes_the_rounds(tmp_path):
+    path = _scenario_file(tmp_path, "auto-seq", rounds="auto")
+    out = tmp_path / "plan.yaml"
+    code, _, _ = _run(["plan", str(path), "-q", "--sequence", "LF LR RM / LM RF RR", "-o", str(out)])
+    assert code == 0
+    plan = load_plan(out)
+    assert plan.parameters.rounds == 2 and plan.parameters.settings["rounds_auto"] is False
+    assert "rounds_search" not in plan.parameters.settings
+
+
 # -- solves ----------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def nominal_auto(tmp_path_factory):
