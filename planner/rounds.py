@@ -190,7 +190,7 @@ def inserted_points(small: TransitionProblem, x_small: np.ndarray, big: Transiti
     loaded = _loaded(F, force_threshold)
     m_small = small.M
     out = []
-    for j in range(m_small + 1):  # rest after round j (j = M-1: after the last)
+    for j in range(m_small + 1):  # rest after round j (j = m_small: after the last, at the goal)
         cands = [("rest", j, None)]
         if j >= 1:
             moving = [i for i in range(N) if np.linalg.norm(p[j, i] - p[j - 1, i]) > 1e-6]

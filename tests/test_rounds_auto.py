@@ -208,7 +208,7 @@ def test_a_leg_that_needs_two_steps_takes_four_rounds(tmp_path):
     d["planner"]["step_limits"]["foot"] = 0.22
     path = tmp_path / "lm-far.yaml"
     path.write_text(yaml.safe_dump(d, sort_keys=False))
-    s = search_rounds(load_scenario(path), workers=1)
+    s = search_rounds(load_scenario(path), workers=2)
     assert [(t.rounds, t.outcome) for t in s.tried] == [(1, "impossible"), (2, "impossible"), (3, "unsafe"),
                                                        (4, "safe")]
     assert "LM 2" in s.tried[0].reason and "7 in all" in s.tried[0].reason
