@@ -345,9 +345,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _try_line(t: Any) -> str:
-    cost = f" ({t.time_s:.1f} s, {t.cpu_s:.1f} s CPU, {t.converged}/{t.starts} starts converged" \
-           + (f", {t.warm_starts} warm-started from M = {t.rounds - 1}" if t.warm_starts else "") + ")" if t.starts else ""
-    return f"M = {t.rounds}: {t.outcome}: {t.reason}{cost}"
+    """One M of a --rounds auto search: its outcome, why, and (if solved) what it cost."""
+    text = f"M = {t.rounds}: {t.outcome}: {t.reason}"
+    if t.starts:
+        warm = f", {t.warm_starts} warm-started from M = {t.rounds - 1}" if t.warm_starts else ""
+        text += f" ({t.time_s:.1f} s, {t.cpu_s:.1f} s CPU, {t.converged}/{t.starts} starts converged{warm})"
+    return text
 
 
 def _run_auto(scenario: Any, out: Path | None, args: argparse.Namespace) -> int:
@@ -387,8 +390,7 @@ def _run_auto(scenario: Any, out: Path | None, args: argparse.Namespace) -> int:
         else:
             d = {"status": "infeasible", "sequence": None, "plan_file": None}
         d["rounds_search"] = record
-        if search.chosen is None:
-            d["status"] = "infeasible" if d.get("status") == "solved" else d.get("status", "infeasible")
+        if search.chosen is None:  # status stays that of the M shown: "unsafe" or "infeasible"
             d["reason"] = f"no M from {search.first} to {limit} rounds has a safe, verified plan"
         print(json.dumps(d))
     else:
@@ -401,7 +403,12 @@ def _run_auto(scenario: Any, out: Path | None, args: argparse.Namespace) -> int:
                          f"or run --rounds N for one M with its diagnosis)")
         text = "\n".join(lines)
         if search.result is not None and search.selection is not None:
+            if search.chosen is None:
+                text += f"\nthe most informative M tried, M = {search.scenario.planner.rounds}:"
             text += "\n" + _summary(search.result, search.selection, search.scenario, written, args)
+            for name, violations in search.selection.rejected:
+                text += (f"\nrejected {name}: it fails exact verification ({len(violations)} violations, first: "
+                         f"{violations[0]})")
         print(text)
     sys.stdout.flush()
     return EXIT_OK if search.chosen is not None else EXIT_INFEASIBLE
