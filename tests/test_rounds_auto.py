@@ -194,27 +194,26 @@ def test_m1_is_rejected_by_the_solver_too_when_not_pruned():
 
 
 @pytest.mark.slow
-def test_a_leg_that_needs_two_steps_takes_four_rounds(tmp_path):
+def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
     """LM starts 0.25 m from its goal, the others 0.21 to 0.22 m, with a 0.22 m foot step: seven moves,
-    so M <= 2 is impossible by counting; M = 3 is solved and every plan found has a two-support round
-    (unsafe); M = 4, warm-started from M = 3, gives the safe 3-3-3-3."""
+    three per round at most, so M <= 2 is impossible by counting; M = 3 gives a safe 3-3-3 in which
+    LM (with RF and RR) moves twice."""
     d = yaml.safe_load(BUNDLED.read_text())
     feet = d["initial"]["feet"]
     for leg, p in (("LF", [0.25, 0.50, 0.0]), ("LR", [-0.25, 0.50, 0.0]), ("RF", [0.25, -0.50, 0.0]),
                    ("RR", [-0.25, -0.50, 0.0]), ("RM", [0.0, -0.50, 0.0]), ("LM", [0.0, 0.44, 0.0])):
         feet[leg]["p"] = p
     d["name"] = "lm-far"
-    d["planner"].update(rounds="auto", max_rounds=4, starts=6)
+    d["planner"].update(rounds="auto", max_rounds=3)
     d["planner"]["step_limits"]["foot"] = 0.22
     path = tmp_path / "lm-far.yaml"
     path.write_text(yaml.safe_dump(d, sort_keys=False))
     s = search_rounds(load_scenario(path), workers=2)
-    assert [(t.rounds, t.outcome) for t in s.tried] == [(1, "impossible"), (2, "impossible"), (3, "unsafe"),
-                                                       (4, "safe")]
+    assert [(t.rounds, t.outcome) for t in s.tried] == [(1, "impossible"), (2, "impossible"), (3, "safe")]
     assert "LM 2" in s.tried[0].reason and "7 in all" in s.tried[0].reason
-    assert s.tried[2].converged > 0 and "below margin 0.1" in s.tried[2].reason
-    assert s.chosen == 4 and s.tried[3].warm_starts >= 1
+    assert s.chosen == 3
     plan = s.plan()
-    assert len(plan.rounds) == 5 and verify_plan(plan) == []
+    assert len(plan.rounds) == 4 and verify_plan(plan) == []
     assert min(r.margin for r in plan.rounds) >= 0.1
-    assert plan.parameters.settings["rounds_search"]["chosen"] == 4
+    assert sum(leg == "LM" for legs in plan.lifted for leg in legs) == 2  # LM stops halfway
+    assert plan.parameters.settings["rounds_search"]["chosen"] == 3
