@@ -148,7 +148,30 @@ def rounds_lower_bound(scenario: Scenario) -> tuple[int, str]:
            + ("(a margin above zero needs three point supports)" if k == 3 and s.min_support_legs < 3 else
               f"(min support {k})" if s.min_support_legs >= k else "(gravity needs a support)")
            + f", so at most {free} move per round: at least {bound} round{'s' if bound > 1 else ''}")
+    if s.switchability and bound >= 2:
+        bound, why = _switchable_bound(sorted(moves.values()), len(legs), k, bound, why)
     return bound, why
+
+
+def _switchable_bound(n: list[int], legs: int, k: int, bound: int, why: str) -> tuple[int, str]:
+    """With switchability (no leg loaded in two consecutive rounds from round 1 on) and K loaded
+    legs per round, rounds j-1 and j (j >= 2) need 2K distinct legs. 2K > N: no plan of two rounds
+    or more. 2K = N: the loaded sets alternate between a set X of K legs (rounds 1, 3, ...) and
+    the others (rounds 2, 4, ...), so X's legs can move only in the even rounds (floor(M/2)) and
+    the others in the odd ones (ceil(M/2)); X takes the K legs that need the fewest moves."""
+    if 2 * k > legs:
+        return 10**9, (why + f"; and with switchability two consecutive rounds need 2 x {k} distinct loaded legs, "
+                       f"more than {legs}: no plan of two rounds or more")
+    if 2 * k < legs:
+        return bound, why
+    m = bound
+    while not (n[k - 1] <= m // 2 and n[-1] <= (m + 1) // 2):
+        m += 1
+    if m == bound:
+        return bound, why
+    return m, (why + f"; and with switchability the loaded legs alternate between two sets of {k}, each moving "
+               f"only in every other round, and a leg needs {n[-1]} moves (the {k} that need the fewest, "
+               f"{n[k - 1]} or fewer): at least {m} rounds")
 
 
 # -- warm start: a solution of M - 1 rounds with one round inserted ------------------------------

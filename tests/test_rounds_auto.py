@@ -50,6 +50,24 @@ def test_lower_bound_counts_moves_and_supports():
     assert rounds_lower_bound(tight.with_settings(min_margin=0.0))[0] == 3
 
 
+def test_lower_bound_with_switchability_alternates_two_sets_of_three(tmp_path):
+    """One leg needs three moves, the others none. Without switchability three rounds could do;
+    with it the loaded legs alternate between two sets of three, and the set that stands in round 1
+    moves only in rounds 2, 4, ...: LM's three moves need rounds 1, 3 and 5."""
+    d = yaml.safe_load(BUNDLED.read_text())
+    d["name"] = "one-leg-walks"
+    for leg, fs in d["initial"]["feet"].items():
+        d["goal"]["feet"][leg] = dict(fs)
+    d["goal"]["feet"]["LM"] = {"p": [0.0, 0.24, 0.0], "surface": "ground"}  # 0.25 m inwards
+    d["planner"]["step_limits"]["foot"] = 0.1
+    path = tmp_path / "one-leg.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    sc = load_scenario(path)
+    assert rounds_lower_bound(sc.with_settings(switchability=False))[0] == 3
+    bound, why = rounds_lower_bound(sc)
+    assert bound == 5 and "alternate between two sets of 3" in why
+
+
 def test_scenario_file_rounds_auto_and_its_limit(tmp_path):
     sc = load_scenario(_scenario_file(tmp_path, "auto", rounds="auto", max_rounds=3))
     assert sc.planner.rounds_auto and sc.planner.max_rounds == 3
