@@ -362,6 +362,7 @@ def search_rounds(scenario: Scenario, *, max_rounds: int | None = None, first: i
         t0, c0 = time.perf_counter(), _cpu()
         problem = build_problem(sc, ProblemStructure.from_settings(sc.planner))
         problem.prepare()
+        build_s = time.perf_counter() - t0
         points: dict[int, tuple[str, np.ndarray]] = {}
         if warm and prev is not None:
             budget = int(math.floor(sc.planner.starts * warm_fraction))
@@ -369,6 +370,7 @@ def search_rounds(scenario: Scenario, *, max_rounds: int | None = None, first: i
         result = plan_transition(sc, workers=workers, diagnose=False, problem=problem,
                                  progress=on_start(m) if on_start is not None else None,
                                  presolved={k: x for k, (_, x) in points.items()} or None)
+        result.build_time_s = build_s  # built here, before plan_transition
         sel = select_candidates(sc, result, fallback_tries=fallback_tries)
         outcome, reason = _outcome(sel, result)
         t = RoundsTry(m, outcome, reason, time.perf_counter() - t0, _cpu() - c0, len(result.starts),
