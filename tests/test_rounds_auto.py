@@ -145,7 +145,7 @@ def test_nominal_auto_is_two_rounds_with_one_rejected(nominal_auto):
     assert [(t["rounds"], t["outcome"]) for t in tried] == [(1, "impossible"), (2, "safe")]
     assert "3 loaded legs" in tried[0]["reason"] and tried[0]["starts"] == 0  # no solve was spent on it
     assert tried[1]["starts"] == 4 and tried[1]["time_s"] > 0 and tried[1]["iterations"] > 0
-    assert d["sequence"] == tried[1]["sequence"] and min(d["margins"]) >= d["margin_limit"]
+    assert d["sequence"] == tried[1]["sequence"] == "3-3" and min(d["margins"]) >= d["margin_limit"]
 
 
 def test_nominal_auto_plan_file_records_the_search_and_verifies(nominal_auto):
