@@ -122,19 +122,25 @@ def rounds_lower_bound(scenario: Scenario) -> tuple[int, str]:
     A toe moves at most the foot step limit per round, so leg i moves in at least
     n_i = ceil((|goal_i - initial_i| - goal_tolerance) / step) rounds; a foot that moves in a round
     carries no load in it (no slip); every round keeps at least K loaded legs (:func:`min_supports`).
-    So M >= max_i n_i and M >= sum_i n_i / (N - K). Returns (bound, explanation); bound is
+    So M >= max_i n_i and M >= sum_i n_i / (N - K). A leg's own foot step limit is used where the
+    scenario sets one; when a leg must land between two moves, n moves take 2n - 1 rounds. With
+    switchability see :func:`_switchable_bound`. Returns (bound, explanation); bound is
     ``math.inf``-like (10**9) when no M can work (N <= K legs while some leg must move)."""
     s = scenario.planner
-    step = s.step_limits.foot
+    sl = s.step_limits
+    step_of = getattr(sl, "foot_of", lambda leg: sl.foot)  # a leg's own foot step limit, where one is set
     legs = list(scenario.robot.leg_names)
     moves = {}
     for leg in legs:
         d = float(np.linalg.norm(np.subtract(scenario.goal_feet[leg].p, scenario.initial_feet[leg].p)))
-        moves[leg] = max(0, math.ceil((d - s.goal_tolerance) / step - 1e-9)) if d > s.goal_tolerance else 0
+        moves[leg] = max(0, math.ceil((d - s.goal_tolerance) / step_of(leg) - 1e-9)) if d > s.goal_tolerance else 0
+    step = min(step_of(leg) for leg in legs)
     total = sum(moves.values())
     k = min_supports(scenario)
     free = len(legs) - k
     most = max(moves.values()) if moves else 0
+    if getattr(s, "land_between_moves", False):  # a leg never moves in two consecutive rounds
+        most = 2 * most - 1 if most else 0
     if total == 0:
         return 1, "no leg has to move: one round"
     if free <= 0:
@@ -143,11 +149,15 @@ def rounds_lower_bound(scenario: Scenario) -> tuple[int, str]:
     per_round = math.ceil(total / free)
     bound = max(1, most, per_round)
     counts = ", ".join(f"{leg} {n}" for leg, n in moves.items())
-    why = (f"moves needed at a foot step limit of {step:g} m per round: {counts} ({total} in all); a moving foot "
+    steps = sorted({step_of(leg) for leg in legs})
+    limit_text = f"{step:g} m" if len(steps) == 1 else "/".join(f"{x:g}" for x in steps) + " m (per leg)"
+    why = (f"moves needed at a foot step limit of {limit_text} per round: {counts} ({total} in all); a moving foot "
            f"carries no load and each round keeps {k} loaded legs "
            + ("(a margin above zero needs three point supports)" if k == 3 and s.min_support_legs < 3 else
               f"(min support {k})" if s.min_support_legs >= k else "(gravity needs a support)")
-           + f", so at most {free} move per round: at least {bound} round{'s' if bound > 1 else ''}")
+           + f", so at most {free} move per round"
+           + (", and a leg lands between two moves" if getattr(s, "land_between_moves", False) else "")
+           + f": at least {bound} round{'s' if bound > 1 else ''}")
     if s.switchability and bound >= 2:
         bound, why = _switchable_bound(sorted(moves.values()), len(legs), k, bound, why)
     return bound, why
