@@ -53,7 +53,7 @@ def plan_from_candidate(scenario: Scenario, result: PlanResult, cand: Candidate,
             surf = cand.sequence.surfaces[j][i]
             nq = len(robot.leg(leg).joints)
             lr[leg] = LegRound(cand.p[j, i].copy(), cand.f[j, i].copy(), surf, "stance" if surf else "swing",
-                               cand.q[j, i, :nq].copy())
+                               cand.q[j, i, :nq].copy(), np.zeros(3) if cand.tau_c is None else cand.tau_c[j, i].copy())
         rnd = Round(j, cand.com[j].copy(), cand.rpy[j].copy(), lr)
         m = round_margin(robot, scenario.surfaces, rnd, s.s_mu, s.s_tau, kin, length)
         if margins_out is not None:

@@ -38,6 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+import planner.bar_toes as bar_toes
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario
 
@@ -182,6 +183,7 @@ class TransitionProblem:
         var.add("F", (M + 1, N, S, 3))
         if structure.min_support:
             var.add("support", (M, N))  # b in [0, 1]: how much leg i counts as support in round j
+        bar_toes.allocate(self, var)  # bar toes: their end-force difference D (planner/bar_toes.py)
         x = ca.SX.sym("x", var.n)
         self.x = x
 
@@ -239,11 +241,13 @@ class TransitionProblem:
             if grp.rows:
                 self.groups.append(grp)
 
+        tau_c = bar_toes.contact_torques(self, X, Par, F, Fn, q, rot, add)  # bar toes' contact torque (else 0)
+
         # static equilibrium, rounds 0..M (forces in m·g, moments in m·g·m)
         eq_f, eq_m = [], []
         for j in range(M + 1):
             ftot = sum((f_world[j][i] for i in range(N)), ca.DM.zeros(3)) + ca.DM([0.0, 0.0, -1.0])
-            mtot = sum((ca.cross(p[j][i] - com[j], f_world[j][i]) for i in range(N)), ca.DM.zeros(3))
+            mtot = sum((ca.cross(p[j][i] - com[j], f_world[j][i]) + tau_c[j][i] for i in range(N)), ca.DM.zeros(3))
             for k in range(3):
                 eq_f.append((ftot[k], j, "", "xyz"[k], "zero"))
                 eq_m.append((mtot[k], j, "", "xyz"[k], "zero"))
@@ -322,7 +326,8 @@ class TransitionProblem:
             for i, leg in enumerate(self.legs):
                 if structure.torque_model == "full":
                     jac = self.kin[leg].jacobian(q[j][i])  # type: ignore[index]
-                    tau = ca.mtimes(jac.T, ca.mtimes(rot[j].T, f_world[j][i])) * mg
+                    tau = (ca.mtimes(jac.T, ca.mtimes(rot[j].T, f_world[j][i]))
+                           + bar_toes.joint_torque(self, q[j][i], rot[j], tau_c[j][i], i)) * mg
                     names = robot.leg(leg).joint_names
                     rows += [(tau[k], j, leg, names[k], "torque") for k in range(self.nq[i])]
                 else:
@@ -477,6 +482,7 @@ class TransitionProblem:
         if "friction" in relax:
             grp = self.group("friction")
             ubg[grp.start:grp.stop] = np.inf
+        bar_toes.bounds(self, lbx, ubx, ubg, relax)
         return lbx, ubx, lbg, ubg
 
     def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray, x: np.ndarray, *,

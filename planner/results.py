@@ -10,7 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import planner.bar_toes as bar_toes
 from planner.problem import ProblemStructure, TransitionProblem
+from silvia.bartoe import angular_jacobian_world
 from planner.sequence import ContactSequence, contact_sequence
 from silvia.errors import KinematicsError
 from silvia.scenario import PlannerSettings
@@ -58,6 +60,7 @@ class Candidate:
     max_friction_use: float  # max |f_t| / ((mu/S_mu) f_n) over loaded feet
     max_torque_use: float  # max |tau| / (tau_max/S_tau), exact Jacobian
     max_force_bound_use: float  # max |f|_inf / (tau_max/(S_tau max||J^T||))
+    tau_c: np.ndarray | None = None  # (M+1, N, 3) N·m, world: contact torques (bar toes; None: point toes)
 
 
 @dataclass
@@ -109,6 +112,7 @@ def to_candidate(problem: TransitionProblem, settings: PlannerSettings, res: Sta
                     q[j, i, : problem.nq[i]] = problem.kin.ik_world(leg, com[j], rpy[j], p[j, i])
                 except KinematicsError:
                     q[j, i] = np.nan  # unreachable: the sphere model allowed it; verify will say so
+    tau_c = bar_toes.candidate_torques(problem, res.x, q, rpy, seq.surfaces)
     fric, torque, fbound = 0.0, 0.0, 0.0
     tau_lim = robot.tau_max / settings.s_tau
     f_lim = robot.tau_max / (settings.s_tau * problem.max_jt(settings))
@@ -124,7 +128,9 @@ def to_candidate(problem: TransitionProblem, settings: PlannerSettings, res: Sta
             fbound = max(fbound, float(np.max(np.abs(f[j, i])) / f_lim))
             if np.all(np.isfinite(q[j, i])):
                 jac = problem.kin.jacobian_world(leg, rpy[j], q[j, i, : problem.nq[i]])
-                torque = max(torque, float(np.max(np.abs(jac.T @ f[j, i])) / tau_lim))
+                jt = jac.T @ f[j, i] + angular_jacobian_world(problem.kin, leg, rpy[j], q[j, i, : problem.nq[i]]).T @ tau_c[j, i]
+                torque = max(torque, float(np.max(np.abs(jt)) / tau_lim))
     ev = problem.evaluate(res.x, problem.parameters(settings, 1.0, 0.0))
     terms = {k: ev[k] for k in problem.cost_terms}
-    return Candidate(res.start, seq, ev["cost"], terms, res.iterations, com, rpy, p, f, Fc, q, fric, torque, fbound)
+    return Candidate(res.start, seq, ev["cost"], terms, res.iterations, com, rpy, p, f, Fc, q, fric, torque, fbound,
+                     tau_c if "D" in problem.var.index else None)

@@ -272,6 +272,30 @@ class LegKinematics:
             return self._casadi_functions()[1](q)
         return self._chain(q)[1]
 
+    def tip_frame(self, q: Any) -> tuple[Any, Any]:
+        """(rotation of the last joint's frame (3, 3), angular Jacobian d omega / d q (3, n)), body
+        frame; numpy (n,) or CasADi. For a contact torque t on the toe the joints hold J_w^T t (bar toes)."""
+        if _is_casadi(q):
+            import casadi as ca
+
+            rot: Any = ca.DM(self._mount[1])
+            axes = []
+            for k, jt in enumerate(self._joints):
+                rot = ca.mtimes(rot, ca.DM(jt.rfix))
+                axes.append(ca.mtimes(rot, ca.DM(jt.axis)))
+                c, s = ca.cos(q[k]), ca.sin(q[k])
+                rot = ca.mtimes(rot, c * ca.DM(np.eye(3)) + s * ca.DM(jt.skew) + (1 - c) * ca.DM(jt.outer))
+            return rot, ca.horzcat(*axes)
+        q = np.asarray(q, dtype=float)
+        rot = self._mount[1]
+        axes = []
+        for k, jt in enumerate(self._joints):
+            rot = rot @ jt.rfix
+            axes.append(rot @ jt.axis)
+            c, s = np.cos(q[k]), np.sin(q[k])
+            rot = rot @ (c * np.eye(3) + s * jt.skew + (1.0 - c) * jt.outer)
+        return rot, np.stack(axes, axis=-1)
+
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
         q = np.asarray(q, dtype=float)
         return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))

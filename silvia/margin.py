@@ -27,6 +27,7 @@ centre or at the rim of the body". It comes from the robot's geometry, not from 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -53,6 +54,10 @@ class Contact:
     mu: float  # effective friction coefficient, mu / S_mu
     jacobian: np.ndarray | None = None  # (3, n) d toe_world / d q; None: no torque limit
     tau_limit: float = np.inf  # N·m per joint, tau_max / S_tau
+    # a bar toe (silvia.bartoe): half the bar, (L/2)·a in the surface plane, world; None: a point.
+    # The bar is two point contacts at p ± bar_half, each in its own cone (its exact wrench set).
+    bar_half: np.ndarray | None = None
+    angular_jacobian: np.ndarray | None = None  # (3, n) d omega_world / d q of the bar's link
 
 
 @dataclass(frozen=True)
@@ -73,32 +78,55 @@ def characteristic_length(mount_xyz: Sequence[Sequence[float]], com_body: Sequen
 
 def _contact_blocks(contacts: Sequence[Contact], com: np.ndarray, weight: float,
                     length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Equality (6, 3n) and inequality (rows, 3n) blocks of one copy, in forces scaled by m·g."""
-    n = len(contacts)
-    A = np.zeros((6, 3 * n))
+    """Equality (6, nf) and inequality (rows, nf) blocks of one copy, in forces scaled by m·g.
+
+    A point contact has 3 columns (its force); a bar contact 6 (the forces at its two ends)."""
+    ends = [[(np.asarray(c.p, dtype=float), None)] if c.bar_half is None else
+            [(np.asarray(c.p, dtype=float) + c.bar_half, 1.0), (np.asarray(c.p, dtype=float) - c.bar_half, -1.0)]
+            for c in contacts]
+    nf = 3 * sum(len(e) for e in ends)
+    A = np.zeros((6, nf))
     ub_rows, ub_rhs = [], []
     half = np.pi / FACETS
-    for i, c in enumerate(contacts):
-        cols = slice(3 * i, 3 * i + 3)
-        A[0:3, cols] = np.eye(3)
-        r = (np.asarray(c.p, dtype=float) - com) / length
-        A[3:6, cols] = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])  # r x f
+    col = 0
+    for c, pts in zip(contacts, ends):
         t1, t2, nn = c.rotation[:, 0], c.rotation[:, 1], c.rotation[:, 2]
-        for k in range(FACETS):
-            th = (2 * k + 1) * half
-            row = np.zeros(3 * n)
-            row[cols] = np.cos(th) * t1 + np.sin(th) * t2 - c.mu * np.cos(half) * nn
-            ub_rows.append(row)
-            ub_rhs.append(0.0)
+        leg_cols = []
+        for pt, sign in pts:
+            cols = slice(col, col + 3)
+            leg_cols.append((cols, sign))
+            col += 3
+            A[0:3, cols] = np.eye(3)
+            r = (pt - com) / length
+            A[3:6, cols] = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])  # r x f
+            for k in range(FACETS):
+                th = (2 * k + 1) * half
+                row = np.zeros(nf)
+                row[cols] = np.cos(th) * t1 + np.sin(th) * t2 - c.mu * np.cos(half) * nn
+                ub_rows.append(row)
+                ub_rhs.append(0.0)
         if c.jacobian is not None and np.isfinite(c.tau_limit):
             jt = np.asarray(c.jacobian, dtype=float).T * weight  # tau per unit of f/(m g)
+            blocks = []
+            for cols, sign in leg_cols:
+                b = jt
+                if sign is not None and c.angular_jacobian is not None:
+                    # the end at p + sign·h: J_p^T f + J_w^T (sign·h x f)
+                    hx = _skew(sign * np.asarray(c.bar_half, dtype=float))
+                    b = jt + (np.asarray(c.angular_jacobian, dtype=float).T @ hx) * weight
+                blocks.append((cols, b))
             for s in (1.0, -1.0):
                 for k in range(jt.shape[0]):
-                    row = np.zeros(3 * n)
-                    row[cols] = s * jt[k]
+                    row = np.zeros(nf)
+                    for cols, b in blocks:
+                        row[cols] = s * b[k]
                     ub_rows.append(row)
                     ub_rhs.append(c.tau_limit)
-    return A, np.array(ub_rows).reshape(-1, 3 * n), np.array(ub_rhs)
+    return A, np.array(ub_rows).reshape(-1, nf), np.array(ub_rhs)
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
 
 def support_margin(contacts: Sequence[Contact], com: Sequence[float], mass: float, gravity: float,
@@ -159,5 +187,22 @@ def round_margin(robot, surfaces, rnd, s_mu: float, s_tau: float, kin=None,  # t
         if not (np.all(np.isfinite(lr.q)) and np.all(np.isfinite(lr.p))):
             return MarginResult(0.0, False, None)  # no joint angles (or toe): its torques cannot be bounded
         jac = kin.jacobian_world(leg, rnd.rpy, lr.q)
-        contacts.append(Contact(np.asarray(lr.p, dtype=float), s.rotation, s.mu / s_mu, jac, robot.tau_max / s_tau))
+        contacts.append(_bar_or_point(robot, kin, leg, rnd, s, Contact(np.asarray(lr.p, dtype=float), s.rotation,
+                                                                       s.mu / s_mu, jac, robot.tau_max / s_tau)))
     return support_margin(contacts, rnd.com, robot.mass, robot.gravity, length)
+
+
+def _bar_or_point(robot, kin, leg: str, rnd, surface, point: Contact) -> Contact:  # type: ignore[no-untyped-def]
+    """A bar toe lying flat on its surface is its two ends (silvia.bartoe); a point toe, or a bar
+    tilted beyond max_tilt (it stands on one end), stays a point at the toe: conservative."""
+    from silvia.bartoe import angular_jacobian_world, bar_axis_world, bar_frame, bar_toe_of
+
+    bar = bar_toe_of(robot, leg)
+    if bar is None:
+        return point
+    q = rnd.legs[leg].q
+    frame = bar_frame(bar_axis_world(kin, bar, leg, rnd.rpy, q), surface.normal)
+    if frame.tilt > bar.max_tilt + 1e-9:
+        return point
+    return dataclasses.replace(point, bar_half=0.5 * bar.length * frame.axis,
+                               angular_jacobian=angular_jacobian_world(kin, leg, rnd.rpy, q))

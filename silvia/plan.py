@@ -5,7 +5,9 @@ scenario copied in (with sha256 of their source files), the parameters, the sequ
 statistics and the rounds. Round 0 is the initial stance. Per round: ``com`` (world), ``rpy``
 (R = Rz(yaw)·Ry(pitch)·Rx(roll); body origin = com - R·com_b) and per leg ``p`` (toe, world, m),
 ``f`` (contact force on the toe, world, N), ``surface`` (name or null), ``state`` (stance|swing),
-``q`` (joint angles, rad), and the round's ``margin`` (support margin, :mod:`silvia.margin`, in
+``q`` (joint angles, rad), ``tau_c`` (contact torque on the toe about the toe point, world, N·m:
+written for every leg of a robot with bar toes, required for its bar legs, absent = zero for
+point toes, :mod:`silvia.bartoe`), and the round's ``margin`` (support margin, :mod:`silvia.margin`, in
 units of m·g; ``margin_weakest`` names the disturbance direction that limits it).
 
 ``parameters`` hold every planner setting in effect when the plan was made (after command-line
@@ -39,6 +41,7 @@ class LegRound:
     surface: str | None
     state: str  # "stance" | "swing"
     q: np.ndarray  # (n,) rad
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) N·m, world: contact torque (bar toes)
 
 
 @dataclass(frozen=True)
@@ -143,7 +146,8 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
                 "margin_weakest": r.margin_weakest,
                 "legs": {
                     leg: {"p": _floats(lr.p), "f": _floats(lr.f, 6), "surface": lr.surface, "state": lr.state,
-                          "q": _floats(lr.q)}
+                          "q": _floats(lr.q),
+                          **({"tau_c": _floats(lr.tau, 6)} if plan.robot.toe_contact.bar_legs() else {})}
                     for leg, lr in r.legs.items()
                 },
             }
@@ -251,13 +255,18 @@ def load_plan(path: str | Path) -> Plan:
         legs = {}
         for leg in robot.leg_names:
             lv = legs_v.child(leg)
-            lv.reject_unknown(["p", "f", "surface", "state", "q"])
+            lv.reject_unknown(["p", "f", "surface", "state", "q", "tau_c"])
             surf = _surface_ref(lv, names)
             state = lv.string("state", choices=["stance", "swing"])
             if state == "stance" and surf is None:
                 raise lv.error("a stance foot must name the surface it stands on", "surface")
             nq = len(robot.leg(leg).joints)
-            legs[leg] = LegRound(_finite_vec(lv, "p", 3), _finite_vec(lv, "f", 3), surf, state, _finite_vec(lv, "q", nq))
+            if leg in robot.toe_contact.bar_legs() and not lv.has("tau_c"):
+                raise lv.error(f"missing: {leg} has a bar toe (robot.description toe_contact), so the plan must record "
+                               "its contact torque tau_c [N·m, world]; plan again with this robot", "tau_c")
+            tau = _finite_vec(lv, "tau_c", 3) if lv.has("tau_c") else np.zeros(3)
+            legs[leg] = LegRound(_finite_vec(lv, "p", 3), _finite_vec(lv, "f", 3), surf, state, _finite_vec(lv, "q", nq),
+                                 tau)
         rm = r.mapping()
         margin = r.number("margin", nonnegative=True) if rm.get("margin") is not None else None
         weakest = rm.get("margin_weakest")

@@ -17,7 +17,7 @@ import numpy as np
 from silvia.errors import ConfigError
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
-__all__ = ["LEG_NAMES", "Joint", "Leg", "MotionLimits", "Robot", "ToeContact", "bundled_robot_path", "load_robot",
+__all__ = ["LEG_NAMES", "BarToe", "Joint", "Leg", "MotionLimits", "Robot", "ToeContact", "bundled_robot_path", "load_robot",
            "resolve_robot_path", "robot_from_dict"]
 
 LEG_NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
@@ -28,7 +28,9 @@ _ROBOTS_DIR = Path(__file__).parent / "robots"
 # a silently dropped value. A new field is ONE entry in the list of its section.
 ROBOT_KEYS = ["schema", "name", "mass", "com", "gravity", "leg_names", "limits", "nominal_stance", "legs",
               "servos", "toe_contact", "motion"]
-TOE_CONTACT_KEYS = ["model", "min_margin"]
+TOE_CONTACT_KEYS = ["model", "min_margin", "bar"]
+BAR_KEYS = ["length", "axis", "max_tilt", "legs"]
+MAX_BAR_TILT_RAD = 0.5  # rad (29°): beyond this a tilted bar stands on one end, whatever its rubber
 MOTION_KEYS = ["swing_clearance_m", "joint_velocity_rad_s", "joint_acceleration_rad_s2", "min_leg_singular_value_m"]
 LIMITS_KEYS = ["tau_max", "max_jt_inf"]
 NOMINAL_STANCE_KEYS = ["height", "toe_in_mount"]
@@ -86,11 +88,31 @@ class MotionLimits:
 
 
 @dataclass(frozen=True)
+class BarToe:
+    """A straight bar toe (docs/planner.md, "Bar toes"): a line contact of ``length`` centred on the
+    toe point, along ``axis`` (unit, in the frame of the leg's last joint). On a surface it acts as
+    two point contacts at its ends, each in its own friction cone, so it carries a contact torque
+    about the toe point: up to (length/2)·f_n across the bar, torsion about the normal by friction,
+    none about its own axis. It counts as lying flat while its axis is within ``max_tilt`` of the
+    surface plane."""
+
+    length: float  # m
+    axis: tuple[float, float, float]  # unit, last joint's frame
+    max_tilt: float  # rad
+    legs: tuple[str, ...]  # the legs that have a bar toe (the others are points)
+
+
+@dataclass(frozen=True)
 class ToeContact:
     """How the toes touch a surface, and the least support margin (silvia.margin) a plan may use."""
 
-    model: str  # "point": a point contact, force only (no moment), inside the friction cone
+    model: str  # "point": force only (no moment); "bar": ``bar`` legs carry a contact torque too
     min_margin: float  # fraction of m·g (docs/planner.md, "Support margin")
+    bar: BarToe | None = None  # the bar of model "bar"; None for point toes
+
+    def bar_legs(self) -> tuple[str, ...]:
+        """Legs with a bar toe (empty for point toes)."""
+        return self.bar.legs if self.bar is not None else ()
 
 
 @dataclass(frozen=True)
@@ -163,6 +185,30 @@ def _vec3(v: Validator, key: str, default: tuple[float, float, float] | None = N
     return (x[0], x[1], x[2])
 
 
+def _toe_contact(tc: Validator, leg_names: list[str]) -> ToeContact:
+    """``toe_contact``: the model, the least margin, and for ``model: bar`` the bar's parameters."""
+    model = tc.string("model", choices=["point", "bar"])
+    min_margin = tc.number("min_margin", nonnegative=True)
+    if model == "point":
+        if tc.has("bar"):
+            raise tc.error("a 'bar' section needs model: bar (point toes have no bar); remove it or set model: bar",
+                           "bar")
+        return ToeContact(model, min_margin)
+    if not tc.has("bar"):
+        raise tc.error("model: bar needs a 'bar' section: {length: m, axis: [x, y, z] in the last joint's frame, "
+                       "max_tilt: rad, legs: [...] (optional, default all legs)}", "bar")
+    bv = tc.child("bar")
+    bv.reject_unknown(BAR_KEYS)
+    length = bv.number("length", positive=True, maximum=1.0)
+    axis = bv.unit_vector("axis")
+    max_tilt = bv.number("max_tilt", positive=True, maximum=MAX_BAR_TILT_RAD)
+    legs = bv.child("legs").names(min_length=1) if bv.has("legs") else list(leg_names)
+    unknown = [x for x in legs if x not in leg_names]
+    if unknown:
+        raise bv.child("legs").error(f"unknown leg(s) {unknown}; the robot's legs are {list(leg_names)}")
+    return ToeContact(model, min_margin, BarToe(length, axis, max_tilt, tuple(x for x in leg_names if x in legs)))
+
+
 def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: str | None = None,
                     field_prefix: str = "") -> Robot:
     """Validate a parsed robot description. Errors name the field (``legs.LF.joints[1].limits``);
@@ -184,7 +230,7 @@ def robot_from_dict(data: dict[str, Any], *, source: str | None = None, sha256: 
     nominal_toe = _vec3(ns, "toe_in_mount")
     tc = v.child("toe_contact")
     tc.reject_unknown(TOE_CONTACT_KEYS)
-    toe_contact = ToeContact(tc.string("model", choices=["point"]), tc.number("min_margin", nonnegative=True))
+    toe_contact = _toe_contact(tc, names)
 
     motion = None
     if v.has("motion"):

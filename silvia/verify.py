@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from silvia.bartoe import angular_jacobian_world, bar_axis_world, bar_frame, bar_toe_of, check_bar_contact
 from silvia.errors import KinematicsError
 from silvia.kinematics import RobotKinematics
 from silvia.margin import MarginResult, round_margin
@@ -75,7 +76,7 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
         j = r.index
         # equilibrium about the centre of mass
         ftot = gravity + sum(lr.f for lr in r.legs.values())
-        mtot = sum(np.cross(lr.p - r.com, lr.f) for lr in r.legs.values())
+        mtot = sum(np.cross(lr.p - r.com, lr.f) + lr.tau for lr in r.legs.values())  # tau: bar toes' contact torque
         if np.linalg.norm(ftot) > eq_force_tol:
             bad(j, None, "equilibrium", f"force residual {np.linalg.norm(ftot):.4g} N (tolerance {eq_force_tol:.3g} N)",
                 np.linalg.norm(ftot) - eq_force_tol)
@@ -126,7 +127,7 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                     bad(j, leg, "friction", f"tangential {ft:.3f} N exceeds (mu/S_mu)·f_n = {limit:.3f} N on {s.name}",
                         ft - limit)
                 if q is not None:
-                    tau = kin.jacobian_world(leg, r.rpy, q).T @ lr.f
+                    tau = kin.jacobian_world(leg, r.rpy, q).T @ lr.f + angular_jacobian_world(kin, leg, r.rpy, q).T @ lr.tau
                     for k, name in enumerate(robot.leg(leg).joint_names):
                         if abs(tau[k]) > tau_lim + tol.torque_nm:
                             bad(j, leg, "torque", f"{name} needs {tau[k]:+.3f} N·m, limit tau_max/S_tau = {tau_lim:.3f} N·m",
@@ -134,6 +135,8 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
             else:
                 if np.linalg.norm(lr.f) > tol.swing_force_n:
                     bad(j, leg, "swing force", f"swing foot carries {np.linalg.norm(lr.f):.4g} N", np.linalg.norm(lr.f))
+
+    _contact_torques(plan, kin, tol, bad)
 
     # between rounds: no slip, step limits, switchability
     sl = prm.step_limits
@@ -218,6 +221,35 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
             bad(last.index, leg, "goal", f"toe ends {e * 1000:.1f} mm from its goal (tolerance {prm.goal_tolerance * 1000:.1f} mm)",
                 e - prm.goal_tolerance)
     return out
+
+
+def _contact_torques(plan: Plan, kin: RobotKinematics, tol: Tolerances, bad) -> None:  # type: ignore[no-untyped-def]
+    """Contact torques (silvia.bartoe): none on point toes or swing feet; a loaded bar toe lies flat
+    (within max_tilt: centred on its surface, a tilted bar would have one end inside it) and (f, tau)
+    is what its two ends can carry inside the exact friction cone."""
+    prm = plan.parameters
+    for r in plan.rounds:
+        for leg, lr in r.legs.items():
+            tau = np.asarray(lr.tau, dtype=float)
+            size = float(np.linalg.norm(tau))
+            bar = bar_toe_of(plan.robot, leg)
+            if lr.state != "stance":
+                if size > tol.torque_nm:
+                    bad(r.index, leg, "contact torque", f"swing foot carries a contact torque of {size:.4g} N·m", size)
+                continue
+            if bar is None:
+                if size > tol.torque_nm:
+                    bad(r.index, leg, "contact torque", f"{leg} has a point toe (robot.description toe_contact) but the "
+                        f"plan gives it a contact torque of {size:.4g} N·m", size)
+                continue
+            if not np.all(np.isfinite(lr.q)):
+                bad(r.index, leg, "contact torque", "no joint angles: the bar's orientation is unknown", np.nan)
+                continue
+            s = plan.surface(lr.surface)  # type: ignore[arg-type]
+            frame = bar_frame(bar_axis_world(kin, bar, leg, r.rpy, lr.q), s.normal)
+            for c in check_bar_contact(lr.f, tau, frame, bar, s.rotation, s.mu / prm.s_mu,
+                                       torque_tol=tol.torque_nm, force_tol=tol.friction_n):
+                bad(r.index, leg, c.check, c.detail, c.amount)
 
 
 def violations_as_dicts(violations: list[Violation]) -> list[dict[str, object]]:

@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("silvia", "planner", "drivers", "calibration")
 
 CORE = {"silvia", "silvia.errors", "silvia.exit_codes", "silvia.yamlio", "silvia.robot", "silvia.scenario",
-        "silvia.kinematics", "silvia.plan", "silvia.verify", "silvia.margin", "silvia.calibration_data"}
+        "silvia.kinematics", "silvia.plan", "silvia.verify", "silvia.margin", "silvia.calibration_data",
+        "silvia.bartoe"}
 LAYER2_PREFIXES = ("silvia.sim", "silvia.execution", "calibration", "silvia.recording")
 TOP_PREFIXES = ("silvia.cli", "silvia.commands", "silvia.daemon")
 FORBIDDEN = [  # (importer prefix, imported prefix, why)
