@@ -123,6 +123,36 @@ def _limit_reasons(plan: Plan, robot: Robot) -> list[str]:
     return out
 
 
+# the largest contact torque [N·m] the executor lets through: the VJM offsets (vjm.py) and the
+# trajectory carry forces only, so a planned contact torque would not be commanded (docs/planner.md, "Bar toes")
+_MAX_UNCOMMANDED_CONTACT_TORQUE_NM = 0.05
+
+
+def _toe_text(robot: Robot) -> str:
+    legs = robot.toe_contact.bar_legs()
+    if not legs:
+        return "point toes on every leg"
+    rest = [x for x in robot.leg_names if x not in legs]
+    return f"bar toes on {' '.join(legs)}" + (f" and point toes on {' '.join(rest)}" if rest else "")
+
+
+def _toe_reasons(plan: Plan, robot: Robot) -> list[str]:
+    """Toe models must agree (a bar-toe plan relies on moments point toes cannot give, and a plan for
+    point toes was not checked for a bar's flatness); a planned contact torque is not executed."""
+    out = []
+    mine, theirs = robot.toe_contact, plan.robot.toe_contact
+    if (mine.model, mine.bar) != (theirs.model, theirs.bar):
+        out.append(f"made for other toes: the plan's robot has {_toe_text(plan.robot)} (toe_contact model "
+                   f"{theirs.model}), the robot in use has {_toe_text(robot)} (model {mine.model}); plan again for this robot")
+    worst = max(((float(np.linalg.norm(lr.tau)), r.index, leg) for r in plan.rounds for leg, lr in r.legs.items()),
+                default=(0.0, 0, ""))
+    if worst[0] > _MAX_UNCOMMANDED_CONTACT_TORQUE_NM:
+        out.append(f"round {worst[1]} {worst[2]}: the plan needs a contact torque of {worst[0]:.2f} N·m, which the executor "
+                   f"cannot command yet (its VJM offsets and trajectories carry forces only; limit "
+                   f"{_MAX_UNCOMMANDED_CONTACT_TORQUE_NM} N·m): use a plan whose bar toes resist moments passively")
+    return out
+
+
 def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> None:
     """Raise :class:`PlanRejected` listing every reason this plan must not run on ``robot``.
 
@@ -140,6 +170,7 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> N
             f"made for another robot description: the plan's robot (from {plan.robot_source.get('source')}, "
             f"file sha256 {str(plan.robot_source.get('sha256'))[:12]}…, data {theirs[:12]}…) differs from the robot "
             f"in use ({robot.source}, data {mine[:12]}…); plan again for this robot")
+    reasons += _toe_reasons(plan, robot)
     plan_servos = plan.robot.data.get("servos")
     if plan_servos is None:
         reasons.append("the plan's robot description has no servos: section, so its servo map cannot be compared")
