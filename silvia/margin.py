@@ -19,6 +19,10 @@ about any axis, or any mix of the two whose weighted sum is below t.
 Two point supports, or three on one line, cannot resist a moment about their line: the wrench
 set is flat there and the margin is exactly zero, however well they balance gravity.
 
+Bar toes (:mod:`silvia.bartoe`, ``toe_contact: {model: bar}``): a loaded bar lying flat is its
+two ends, each with its own cone (the exact wrench set of a rigid line contact), so it resists a
+moment across the bar up to (length/2)·f_n and two bars can resist a tip about their line.
+
 ``L`` (:func:`characteristic_length`) is the largest distance of a leg mount (hip) from the
 centre of mass: a push of force F anywhere on the body frame makes at most F·L of moment about
 the COM, so a unit of force margin and a unit of moment margin are "the same push, at the

@@ -98,7 +98,7 @@ def test_robot_field_errors_name_the_field(tmp_path, mutate, field, message):
 
 
 def test_unknown_robot_name():
-    with pytest.raises(ConfigError, match=r"unknown robot 'silvi'.*bundled robots: \['silvia'\]"):
+    with pytest.raises(ConfigError, match=r"unknown robot 'silvi'.*bundled robots: \['silvia', 'silvia-bar-toes'\]"):
         load_robot("silvi")
 
 
