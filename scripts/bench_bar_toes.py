@@ -80,11 +80,15 @@ def main() -> None:
 
         for r in robots:
             sc = dataclasses.replace(scen[r], planner=dataclasses.replace(scen[r].planner, starts=args.starts))
-            w0, c0 = time.perf_counter(), time.process_time()
+            t0 = os.times()
+            w0 = time.perf_counter()
             res = plan_transition(sc)
+            t1 = os.times()
+            cpu = (t1.user + t1.system + t1.children_user + t1.children_system
+                   - t0.user - t0.system - t0.children_user - t0.children_system)
             print(f"plan_transition {r:16s} {args.starts} starts: wall {time.perf_counter() - w0:.1f} s, "
-                  f"CPU (this process) {time.process_time() - c0:.1f} s, {sum(s.success for s in res.starts)} converged, "
-                  f"sequences {[c.sequence.name for c in res.candidates]}")
+                  f"CPU (with the start processes) {cpu:.1f} s, {sum(s.iterations for s in res.starts)} iterations, "
+                  f"{sum(s.success for s in res.starts)} converged, sequences {[c.sequence.name for c in res.candidates]}")
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

@@ -218,3 +218,39 @@ def test_the_gate_refuses_plans_for_other_toes(bar_plan):
     with pytest.raises(PlanRejected) as e:
         check_plan_for_execution(_with_tau(bar_plan, 1, "LM", [0.0, 1.0, 0.0]), bar_robot, servo_map)
     assert any("round 1 LM" in r and "cannot command" in r for r in e.value.reasons)
+
+
+def test_point_toes_build_the_same_problem_and_files_as_before(tmp_path):
+    """No bar variable, no bar row and no tau_c key for a point-toe robot (plans stay as they were)."""
+    from planner.export import plan_from_candidate
+    from planner.fixed import plan_sequence
+    from planner.problem import build_problem
+
+    sc = load_scenario("parallel-wall")
+    p = build_problem(sc)
+    assert "D" not in p.var.index and not [g for g in p.groups if g.name.startswith("bar_")]
+    bar = build_problem(scenario_from_dict(_bar_scenario(), load_robot("silvia-bar-toes")))
+    assert {g.name for g in bar.groups} - {g.name for g in p.groups} == {"bar_friction", "bar_flat"}
+    from silvia.plan import write_plan
+
+    res = plan_sequence(sc, CORNERS_FIRST)
+    path = write_plan(plan_from_candidate(sc, res, res.best), tmp_path / "point.yaml")
+    data = yaml.safe_load(path.read_text())
+    assert not any("tau_c" in lr for r in data["rounds"] for lr in r["legs"].values())
+
+
+@pytest.mark.slow
+def test_the_free_planner_with_bar_toes_recommends_a_safe_two_support_round():
+    """`silvia plan parallel-wall-bar-toes` (6 starts here): the safe plans it keeps include one with a
+    round on two bars whose margin keeps the robot's limit; every kept plan verifies."""
+    from planner.select import select_candidates
+    from planner.solve import plan_transition
+
+    sc = load_scenario("parallel-wall-bar-toes")
+    sc = dataclasses.replace(sc, planner=dataclasses.replace(sc.planner, starts=6))
+    sel = select_candidates(sc, plan_transition(sc))
+    assert sel.best is not None
+    safe = sel.ranked
+    two = [r for r in safe if any(sum(lr.state == "stance" for lr in rnd.legs.values()) == 2 for rnd in r.plan.rounds)]
+    assert two, [r.candidate.sequence.name for r in safe]
+    assert all(r.min_margin >= 0.1 - 1e-9 for r in safe)
