@@ -206,7 +206,9 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
     lines.append(f"  margin: the largest push, as a fraction of the weight m·g = {robot.weight:.1f} N along any "
                  f"axis (or twist of m·g·{best.plan.parameters.margin_length if best else 0:.3f} m about any axis), "
                  "that the supporting feet still hold within mu/S_mu and tau_max/S_tau; two supports, or three "
-                 "in a line, cannot resist a tip about their line (margin 0)")
+                 "in a line, cannot resist a tip about their line (margin 0)"
+                 + (f", unless bar toes ({' '.join(robot.toe_contact.bar_legs())}) hold it: up to (L/2)·f_n each"
+                    if robot.toe_contact.bar_legs() else ""))
     if len(sel.ranked) > 1:
         lines.append(f"alternatives that keep margin {sel.limit:g} (best first):")
         for r in sel.ranked[1:]:

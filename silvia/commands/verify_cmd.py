@@ -50,5 +50,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{args.plan}: OK: sequence {plan.sequence}, {len(plan.rounds) - 1} rounds; equilibrium, friction, "
               "torque, joint limits, no slip, contacts, switchability, support margins, the sequence and the "
-              "initial stance and goal all hold")
+              "initial stance and goal all hold"
+              + (f"; the contact torques of the bar toes ({' '.join(plan.robot.toe_contact.bar_legs())}) too"
+                 if plan.robot.toe_contact.bar_legs() else ""))
     return EXIT_NEGATIVE if violations else EXIT_OK
