@@ -254,3 +254,34 @@ def test_the_free_planner_with_bar_toes_recommends_a_safe_two_support_round():
     two = [r for r in safe if any(sum(lr.state == "stance" for lr in rnd.legs.values()) == 2 for rnd in r.plan.rounds)]
     assert two, [r.candidate.sequence.name for r in safe]
     assert all(r.min_margin >= 0.1 - 1e-9 for r in safe)
+
+
+def test_the_exact_bar_check_accepts_what_two_ends_in_their_cones_carry_and_refuses_more():
+    """Random end forces inside the exact cone (mu 0.8) on a wall: their sum and moment pass
+    check_bar_contact; the same with the moment across the bar 30 % beyond (L/2)·f_n does not."""
+    from silvia.bartoe import bar_frame, check_bar_contact
+    from silvia.robot import BarToe
+
+    n = np.array([0.0, -1.0, 0.0])
+    t1 = np.array([1.0, 0.0, 0.0])
+    rot = np.column_stack([t1, np.cross(n, t1), n])
+    bar = BarToe(0.1, (0.0, 1.0, 0.0), 0.1, ("LM",))
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        axis = rot @ np.array([np.cos(th := rng.uniform(0, np.pi)), np.sin(th), np.tan(rng.uniform(-0.09, 0.09))])
+        frame = bar_frame(axis / np.linalg.norm(axis), n)
+        ends = []
+        for _ in range(2):
+            fn = rng.uniform(0.0, 40.0)
+            ang, r = rng.uniform(0, 2 * np.pi), 0.8 * fn * np.sqrt(rng.uniform(0, 1))
+            ends.append(rot @ np.array([r * np.cos(ang), r * np.sin(ang), fn]))
+        f = ends[0] + ends[1]
+        tau = np.cross(0.05 * frame.axis, ends[0] - ends[1])
+        assert check_bar_contact(f, tau, frame, bar, rot, 0.8, torque_tol=1e-6, force_tol=1e-6) == [], (f, tau)
+        fn_tot = float(np.dot(f, n))
+        over = tau + (1.3 * 0.05 * fn_tot - float(np.dot(tau, frame.across))) * frame.across
+        bad = check_bar_contact(f, over, frame, bar, rot, 0.8, torque_tol=1e-6, force_tol=1e-6)
+        assert [c.check for c in bad] == ["contact torque"] and "(L/2)·f_n" in bad[0].detail
+    tilted = bar_frame(rot @ np.array([1.0, 0.0, 0.2]) / np.hypot(1.0, 0.2), n)  # 11.3° > max_tilt 5.7°
+    assert [c.check for c in check_bar_contact(rot @ [0, 0, 10.0], np.zeros(3), tilted, bar, rot, 0.8,
+                                               torque_tol=1e-6, force_tol=1e-6)] == ["bar tilt"]
