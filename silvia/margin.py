@@ -40,6 +40,8 @@ import numpy as np
 import scipy.optimize as so
 import scipy.sparse as sp
 
+from silvia.bartoe import angular_jacobian_world, bar_axis_world, bar_frame, bar_toe_of
+
 __all__ = ["FACETS", "Contact", "MarginResult", "characteristic_length", "round_margin", "support_margin"]
 
 log = logging.getLogger(__name__)
@@ -199,8 +201,6 @@ def round_margin(robot, surfaces, rnd, s_mu: float, s_tau: float, kin=None,  # t
 def _bar_or_point(robot, kin, leg: str, rnd, surface, point: Contact) -> Contact:  # type: ignore[no-untyped-def]
     """A bar toe lying flat on its surface is its two ends (silvia.bartoe); a point toe, or a bar
     tilted beyond max_tilt (it stands on one end), stays a point at the toe: conservative."""
-    from silvia.bartoe import angular_jacobian_world, bar_axis_world, bar_frame, bar_toe_of
-
     bar = bar_toe_of(robot, leg)
     if bar is None:
         return point
