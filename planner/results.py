@@ -12,8 +12,8 @@ import numpy as np
 
 import planner.bar_toes as bar_toes
 from planner.problem import ProblemStructure, TransitionProblem
-from silvia.bartoe import angular_jacobian_world
 from planner.sequence import ContactSequence, contact_sequence
+from silvia.bartoe import angular_jacobian_world
 from silvia.errors import KinematicsError
 from silvia.scenario import PlannerSettings
 
