@@ -8,8 +8,11 @@ falling back to their cold path when that fails), each followed by `silvia plan`
 Prints wall and CPU medians, IPOPT iterations, converged starts and what the selection made of
 each: iterations are load-independent, wall time on this shared machine is not.
 
-Usage: python scripts/bench_rounds.py [--scenario parallel-wall] [--rounds 3] [--repeats 3] [--starts N]
-       [--workers W] [--foot-step 0.2]
+Usage: python scripts/bench_rounds.py [--scenario parallel-wall | --lm-far] [--rounds 3] [--repeats 3]
+       [--starts N] [--workers W] [--foot-step 0.2]
+
+``--lm-far``: the parallel wall with LM starting 0.25 m from its goal (y = 0.44), the other toes
+0.21 to 0.22 m from theirs, and a 0.22 m foot step (docs/planner.md, "--rounds auto").
 """
 
 from __future__ import annotations
@@ -29,6 +32,17 @@ def _cpu() -> float:
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
+def _lm_far(sc: Any) -> Any:
+    from silvia.scenario import FootState
+
+    feet = dict(sc.initial_feet)
+    for leg, p in (("LF", (0.25, 0.50, 0.0)), ("LR", (-0.25, 0.50, 0.0)), ("RF", (0.25, -0.50, 0.0)),
+                   ("RR", (-0.25, -0.50, 0.0)), ("RM", (0.0, -0.50, 0.0)), ("LM", (0.0, 0.44, 0.0))):
+        feet[leg] = FootState(p, "ground")
+    sl = sc.planner.step_limits
+    return dataclasses.replace(sc, initial_feet=feet).with_settings(step_limits=dataclasses.replace(sl, foot=0.22))
+
+
 def main(argv: list[str] | None = None) -> int:
     from planner.problem import build_problem
     from planner.rounds import warm_points
@@ -43,8 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--starts", type=int, default=None)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--foot-step", type=float, default=None, help="override the foot step limit [m]")
+    ap.add_argument("--lm-far", action="store_true", help="the LM-far variant (see the docstring)")
     args = ap.parse_args(argv)
     sc = load_scenario(args.scenario)
+    if args.lm_far:
+        sc = _lm_far(sc)
     if args.starts:
         sc = sc.with_settings(starts=args.starts)
     if args.foot_step:
