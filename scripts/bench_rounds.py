@@ -23,6 +23,7 @@ import os
 import resource
 import statistics
 import sys
+import tempfile
 import time
 from typing import Any
 
@@ -32,15 +33,24 @@ def _cpu() -> float:
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
-def _lm_far(sc: Any) -> Any:
-    from silvia.scenario import FootState
+def _lm_far(folder: str) -> Any:
+    """The LM-far variant as a scenario file (so the plan's copy of the file matches its stance)."""
+    from pathlib import Path
 
-    feet = dict(sc.initial_feet)
-    for leg, p in (("LF", (0.25, 0.50, 0.0)), ("LR", (-0.25, 0.50, 0.0)), ("RF", (0.25, -0.50, 0.0)),
-                   ("RR", (-0.25, -0.50, 0.0)), ("RM", (0.0, -0.50, 0.0)), ("LM", (0.0, 0.44, 0.0))):
-        feet[leg] = FootState(p, "ground")
-    sl = sc.planner.step_limits
-    return dataclasses.replace(sc, initial_feet=feet).with_settings(step_limits=dataclasses.replace(sl, foot=0.22))
+    import yaml
+
+    from silvia.scenario import load_scenario
+
+    src = Path(__file__).resolve().parents[1] / "silvia" / "scenarios" / "parallel-wall.yaml"
+    d = yaml.safe_load(src.read_text())
+    for leg, p in (("LF", [0.25, 0.50, 0.0]), ("LR", [-0.25, 0.50, 0.0]), ("RF", [0.25, -0.50, 0.0]),
+                   ("RR", [-0.25, -0.50, 0.0]), ("RM", [0.0, -0.50, 0.0]), ("LM", [0.0, 0.44, 0.0])):
+        d["initial"]["feet"][leg]["p"] = p
+    d["name"] = "lm-far"
+    d["planner"]["step_limits"]["foot"] = 0.22
+    path = Path(folder) / "lm-far.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    return load_scenario(path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,9 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--foot-step", type=float, default=None, help="override the foot step limit [m]")
     ap.add_argument("--lm-far", action="store_true", help="the LM-far variant (see the docstring)")
     args = ap.parse_args(argv)
-    sc = load_scenario(args.scenario)
-    if args.lm_far:
-        sc = _lm_far(sc)
+    tmp = tempfile.TemporaryDirectory()
+    sc = _lm_far(tmp.name) if args.lm_far else load_scenario(args.scenario)
     if args.starts:
         sc = sc.with_settings(starts=args.starts)
     if args.foot_step:
