@@ -230,7 +230,7 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
         lines.append(f"no plan keeps a support margin of {sel.limit:g} in every round; none is recommended and "
                      "none written")
     lines.append(f"  margin: the largest push, as a fraction of the weight m·g = {robot.weight:.1f} N along any "
-                 f"axis (or twist of m·g·{best.plan.parameters.margin_length if best else 0:.3f} m about any axis), "
+                 f"axis (or twist of m·g·{best.plan.parameters.margin_length if best else _margin_length(robot):.3f} m about any axis), "
                  "that the supporting feet still hold within mu/S_mu and tau_max/S_tau; two supports, or three "
                  "in a line, cannot resist a tip about their line (margin 0)"
                  + (f", unless bar toes ({' '.join(robot.toe_contact.bar_legs())}) hold it: up to (L/2)·f_n each"
@@ -257,6 +257,13 @@ def _summary(result: Any, sel: Any, scenario: Any, out: Path | None, args: argpa
     if out is not None:
         lines.append(f"plan written to {out}")
     return "\n".join(lines)
+
+
+def _margin_length(robot: Any) -> float:
+    """L of the support margin [m] (the plan records it; this is for when no plan is recommended)."""
+    from silvia.margin import characteristic_length
+
+    return characteristic_length([leg.mount_xyz for leg in robot.legs], robot.com)
 
 
 def _ranked_json(r: Any) -> dict[str, Any]:
