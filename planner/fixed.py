@@ -76,8 +76,10 @@ def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> 
 
 
 def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, *,
-                          relax: frozenset[str] = frozenset()) -> tuple[np.ndarray, ...]:
-    """(lbx, ubx, lbg, ubg) that impose the sequence given as move rounds ``mr`` (N,)."""
+                          relax: frozenset[str] = frozenset(), loaded: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """(lbx, ubx, lbg, ubg) that impose the sequence given as move rounds ``mr`` (N,); ``loaded``
+    (M+1, N) bool, when given, also fixes to zero the force of a leg in the rounds it marks False
+    (a guess consistent with switchability, :func:`planner.screen.load_pattern`)."""
     sc = problem.scenario
     lbx, ubx, lbg, ubg = problem.bounds(settings, relax=relax)
     ix = problem.var.index
@@ -89,6 +91,8 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
             lbx[ix["p"][j - 1, i]] = p
             ubx[ix["p"][j - 1, i]] = p
             allowed = None if j == mr[i] else (sc.initial_feet[leg].surface if j < mr[i] else sc.goal_feet[leg].surface)
+            if loaded is not None and not loaded[j, i]:
+                allowed = None
             for s, name in enumerate(names):
                 if name != allowed:
                     lbx[ix["F"][j, i, s]] = 0.0
@@ -114,10 +118,11 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
 
 
 def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, start: int, *,
-                      jitter: bool, relax: frozenset[str] = frozenset(), quick: bool = False) -> StartResult:
+                      jitter: bool, relax: frozenset[str] = frozenset(), quick: bool = False,
+                      loaded: np.ndarray | None = None) -> StartResult:
     """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed
-    (``quick``: with the presolve's iteration cap)."""
-    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax)
+    (``quick``: with the presolve's iteration cap; ``loaded``: see :func:`fixed_sequence_bounds`)."""
+    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax, loaded=loaded)
     x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter), bounds[0], bounds[1])
     return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], kind="quick" if quick else "smooth")
 

@@ -15,9 +15,10 @@ import itertools
 import numpy as np
 
 from planner.problem import TransitionProblem
+from planner.screen import load_pattern, screen_sequence
 from silvia.scenario import PlannerSettings
 
-__all__ = ["compositions", "initial_guess", "start_move_rounds"]
+__all__ = ["compositions", "initial_guess", "start_load_pattern", "start_move_rounds"]
 
 
 def _foot_surface(problem: TransitionProblem, p: np.ndarray, tol: float = 1e-3) -> int | None:
@@ -65,9 +66,9 @@ def _support_margin_2d(points: np.ndarray, c: np.ndarray) -> float:
     return -float(np.linalg.norm(c - (a + s * (b - a))))
 
 
-def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray) -> float:
+def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray, loaded: np.ndarray) -> float:
     """How plausible a guessed sequence is quasi-statically: the least, over rounds 1..M, margin of
-    the guessed COM inside the horizontal hull of the legs standing that round (their positions as
+    the guessed COM inside the horizontal hull of the legs loaded that round (their positions as
     the guess places them). Used only to order which sequences the starts try first."""
     sc = problem.scenario
     p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
@@ -77,12 +78,18 @@ def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray) -> 
     for j in range(1, problem.M + 1):
         p = np.where((j >= move_round)[:, None], pg, p0)
         com = c0[:2] + p.mean(axis=0)[:2] - p0.mean(axis=0)[:2]
-        worst = min(worst, _support_margin_2d(p[move_round != j][:, :2], com))
+        worst = min(worst, _support_margin_2d(p[loaded[j]][:, :2], com))
     return worst
 
 
 _MARGIN_BUDGET = 120  # hull margins computed per sequence type: M rounds each, for a seeded subset of assignments
 _SORTED_TYPES = 20  # sequence types are ordered by plausibility only when there are at most this many
+_SCREENED_PER_TYPE = 12  # guessed sequences of one type screened (planner.screen) before the type is given up
+
+
+def _pattern(problem: TransitionProblem, move_round: np.ndarray) -> np.ndarray:
+    """Which legs the guess loads in each round (alternating when switchability is on)."""
+    return load_pattern(move_round, problem.M, alternate=problem.structure.switchability)
 
 
 def _ranked_assignments(problem: TransitionProblem, counts: tuple[int, ...], seed: int) -> tuple[list[tuple[int, ...]], float]:
@@ -93,35 +100,79 @@ def _ranked_assignments(problem: TransitionProblem, counts: tuple[int, ...], see
     order = np.random.default_rng([seed, *counts]).permutation(len(assignments))
     n_scored = max(1, _MARGIN_BUDGET // problem.M)
     head, tail = order[:n_scored], order[n_scored:]
-    scores = np.array([_guess_support_score(problem, np.array(assignments[k])) for k in head])
+    scores = np.array([_guess_support_score(problem, np.array(assignments[k]), _pattern(problem, np.array(assignments[k])))
+                       for k in head])
     rank = np.argsort(-np.round(scores, 9), kind="stable")
     return [assignments[k] for k in np.concatenate([head[rank], tail])], float(scores.max())
 
 
-def _stratified_move_rounds(problem: TransitionProblem, start: int, seed: int) -> np.ndarray:
-    key = ("move_rounds", start, seed)
+def _screen_key(settings: PlannerSettings) -> tuple[object, ...]:
+    """What the guesses depend on besides the problem (the screen reads S_mu, the body step
+    limits and the minimum support)."""
+    return (settings.seed, settings.s_mu, settings.step_limits.body, settings.min_support_legs)
+
+
+def _stratified_move_rounds(problem: TransitionProblem, settings: PlannerSettings, start: int) -> np.ndarray:
+    key = ("move_rounds", start, _screen_key(settings), settings.starts)
     if key not in problem.memo:  # the ranking is the same for every start: compute it once
-        problem.memo[key] = _compute_move_rounds(problem, start, seed)
+        problem.memo[key] = _compute_move_rounds(problem, settings, start)
     return problem.memo[key].copy()
 
 
-def _compute_move_rounds(problem: TransitionProblem, start: int, seed: int) -> np.ndarray:
-    """Start k >= 1: sequence type (k-1) mod C of the C compositions of the legs into rounds (the
-    quasi-statically most plausible types first when there are few), and within a type the
-    (k-1) // C-th most plausible leg assignment (the COM deepest inside the standing legs' hull
-    in every round), ties in an order shuffled by the seed."""
+def _least_loaded(problem: TransitionProblem, counts: tuple[int, ...]) -> int:
+    """Fewest legs the pattern of a sequence type loads in any round 1..M (which legs aside)."""
+    mr = np.repeat(np.arange(1, problem.M + 1), counts)
+    return int(_pattern(problem, mr)[1:].sum(axis=1).min())
+
+
+def _compute_move_rounds(problem: TransitionProblem, settings: PlannerSettings, start: int) -> np.ndarray:
+    """Start k >= 1: the (k-1) mod C-th of the C sequence types (compositions of the legs into
+    rounds) that have a guess passing the screen, the quasi-statically most plausible types first;
+    within a type the (k-1) // C-th most plausible leg assignment that passes the screen (the COM
+    deepest inside the loaded legs' hull in every round; ties in an order shuffled by the seed).
+    Types whose first ``_SCREENED_PER_TYPE`` guesses all fail the screen are not guessed; when no
+    type passes, the types are cycled unscreened."""
     memo = problem.memo
-    if ("types", seed) not in memo:
+    seed = settings.seed
+    tkey = ("types", _screen_key(settings), settings.starts)
+    if tkey not in memo:
         comps = compositions(problem.N, problem.M)
         if len(comps) <= _SORTED_TYPES:
             best = [_ranked(problem, c, seed)[1] for c in comps]
             comps = [comps[i] for i in np.argsort(-np.round(best, 9), kind="stable")]
-        memo[("types", seed)] = comps
-    comps = memo[("types", seed)]
+        else:  # too many to score: the types whose every round keeps the most legs loaded first
+            comps = [comps[i] for i in np.argsort([-_least_loaded(problem, c) for c in comps], kind="stable")]
+        need = max(1, settings.starts - 1)
+        viable = []
+        for c in comps:
+            if c and _passing(problem, settings, c, 1):
+                viable.append(c)
+                if len(viable) >= need:
+                    break
+        memo[tkey] = viable or comps
+    comps = memo[tkey]
     counts = comps[(start - 1) % len(comps)]
     repeat = (start - 1) // len(comps)
+    passing = _passing(problem, settings, counts, repeat + 1)
+    if passing:
+        return np.array(passing[repeat % len(passing)], dtype=int)
     ranked, _ = _ranked(problem, counts, seed)
     return np.array(ranked[repeat % len(ranked)], dtype=int)
+
+
+def _passing(problem: TransitionProblem, settings: PlannerSettings, counts: tuple[int, ...], n: int) -> list[tuple[int, ...]]:
+    """The first ``n`` ranked assignments of a type that pass the screen (fewer when the type has
+    fewer, or when ``_SCREENED_PER_TYPE`` of its guesses have failed it)."""
+    key = ("passing", counts, _screen_key(settings))
+    ranked, _ = _ranked(problem, counts, settings.seed)
+    done, ok = problem.memo.get(key, (0, []))
+    while len(ok) < n and done < len(ranked) and done - len(ok) < _SCREENED_PER_TYPE:
+        mr = np.array(ranked[done], dtype=int)
+        if screen_sequence(problem, settings, mr, _pattern(problem, mr)).ok:
+            ok = ok + [ranked[done]]
+        done += 1
+    problem.memo[key] = (done, ok)
+    return ok
 
 
 def _ranked(problem: TransitionProblem, counts: tuple[int, ...], seed: int) -> tuple[list[tuple[int, ...]], float]:
@@ -135,7 +186,13 @@ def start_move_rounds(problem: TransitionProblem, settings: PlannerSettings, sta
     """The sequence a start guesses (round in which each leg moves), or None for start 0."""
     if start == 0:
         return None
-    return _stratified_move_rounds(problem, start, settings.seed)
+    return _stratified_move_rounds(problem, settings, start)
+
+
+def start_load_pattern(problem: TransitionProblem, settings: PlannerSettings, start: int) -> np.ndarray | None:
+    """(M+1, N) bool: the rounds in which a start's guessed sequence loads each leg (None: start 0)."""
+    mr = start_move_rounds(problem, settings, start)
+    return None if mr is None else _pattern(problem, mr)
 
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
@@ -158,7 +215,7 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
         frac = np.tile((np.arange(M + 1) / M)[:, None], (1, N))  # (M+1, N)
     else:
         if move_round is None:
-            move_round = _stratified_move_rounds(problem, start, settings.seed)
+            move_round = _stratified_move_rounds(problem, settings, start)
         frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
     p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
 

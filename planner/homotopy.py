@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from planner.fixed import run_stages, solve_move_rounds
-from planner.guess import initial_guess, start_move_rounds
+from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
 from silvia.scenario import PlannerSettings
@@ -85,12 +85,12 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
     about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
     mr = start_move_rounds(problem, settings, start)
-    if mr is None or (settings.switchability and problem.M >= 3):
-        # the presolve does not impose switchability, and with M >= 3 a sequence that moves each
-        # leg once leaves some leg standing in two consecutive rounds, which the presolve loads:
-        # its point always failed the complementarity check (30 to 100 iterations wasted)
+    if mr is None:
         return initial_guess(problem, settings, start), 0, False
-    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True)
+    # with switchability the guess loads each leg only in alternate rounds (planner.screen.
+    # load_pattern), so that its feasible point is complementary for M >= 3 too
+    loaded = start_load_pattern(problem, settings, start)
+    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True, loaded=loaded)
     if pre.success and pre.x is not None:
         return pre.x, pre.iterations, True
     return initial_guess(problem, settings, start), pre.iterations, False

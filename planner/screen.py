@@ -1,0 +1,177 @@
+"""A quasi-static screen of a guessed contact sequence, before any NLP is solved.
+
+A start guesses a sequence (the round in which each leg moves, and the rounds in which each leg
+carries load); the presolve then solves the NLP with that sequence's contacts imposed. Some
+guessed sequences cannot be feasible whatever the joint angles: one leg braced on a wall cannot
+hold the weight inside its friction cone, and one leg on the ground would need the body right
+above it, out of reach of the feet already on the walls. Solving those wastes a presolve (up to
+its iteration cap) and then the whole homotopy from a raw guess.
+
+The screen is one small LP (scipy ``linprog``, HiGHS) over rounds 1..M with every toe where the
+guess puts it (at its initial position before its move round, at its goal from then on):
+
+- forces only on the legs the guess loads, on the surface each stands on, inside the planner's
+  own friction pyramid (mu/S_mu, inscribed 8 facets) and its force bound;
+- static equilibrium of forces and of moments about the COM: with the total force fixed at m·g
+  up, the moment balance sum (p_i - c) x f_i = 0 is linear in (f, c);
+- the COM within the body step limits of the round before (round 0 is the initial COM);
+- every toe within reach of the COM, whatever the body rotation: |p_i - c| <= |hip_i - com_b| +
+  (sum of leg i's link lengths), applied along 14 directions (an outer polytope of the ball).
+
+Every row is implied by the NLP with the same contacts imposed (the torque limits are left out:
+they depend on the joint angles), so a guessed sequence the screen rejects cannot be feasible in
+the presolve. The screen only decides which sequences the starts guess; it never removes a
+solution of the free NLP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from planner.problem import TransitionProblem
+from silvia.kinematics import rpy_to_matrix
+from silvia.scenario import PlannerSettings, chain_reach
+
+__all__ = ["ScreenResult", "load_pattern", "screen_sequence"]
+
+_CONE_FACETS = 8  # the planner's inscribed friction pyramid (planner.problem)
+_BIG_FORCE = 5.0  # the planner's bound on any scaled force component [m·g]
+_DIRECTIONS = np.array([d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1) and sum(abs(x - 1) for x in d) in (1, 3)],
+                       dtype=float) - 1.0
+_DIRECTIONS /= np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)  # 6 axes and 8 diagonals
+
+
+@dataclass(frozen=True)
+class ScreenResult:
+    ok: bool
+    com: np.ndarray | None = None  # (M, 3) a COM per round 1..M that balances, when ok
+    force: np.ndarray | None = None  # (M+1, N, S, 3) contact-frame forces [m·g] (round 0 left at zero)
+
+
+def load_pattern(move_round: np.ndarray, rounds: int, *, alternate: bool) -> np.ndarray:
+    """(M+1, N) bool: which legs a guessed sequence loads in each round.
+
+    Round 0 loads every leg. A leg never carries load in the round it moves. Without
+    ``alternate`` it is loaded in every other round. With ``alternate`` (switchability: a leg
+    loaded in round j-1 carries no load in round j, j >= 2) it is loaded only in the rounds an
+    odd number of rounds away from its move round, so that loaded and unloaded rounds alternate;
+    for M = 2 both rules give the same pattern."""
+    j = np.arange(rounds + 1)[:, None]
+    mr = np.asarray(move_round)[None, :]
+    loaded = j != mr
+    if alternate:
+        loaded &= (np.abs(j - mr) % 2) == 1
+    loaded[0] = True
+    return loaded
+
+
+def _reach_limits(problem: TransitionProblem) -> np.ndarray:
+    """(N,) upper bound on |toe - COM| [m] of each leg in any posture and body rotation."""
+    robot = problem.robot
+    out = []
+    for leg_name in problem.legs:
+        leg = robot.leg(leg_name)
+        hip = np.asarray(leg.mount_xyz) + rpy_to_matrix(np.asarray(leg.mount_rpy, dtype=float)) @ np.asarray(leg.joints[0].xyz)
+        out.append(float(np.linalg.norm(hip - np.asarray(robot.com))) + chain_reach(leg))
+    return np.array(out)
+
+
+def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
+                    loaded: np.ndarray, *, relax: frozenset[str] = frozenset()) -> ScreenResult:
+    """Can the guessed sequence (move round per leg, loaded (M+1, N)) hold the robot in every round
+    1..M, with the toes where the guess puts them? See the module docstring for what is checked."""
+    sc = problem.scenario
+    M, N, S = problem.M, problem.N, problem.S
+    names = [s.name for s in problem.surfaces]
+    p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
+    pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
+    surf0 = [names.index(sc.initial_feet[leg].surface) for leg in problem.legs]
+    surfg = [names.index(sc.goal_feet[leg].surface) if sc.goal_feet[leg].surface is not None else None
+             for leg in problem.legs]
+    mr = np.asarray(move_round)
+    K = settings.min_support_legs
+    if K > 0 and any(int(loaded[j].sum()) < K for j in range(1, M + 1)):
+        return ScreenResult(False)
+
+    # variables: c_j (3 per round 1..M), then F (3, contact frame) per loaded (j, i)
+    slots: list[tuple[int, int, int]] = []  # (round, leg, surface)
+    for j in range(1, M + 1):
+        for i in range(N):
+            if loaded[j, i]:
+                s = surf0[i] if j < mr[i] else surfg[i]
+                if s is None:
+                    return ScreenResult(False)
+                slots.append((j, i, s))
+    nv = 3 * M + 3 * len(slots)
+
+    def cvar(j: int) -> int:
+        return 3 * (j - 1)
+
+    A_eq = np.zeros((6 * M, nv))
+    b_eq = np.zeros(6 * M)
+    ub_rows: list[np.ndarray] = []
+    ub_rhs: list[float] = []
+    cos_half = np.cos(np.pi / _CONE_FACETS)
+    for k, (j, i, s) in enumerate(slots):
+        col = 3 * M + 3 * k
+        R = np.asarray(problem.surfaces[s].rotation)  # world = R @ contact
+        p = p0[i] if j < mr[i] else pg[i]
+        r0 = 6 * (j - 1)
+        A_eq[r0:r0 + 3, col:col + 3] += R
+        # moment: p x (R F) = [p]x R F
+        px = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+        A_eq[r0 + 3:r0 + 6, col:col + 3] += px @ R
+        if "friction" not in relax:
+            mu = problem.surfaces[s].mu / settings.s_mu
+            for f in range(_CONE_FACETS):
+                th = (f + 0.5) * 2 * np.pi / _CONE_FACETS
+                row = np.zeros(nv)
+                row[col:col + 3] = [np.cos(th), np.sin(th), -mu * cos_half]
+                ub_rows.append(row)
+                ub_rhs.append(0.0)
+    for j in range(1, M + 1):
+        r0, c = 6 * (j - 1), cvar(j)
+        b_eq[r0:r0 + 3] = [0.0, 0.0, 1.0]  # sum f = m·g up (units of m·g)
+        # sum p x f - c x z = 0, with c x z = (c_y, -c_x, 0)
+        A_eq[r0 + 3, c + 1] -= 1.0
+        A_eq[r0 + 4, c + 0] += 1.0
+    # body step limits: |c_j - c_{j-1}| <= step, c_0 the initial COM
+    c0 = np.asarray(sc.initial_com, dtype=float)
+    step = np.asarray(settings.step_limits.body, dtype=float)
+    for j in range(1, M + 1):
+        for a in range(3):
+            for sign in (1.0, -1.0):
+                row = np.zeros(nv)
+                row[cvar(j) + a] = sign
+                rhs = step[a]
+                if j == 1:
+                    rhs += sign * c0[a]
+                else:
+                    row[cvar(j - 1) + a] = -sign
+                ub_rows.append(row)
+                ub_rhs.append(rhs)
+    # reach: u·(p_i - c_j) <= limit_i for every leg, round and direction u
+    lim = _reach_limits(problem) * (10.0 if "reach" in relax else 1.0)
+    for j in range(1, M + 1):
+        for i in range(N):
+            p = p0[i] if j < mr[i] else pg[i]
+            for u in _DIRECTIONS:
+                row = np.zeros(nv)
+                row[cvar(j):cvar(j) + 3] = -u
+                ub_rows.append(row)
+                ub_rhs.append(lim[i] - float(u @ p))
+    bounds = [(-5.0, 5.0)] * (3 * M)
+    for _ in slots:
+        bounds += [(-_BIG_FORCE, _BIG_FORCE), (-_BIG_FORCE, _BIG_FORCE), (0.0, _BIG_FORCE)]
+    res = linprog(np.zeros(nv), A_ub=np.array(ub_rows), b_ub=np.array(ub_rhs), A_eq=A_eq, b_eq=b_eq,
+                  bounds=bounds, method="highs")
+    if res.status != 0:
+        return ScreenResult(False)
+    x = res.x
+    force = np.zeros((M + 1, N, S, 3))
+    for k, (j, i, s) in enumerate(slots):
+        force[j, i, s] = x[3 * M + 3 * k: 3 * M + 3 * k + 3]
+    return ScreenResult(True, x[:3 * M].reshape(M, 3), force)
