@@ -123,7 +123,7 @@ def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr:
     """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed
     (``quick``: with the presolve's iteration cap; ``loaded``: see :func:`fixed_sequence_bounds`)."""
     bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax, loaded=loaded)
-    x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter), bounds[0], bounds[1])
+    x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter, loaded=loaded), bounds[0], bounds[1])
     return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], kind="quick" if quick else "smooth")
 
 

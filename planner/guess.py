@@ -196,12 +196,14 @@ def start_load_pattern(problem: TransitionProblem, settings: PlannerSettings, st
 
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
-                  move_round: np.ndarray | None = None, *, jitter: bool | None = None) -> np.ndarray:
+                  move_round: np.ndarray | None = None, *, jitter: bool | None = None,
+                  loaded: np.ndarray | None = None) -> np.ndarray:
     """A primal starting point for start number ``start`` (0 = deterministic interpolation).
 
     ``move_round`` (N,) forces the round (1..M) in which each leg moves, instead of drawing it.
     ``jitter`` perturbs the body pose and the moving feet (seeded by the start); by default only
-    drawn guesses are perturbed.
+    drawn guesses are perturbed. ``loaded`` (M+1, N) bool: legs to load in each round (default:
+    every foot that stands on a surface and does not move).
     """
     sc = problem.scenario
     M, N = problem.M, problem.N
@@ -242,16 +244,21 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
             q, _ = problem.kin[leg].ik_batch(problem.kin.to_body(com, rpy, p[:, i]))
             x[ix["q"][:, i, : problem.nq[i]]] = q
 
-    # forces: an even share of the weight, normal to the surface a foot rests on
+    # forces: an even share of the weight, normal to the surface a foot rests on (the least-norm
+    # forces that balance the weight about the guessed COM took 127 iterations against 119 over
+    # five fixed sequences, docs/planner.md)
     F = np.zeros((M + 1, N, problem.S, 3))
+    names = [x.name for x in problem.surfaces]
     for j in range(M + 1):
         on = [(i, _foot_surface(problem, p[j, i])) for i in range(N)]
         if j > 0:
             moving = np.linalg.norm(p[j] - p[j - 1], axis=1) > 1e-6
             on = [(i, s) for i, s in on if not moving[i]]
+            if loaded is not None:
+                on = [(i, s) for i, s in on if loaded[j, i]]
         on = [(i, s) for i, s in on if s is not None]
         if j == 0:
-            on = [(i, [x.name for x in problem.surfaces].index(sc.initial_feet[leg].surface)) for i, leg in enumerate(problem.legs)]
+            on = [(i, names.index(sc.initial_feet[leg].surface)) for i, leg in enumerate(problem.legs)]
         for i, s in on:
             F[j, i, s, 2] = 1.0 / max(len(on), 1)
     x[ix["F"]] = F

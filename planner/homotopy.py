@@ -58,13 +58,20 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
             warm.time_s = time.perf_counter() - t0
             return warm
         pre_iters = warm.iterations
+    kind, presolved = "homotopy", None
     if x0 is None:
         x0, n, informed = _sequence_informed_guess(problem, settings, start, relax)
         pre_iters += n
         if informed and stages is None:
-            stages = _after_presolve(settings)
+            stages, kind, presolved = _after_presolve(settings), "presolved", x0
     res = run_stages(problem, settings, start, x0, bounds,
-                     stages if stages is not None else settings.complementarity.stages(), check_goal=not polish)
+                     stages if stages is not None else settings.complementarity.stages(), check_goal=not polish,
+                     kind=kind)
+    if not res.success and presolved is not None and _complementary(problem, settings, presolved):
+        # the penalty stage left the presolved mode and did not settle within its cap: keep the
+        # presolved point (feasible, complementary) and polish it instead
+        log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
+        res = StartResult(start, True, "presolved mode kept", res.iterations, 0.0, presolved)
     res.iterations += pre_iters
     if res.success and polish:
         x, n, status = _polish(problem, settings, res.x, relax)
@@ -105,6 +112,11 @@ def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray
     lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
     out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind="smooth")
     return (out.x if out.ok else None), out.iterations, out.status
+
+
+def _complementary(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray) -> bool:
+    P = problem.parameters(settings, 1.0, 1.0)
+    return problem.max_complementarity(x, P) <= settings.complementarity.tolerance
 
 
 def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:

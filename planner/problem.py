@@ -50,8 +50,10 @@ _EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move g
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
+PRESOLVED_MAX_ITER = 30  # iteration cap of a penalty stage run from a presolved point (planner.homotopy)
 _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     "homotopy": {},
+    "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER},
     "smooth": {"ipopt.mu_oracle": "loqo"},
     "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
 }

@@ -79,12 +79,20 @@ def _reach_limits(problem: TransitionProblem) -> np.ndarray:
     return np.array(out)
 
 
+def _constants(problem: TransitionProblem) -> tuple[list[np.ndarray], np.ndarray]:
+    """Surface rotations and reach limits of a problem, computed once (problem.memo)."""
+    if "screen_constants" not in problem.memo:
+        problem.memo["screen_constants"] = ([np.asarray(s.rotation) for s in problem.surfaces], _reach_limits(problem))
+    return problem.memo["screen_constants"]
+
+
 def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
                     loaded: np.ndarray, *, relax: frozenset[str] = frozenset()) -> ScreenResult:
     """Can the guessed sequence (move round per leg, loaded (M+1, N)) hold the robot in every round
     1..M, with the toes where the guess puts them? See the module docstring for what is checked."""
     sc = problem.scenario
     M, N, S = problem.M, problem.N, problem.S
+    rots, reach = _constants(problem)
     names = [s.name for s in problem.surfaces]
     p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
     pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
@@ -93,8 +101,10 @@ def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_
              for leg in problem.legs]
     mr = np.asarray(move_round)
     K = settings.min_support_legs
-    if K > 0 and any(int(loaded[j].sum()) < K for j in range(1, M + 1)):
+    counts = loaded[1:].sum(axis=1)
+    if (counts == 0).any() or (K > 0 and (counts < K).any()):
         return ScreenResult(False)
+    toes = np.where((np.arange(1, M + 1)[:, None] < mr[None, :])[..., None], p0[None], pg[None])  # (M, N, 3)
 
     # variables: c_j (3 per round 1..M), then F (3, contact frame) per loaded (j, i)
     slots: list[tuple[int, int, int]] = []  # (round, leg, surface)
@@ -105,73 +115,58 @@ def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_
                 if s is None:
                     return ScreenResult(False)
                 slots.append((j, i, s))
-    nv = 3 * M + 3 * len(slots)
-
-    def cvar(j: int) -> int:
-        return 3 * (j - 1)
+    nc, nf = 3 * M, 3 * len(slots)
+    nv = nc + nf
 
     A_eq = np.zeros((6 * M, nv))
     b_eq = np.zeros(6 * M)
-    ub_rows: list[np.ndarray] = []
-    ub_rhs: list[float] = []
+    fric = "friction" not in relax
+    cone = np.zeros((_CONE_FACETS * len(slots) if fric else 0, nv))
+    th = (np.arange(_CONE_FACETS) + 0.5) * 2 * np.pi / _CONE_FACETS
     cos_half = np.cos(np.pi / _CONE_FACETS)
     for k, (j, i, s) in enumerate(slots):
-        col = 3 * M + 3 * k
-        R = np.asarray(problem.surfaces[s].rotation)  # world = R @ contact
-        p = p0[i] if j < mr[i] else pg[i]
+        col = nc + 3 * k
+        R = rots[s]  # world = R @ contact
+        p = toes[j - 1, i]
         r0 = 6 * (j - 1)
         A_eq[r0:r0 + 3, col:col + 3] += R
-        # moment: p x (R F) = [p]x R F
         px = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
-        A_eq[r0 + 3:r0 + 6, col:col + 3] += px @ R
-        if "friction" not in relax:
+        A_eq[r0 + 3:r0 + 6, col:col + 3] += px @ R  # moment p x (R F)
+        if fric:
             mu = problem.surfaces[s].mu / settings.s_mu
-            for f in range(_CONE_FACETS):
-                th = (f + 0.5) * 2 * np.pi / _CONE_FACETS
-                row = np.zeros(nv)
-                row[col:col + 3] = [np.cos(th), np.sin(th), -mu * cos_half]
-                ub_rows.append(row)
-                ub_rhs.append(0.0)
+            rows = slice(_CONE_FACETS * k, _CONE_FACETS * (k + 1))
+            cone[rows, col] = np.cos(th)
+            cone[rows, col + 1] = np.sin(th)
+            cone[rows, col + 2] = -mu * cos_half
     for j in range(1, M + 1):
-        r0, c = 6 * (j - 1), cvar(j)
-        b_eq[r0:r0 + 3] = [0.0, 0.0, 1.0]  # sum f = m·g up (units of m·g)
+        r0 = 6 * (j - 1)
+        b_eq[r0 + 2] = 1.0  # sum f = m·g up (units of m·g)
         # sum p x f - c x z = 0, with c x z = (c_y, -c_x, 0)
-        A_eq[r0 + 3, c + 1] -= 1.0
-        A_eq[r0 + 4, c + 0] += 1.0
+        A_eq[r0 + 3, 3 * (j - 1) + 1] -= 1.0
+        A_eq[r0 + 4, 3 * (j - 1)] += 1.0
     # body step limits: |c_j - c_{j-1}| <= step, c_0 the initial COM
     c0 = np.asarray(sc.initial_com, dtype=float)
     step = np.asarray(settings.step_limits.body, dtype=float)
-    for j in range(1, M + 1):
-        for a in range(3):
-            for sign in (1.0, -1.0):
-                row = np.zeros(nv)
-                row[cvar(j) + a] = sign
-                rhs = step[a]
-                if j == 1:
-                    rhs += sign * c0[a]
-                else:
-                    row[cvar(j - 1) + a] = -sign
-                ub_rows.append(row)
-                ub_rhs.append(rhs)
+    D = np.eye(nc, nv) - np.eye(nc, nv, k=-3)  # c_j - c_{j-1} (c_0 moved to the right-hand side)
+    lim = np.tile(step, M)
+    shift = np.concatenate([c0, np.zeros(nc - 3)])
     # reach: u·(p_i - c_j) <= limit_i for every leg, round and direction u
-    lim = _reach_limits(problem) * (10.0 if "reach" in relax else 1.0)
-    for j in range(1, M + 1):
-        for i in range(N):
-            p = p0[i] if j < mr[i] else pg[i]
-            for u in _DIRECTIONS:
-                row = np.zeros(nv)
-                row[cvar(j):cvar(j) + 3] = -u
-                ub_rows.append(row)
-                ub_rhs.append(lim[i] - float(u @ p))
-    bounds = [(-5.0, 5.0)] * (3 * M)
-    for _ in slots:
-        bounds += [(-_BIG_FORCE, _BIG_FORCE), (-_BIG_FORCE, _BIG_FORCE), (0.0, _BIG_FORCE)]
-    res = linprog(np.zeros(nv), A_ub=np.array(ub_rows), b_ub=np.array(ub_rhs), A_eq=A_eq, b_eq=b_eq,
-                  bounds=bounds, method="highs")
+    reach = reach * (10.0 if "reach" in relax else 1.0)
+    U = _DIRECTIONS
+    reach_A = np.zeros((M * N * len(U), nv))
+    reach_b = np.zeros(M * N * len(U))
+    for j in range(M):
+        rows = slice(j * N * len(U), (j + 1) * N * len(U))
+        reach_A[rows, 3 * j:3 * j + 3] = -np.tile(U, (N, 1))
+        reach_b[rows] = (reach[:, None] - toes[j] @ U.T).ravel()
+    A_ub = np.vstack([cone, D, -D, reach_A])
+    b_ub = np.concatenate([np.zeros(len(cone)), lim + shift, lim - shift, reach_b])
+    bounds = np.array([(-5.0, 5.0)] * nc + [(-_BIG_FORCE, _BIG_FORCE), (-_BIG_FORCE, _BIG_FORCE), (0.0, _BIG_FORCE)] * len(slots))
+    res = linprog(np.zeros(nv), A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
     if res.status != 0:
         return ScreenResult(False)
     x = res.x
     force = np.zeros((M + 1, N, S, 3))
     for k, (j, i, s) in enumerate(slots):
-        force[j, i, s] = x[3 * M + 3 * k: 3 * M + 3 * k + 3]
-    return ScreenResult(True, x[:3 * M].reshape(M, 3), force)
+        force[j, i, s] = x[nc + 3 * k: nc + 3 * k + 3]
+    return ScreenResult(True, x[:nc].reshape(M, 3), force)

@@ -6,8 +6,13 @@ Cases (each timed sample is one call; the table shows medians):
   solver built once beforehand), with the scenario's default settings of each tree;
 - ``nominal-ms3``: the same with ``--min-support 3`` (the old path's way to a safe plan);
 - ``fixed``: one fixed-sequence solve (the 3-3 tripod, contacts imposed);
-- ``start-M`` for M = 2 .. --max-rounds: one free start, in-process; sample r uses start r mod 5
-  (start 0 interpolates, starts 1..4 guess different sequence types), so the median spans starts.
+- ``start-M`` for M = 2, 4 and --max-rounds (or any M named in --cases): one free start,
+  in-process; sample r uses start r mod 5 (start 0 interpolates, starts 1..4 guess different
+  sequence types), so the median spans starts.
+
+Every sample pays for the starts' ranked and screened guesses (they are memoised on the problem;
+the bench drops them before each sample), as a fresh `silvia plan` does; the solvers are built once.
+The table has the issue's targets (wall seconds, idle machine) beside the medians.
 
 The baseline (default: the commit before the speed work) is exported with ``git archive`` into a
 temporary folder; this tree and the baseline each run in a worker process of their own, and the
@@ -17,6 +22,7 @@ seconds (this process and its reaped children) are printed too: they inflate far
 time when other jobs share the cores.
 
 Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baseline REV | --no-baseline]
+       (--baseline fb66722: main after the safety half of issue 7, before the screened guesses)
        [--cases nominal,fixed,start-2,...]
 """
 
@@ -36,7 +42,8 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-BASELINE = "f6d6f08"  # main before the speed work of issue 7
+BASELINE = "f6d6f08"  # main before the speed work of issue 7 (fb66722: main after its first part)
+TARGETS = {"nominal": 1.0, "fixed": 0.030, "start-2": 0.1, "start-8": 1.0}  # issue 7, wall seconds
 TRIPOD = [["LF", "LR", "RM"], ["LM", "RF", "RR"]]
 
 
@@ -65,12 +72,15 @@ class Worker:
         if case in ("nominal", "nominal-ms3"):
             sc = self.sc if case == "nominal" else self.sc.with_settings(min_support_legs=3)
             pr, build = self.problem(case, sc)
+            _forget_guesses(pr)
             t0, c0 = time.perf_counter(), _cpu()
             res = plan_transition(sc, problem=pr, diagnose=False)
             dt, cpu = time.perf_counter() - t0, _cpu() - c0
             ok = sum(s.success for s in res.starts)
+            names = sorted({c.sequence.name for c in res.candidates})
             return {"t": dt, "cpu": cpu, "build": build, "iters": sum(s.iterations for s in res.starts),
-                    "info": f"{ok}/{len(res.starts)} conv, best {res.best.sequence.name if res.best else '-'}"}
+                    "info": f"{ok}/{len(res.starts)} conv, {len(res.candidates)} distinct ({' '.join(names)}), "
+                            f"best {res.best.sequence.name if res.best else '-'}"}
         if case == "fixed":
             pr, build = self.problem("nominal", self.sc)
             t0, c0 = time.perf_counter(), _cpu()
@@ -82,11 +92,21 @@ class Worker:
             sc = self.sc.with_settings(rounds=m)
             pr, build = self.problem(("rounds", m), sc)
             k = r % 5
+            _forget_guesses(pr)
             t0, c0 = time.perf_counter(), _cpu()
             res = solve_start(pr, sc.planner, k)
             return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                     "info": f"start {k}: {'ok' if res.success else res.status}", "ok": bool(res.success)}
         raise ValueError(case)
+
+
+def _forget_guesses(problem: Any) -> None:
+    """Drop the ranked (and screened) guesses a problem memoises, so that every timed sample pays
+    for them as a fresh `silvia plan` does (the solvers stay built)."""
+    memo = getattr(problem, "memo", None)
+    if isinstance(memo, dict):
+        for key in [k for k in memo if k != "screen_constants"]:
+            del memo[key]
 
 
 def _cpu() -> float:
@@ -147,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         return worker_main()
     cases = (args.cases.split(",") if args.cases else
-             ["nominal", "fixed"] + [f"start-{m}" for m in range(2, args.max_rounds + 1)])
+             ["nominal", "fixed"] + [f"start-{m}" for m in sorted({2, min(4, args.max_rounds), args.max_rounds})])
     with tempfile.TemporaryDirectory() as tmp:
         remotes = [Remote("new", ROOT)]
         if not args.no_baseline:
@@ -172,8 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nload average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; {os.cpu_count()} cores; "
           f"medians of {args.repeats}")
     names = [rm.name for rm in remotes]
-    hdr = "| case | " + " | ".join(f"{n}: wall s, cpu s (iters)" for n in names)
-    hdr += " | ratio old/new, wall | cpu |" if len(names) == 2 else " |"
+    hdr = "| case | " + " | ".join(f"{n}: wall s, cpu s (iters)" for n in names) + " | target wall s |"
+    hdr += " ratio old/new, wall | cpu |" if len(names) == 2 else ""
     print(hdr)
     print("|" + "---|" * (hdr.count("|") - 1))
     base = {}
@@ -191,8 +211,9 @@ def main(argv: list[str] | None = None) -> int:
         if case.startswith("start-"):
             base.setdefault("m2", meds)
             base.setdefault("m2cpu", cpus)
-        ratio = f" | {meds[0] / meds[1]:.1f}x | {cpus[0] / cpus[1]:.1f}x |" if len(meds) == 2 else " |"
-        print(f"| {case} | " + " | ".join(cells) + ratio)
+        target = f" {TARGETS[case]:g} |" if case in TARGETS else " - |"
+        ratio = f" {meds[0] / meds[1]:.1f}x | {cpus[0] / cpus[1]:.1f}x |" if len(meds) == 2 else ""
+        print(f"| {case} | " + " | ".join(cells) + " |" + target + ratio)
     print("\nper-sample detail (first tree, then second):")
     for case, samples in rows:
         for n in names:
