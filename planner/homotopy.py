@@ -1,9 +1,12 @@
 """One start: presolve of the guessed sequence, the complementarity homotopy, the polish; and
 several starts in parallel processes.
 
-Per start: the start's guessed sequence is first solved with its contacts fixed
+Per start: the start's guessed sequence (screened by :mod:`planner.screen`; with switchability
+each leg is loaded only in alternate rounds) is first solved with its contacts fixed
 (:mod:`planner.fixed`); if that is feasible, its solution is the starting point and the homotopy
-begins at a penalty that keeps it complementary. Otherwise the complementarity schedule of the
+begins at a penalty that keeps it complementary, each stage capped at ``PRESOLVED_MAX_ITER``
+iterations: a stage that wanders off and does not settle within the cap leaves the start with its
+presolved mode (feasible and complementary by construction), which is then polished. Otherwise the complementarity schedule of the
 settings runs from the guess (by default a penalty rho·sum(F·d) with rho growing tenfold per stage;
 optionally the Scholtes relaxation F·d <= sigma), each stage warm-started from the previous primal
 solution. The solver is built once; rho and sigma are parameters. A start counts as converged only
@@ -28,6 +31,7 @@ from planner.fixed import run_stages, solve_move_rounds
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
+from planner.screen import screen_sequence
 from silvia.scenario import PlannerSettings
 
 __all__ = ["run_starts", "solve_start"]
@@ -97,6 +101,9 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     # with switchability the guess loads each leg only in alternate rounds (planner.screen.
     # load_pattern), so that its feasible point is complementary for M >= 3 too
     loaded = start_load_pattern(problem, settings, start)
+    if not screen_sequence(problem, settings, mr, loaded, relax=relax).ok:
+        # only when no guess of any type passes the screen: its presolve cannot be feasible
+        return initial_guess(problem, settings, start), 0, False
     pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True, loaded=loaded)
     if pre.success and pre.x is not None:
         return pre.x, pre.iterations, True

@@ -529,7 +529,11 @@ class TransitionProblem:
         LOQO barrier oracle, which took 19 to 26 iterations there against 21 to 36 (it took more
         on the penalty stages, so those keep the default). ``quick``: ``smooth`` with an iteration
         cap of ``QUICK_MAX_ITER``, for the presolve of a start's guessed sequence (a feasible one
-        converges in 20 to 60 iterations; an infeasible one may run to the 500-iteration cap)."""
+        converges in 20 to 60 iterations; an infeasible one may run to the 500-iteration cap).
+        ``presolved``: ``homotopy`` with an iteration cap of ``PRESOLVED_MAX_ITER``, for the penalty
+        stage that starts from a presolved point (one that stays near its mode settles in 14 to 32
+        iterations at M = 2; one that wanders took 50 to 500, and then the start keeps the
+        presolved mode, :mod:`planner.homotopy`)."""
         if kind not in self._solvers:
             extra = dict(_SOLVER_KINDS[kind])
             extra.update(ipopt_options or {})

@@ -5,7 +5,7 @@ from pathlib import Path
 
 PLANNER = Path(__file__).resolve().parents[1] / "planner"
 # the solve path, lower layers first: each may import only modules to its left
-ORDER = ["errors", "problem", "sequence", "guess", "results", "fixed", "homotopy", "diagnose", "solve"]
+ORDER = ["errors", "problem", "screen", "sequence", "guess", "results", "fixed", "homotopy", "diagnose", "solve"]
 
 
 def _planner_imports(path: Path) -> set[str]:
