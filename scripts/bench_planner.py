@@ -63,7 +63,7 @@ class Worker:
         if key not in self.problems:
             t0, c0 = time.perf_counter(), _cpu()
             pr = build_problem(sc)
-            pr.solver()
+            (pr.prepare if hasattr(pr, "prepare") else pr.solver)()  # every solver kind, outside the samples
             self.problems[key] = (pr, time.perf_counter() - t0)
         return self.problems[key]
 
