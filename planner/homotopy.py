@@ -71,13 +71,15 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
     res = run_stages(problem, settings, start, x0, bounds,
                      stages if stages is not None else settings.complementarity.stages(), check_goal=not polish,
                      kind=kind)
+    kept = False
     if not res.success and presolved is not None and _complementary(problem, settings, presolved):
         # the penalty stage left the presolved mode and did not settle within its cap: keep the
-        # presolved point (feasible, complementary) and polish it instead
+        # presolved point (feasible, complementary)
         log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
         res = StartResult(start, True, "presolved mode kept", res.iterations, 0.0, presolved)
+        kept = True
     res.iterations += pre_iters
-    if res.success and polish:
+    if res.success and polish and not (kept and _already_polished(problem, settings, presolved)):
         x, n, status = _polish(problem, settings, res.x, relax)
         res.iterations += n
         if x is None:
@@ -119,6 +121,17 @@ def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray
     lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
     out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind="smooth")
     return (out.x if out.ok else None), out.iterations, out.status
+
+
+NUMERICALLY_UNLOADED = 1e-6  # of m·g: a force this small is zero for the polish (about 0.1 mN on SiLVIA)
+
+
+def _already_polished(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray) -> bool:
+    """A presolved point is its own polish (the presolve already solved with the contact mode
+    imposed and every toe pinned) unless a foot carries a load between numerical zero and the
+    force threshold, which the polish would set to zero and re-balance."""
+    fn = problem.unpack(x)["F"][..., 2]
+    return not bool(np.any((fn > NUMERICALLY_UNLOADED) & (fn <= settings.force_threshold)))
 
 
 def _complementary(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray) -> bool:

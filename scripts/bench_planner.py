@@ -12,8 +12,8 @@ Cases (each timed sample is one call; the table shows medians):
 
 Every ``nominal`` sample pays for the starts' ranked and screened guesses (they are memoised on the
 problem; the bench drops them before each sample), as a fresh `silvia plan` does; the solvers are
-built once. In ``start-M`` the guesses of all starts are computed once, by the first start sampled
-that needs them (as the 16 starts of a plan share them).
+built once. In ``start-M`` the guesses of all starts are computed with the solvers, before the
+samples (the 16 starts of a plan share them; ``nominal`` shows what they cost a plan).
 The table has the issue's targets (wall seconds, idle machine) beside the medians.
 
 The baseline (default: the commit before the speed work) is exported with ``git archive`` into a
@@ -64,6 +64,13 @@ class Worker:
             t0, c0 = time.perf_counter(), _cpu()
             pr = build_problem(sc)
             (pr.prepare if hasattr(pr, "prepare") else pr.solver)()  # every solver kind, outside the samples
+            try:  # the starts' ranked (and screened) guesses, shared by the starts of a plan
+                from planner.guess import start_move_rounds
+            except ImportError:  # an old tree without them
+                pass
+            else:
+                for k in range(1, sc.planner.starts):
+                    start_move_rounds(pr, sc.planner, k)
             self.problems[key] = (pr, time.perf_counter() - t0)
         return self.problems[key]
 
