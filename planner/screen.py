@@ -19,7 +19,8 @@ guess puts it (at its initial position before its move round, at its goal from t
   (sum of leg i's link lengths), applied along 14 directions (an outer polytope of the ball).
 
 Every row is implied by the NLP with the same contacts imposed (the torque limits are left out:
-they depend on the joint angles), so a guessed sequence the screen rejects cannot be feasible in
+they depend on the joint angles; a round that loads a bar toe, which carries a contact torque,
+has no moment rows), so a guessed sequence the screen rejects cannot be feasible in
 the presolve. The screen only decides which sequences the starts guess; it never removes a
 solution of the free NLP.
 """
@@ -138,9 +139,13 @@ def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_
             cone[rows, col] = np.cos(th)
             cone[rows, col + 1] = np.sin(th)
             cone[rows, col + 2] = -mu * cos_half
+    bar = set(problem.robot.toe_contact.bar_legs())
     for j in range(1, M + 1):
         r0 = 6 * (j - 1)
         b_eq[r0 + 2] = 1.0  # sum f = m·g up (units of m·g)
+        if any(problem.legs[i] in bar for (jj, i, _) in slots if jj == j):
+            A_eq[r0 + 3:r0 + 6] = 0.0  # a bar toe carries a contact torque too: no moment rows
+            continue
         # sum p x f - c x z = 0, with c x z = (c_y, -c_x, 0)
         A_eq[r0 + 3, 3 * (j - 1) + 1] -= 1.0
         A_eq[r0 + 4, 3 * (j - 1)] += 1.0

@@ -112,3 +112,17 @@ def test_with_switchability_the_presolve_of_an_m4_guess_is_complementary(scenari
     fn = pr.unpack(x)["F"][..., 2].sum(axis=2)  # (M+1, N)
     loaded = fn > s.force_threshold
     assert not (loaded[1:-1] & loaded[2:]).any()  # switchability holds at the presolved point
+
+
+def test_bar_toes_only_widen_what_passes(problem, scenario):
+    """A bar toe carries a contact torque, so the screen must not reject for moments what a bar
+    could hold: every guess that passes with point toes passes with bar toes."""
+    bars = load_scenario("parallel-wall-bar-toes")
+    assert bars.robot.toe_contact.bar_legs()
+    bar_problem = build_problem(bars)
+    for counts in compositions(6, 2):
+        for mr in set(itertools.permutations(np.repeat([1, 2], counts))):
+            mr = np.array(mr)
+            loaded = load_pattern(mr, 2, alternate=True)
+            if screen_sequence(problem, scenario.planner, mr, loaded).ok:
+                assert screen_sequence(bar_problem, bars.planner, mr, loaded).ok, mr
