@@ -71,26 +71,43 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
     res = run_stages(problem, settings, start, x0, bounds,
                      stages if stages is not None else settings.complementarity.stages(), check_goal=not polish,
                      kind=kind)
-    kept = False
-    if not res.success and presolved is not None and _complementary(problem, settings, presolved):
+    res.iterations += pre_iters
+    fallback = presolved is not None and _complementary(problem, settings, presolved)
+    if not res.success and fallback:
         # the penalty stage left the presolved mode and did not settle within its cap: keep the
         # presolved point (feasible, complementary)
         log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
-        res = StartResult(start, True, "presolved mode kept", res.iterations, 0.0, presolved)
-        kept = True
-    res.iterations += pre_iters
-    if res.success and polish and not (kept and _already_polished(problem, settings, presolved)):
-        x, n, status = _polish(problem, settings, res.x, relax)
-        res.iterations += n
-        if x is None:
-            res = StartResult(start, False, f"polish failed: {status}", res.iterations, 0.0, None)
-        else:
-            miss = problem.goal_error(x)
-            ok = miss <= settings.goal_tolerance
-            res = StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)",
-                              res.iterations, 0.0, x if ok else None)
+        res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
+    elif res.success and polish:
+        res = _polished(problem, settings, start, res.x, res.iterations, relax)
+        if not res.success and fallback:
+            # IPOPT is local: the polish of the stage's point can fail (it declared one such polish
+            # infeasible); the presolved mode is still a feasible, complementary answer
+            log.debug("start %d: %s; keeping the presolved mode", start, res.status)
+            res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
     res.time_s = time.perf_counter() - t0
     return res
+
+
+def _polished(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,
+              relax: frozenset[str]) -> StartResult:
+    """The polish of a complementary point, checked against the goal."""
+    xp, n, status = _polish(problem, settings, x, relax)
+    iters += n
+    if xp is None:
+        return StartResult(start, False, f"polish failed: {status}", iters, 0.0, None)
+    miss = problem.goal_error(xp)
+    ok = miss <= settings.goal_tolerance
+    return StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)", iters, 0.0,
+                       xp if ok else None)
+
+
+def _keep_presolved(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,
+                    relax: frozenset[str], polish: bool) -> StartResult:
+    """A start's answer from its presolved point: the point itself when it is its own polish."""
+    if not polish or _already_polished(problem, settings, x):
+        return StartResult(start, True, "presolved mode kept", iters, 0.0, x)
+    return _polished(problem, settings, start, x, iters, relax)
 
 
 def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
