@@ -326,14 +326,19 @@ class RobotBody:
     def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
                   move_body: bool) -> np.ndarray:
         """Equations: the body's equilibrium (if it moves) and, per sliding toe, its tangential
-        force on the friction cone along the slip, T^T f - mu (n·f) s = 0 (2 each)."""
+        force on the friction cone along the slip, T^T f - mu max(n·f, 0) s = 0 (2 each).
+
+        The max matters for a toe pulled off its surface but not yet let go (normal force between
+        0 and -release_force: goal rounding, or a toe unloading at the end of a transfer): it has
+        no friction, so it slides to where its leg pulls it no more. Without the max the "friction"
+        -mu|n·f| would push it along its slip and the solver walked it off (a false slip fall)."""
         parts = [wrench] if move_body else []
         for i, leg in enumerate(names):
             if leg in sliding:
                 c = self.contacts[leg]
                 t, n = self._frames[c.surface.name]
                 f = ev_f[..., i, :]
-                parts.append(f @ t - c.surface.mu * (f @ n)[..., None] * sliding[leg][0])
+                parts.append(f @ t - c.surface.mu * np.maximum(f @ n, 0.0)[..., None] * sliding[leg][0])
         return np.concatenate(parts, axis=-1) if parts else np.zeros(ev_f.shape[:-2] + (0,))
 
     def _jacobian(self, ev: _Eval, idx: np.ndarray, names: list[str], sliding: dict, move_body: bool,
