@@ -39,6 +39,15 @@ class PlanChecker:
         entry = self._prepared.get(id(plan))
         return entry[1] if entry is not None and entry[0] is plan else None
 
+    def adopt(self, plan: Any, prep: Any) -> None:
+        """Keep a plan checked elsewhere (the planning worker ran this same checker on it)."""
+        self._remember(plan, prep)
+
+    def _remember(self, plan: Any, prep: Any) -> None:
+        if len(self._prepared) >= 4:
+            self._prepared.pop(next(iter(self._prepared)))
+        self._prepared[id(plan)] = (plan, prep)
+
     def __call__(self, path: str) -> Any:
         from silvia.plan import load_plan
         from silvia.verify import verify_plan
@@ -60,7 +69,5 @@ class PlanChecker:
         except ImportError as e:  # the executor's modules are not all there: load works, motion will not
             logger.warning("plan loaded without silvia run's preparation (%s)", e)
             prep = None
-        if len(self._prepared) >= 4:
-            self._prepared.pop(next(iter(self._prepared)))
-        self._prepared[id(plan)] = (plan, prep)
+        self._remember(plan, prep)
         return plan

@@ -116,7 +116,7 @@ class TickTiming:
         return {"ticks": n, "late_p50_ms": float(np.percentile(x, 50) * 1e3),
                 "late_p99_ms": float(np.percentile(x, 99) * 1e3), "late_max_ms": float(x.max() * 1e3),
                 "recent_ticks": int(len(r)), "recent_p50_ms": float(np.percentile(r, 50) * 1e3),
-                "recent_p99_ms": float(np.percentile(r, 99) * 1e3)}
+                "recent_p99_ms": float(np.percentile(r, 99) * 1e3), "recent_max_ms": float(r.max() * 1e3)}
 
     def samples(self) -> np.ndarray:
         with self._lock:
@@ -176,6 +176,7 @@ class Controller:
         self._stop = threading.Event()
         self._owner: int | None = None
         self.timing = TickTiming()
+        self.timing_planning = TickTiming()  # the hold ticks while the last plan request was being worked on
         self.started_at = time.time()
 
     # -- events ---------------------------------------------------------------------------------
@@ -213,7 +214,8 @@ class Controller:
             out: dict[str, Any] = {
                 "state": self.state_name(), "pid": os.getpid(), "bus": self.describe_bus,
                 "uptime_s": time.time() - self.started_at, "running": self._running,
-                "hold_loop": self.timing.summary(), "telemetry": dict(self._telemetry),
+                "hold_loop": self.timing.summary(), "hold_loop_planning": self.timing_planning.summary(),
+                "telemetry": dict(self._telemetry),
                 "planning": dict(self._planning) if self._planning else None,
                 "last_plan_result": self._last_plan_result,
             }
@@ -300,36 +302,52 @@ class Controller:
             if self._planning is not None:
                 raise Refused("busy", f"already planning {self._planning['scenario']}; wait for it (ctl status)")
             self._planning = {"scenario": scenario, "settings": settings, "since": time.time()}
+            self.timing_planning.reset()
         threading.Thread(target=self._plan_job, args=(scenario, settings), name="silvia-plan-wait",
                          daemon=True).start()
         self.publish("planning", scenario=scenario, settings=settings)
         return {"planning": scenario, "settings": settings}
 
     def _plan_job(self, scenario: str, settings: dict[str, Any]) -> None:
-        """Waits for the worker process (the solve never runs in this process)."""
+        """Waits for the worker process. The solve AND every check run there; this thread only
+        unpickles the checked plan (about 1 ms), and only when it can be loaded now."""
         result: dict[str, Any]
         try:
             assert self._planner is not None
-            path = self._planner(scenario, settings)
-            try:
-                plan = self._check_plan(str(path))
+            res = self._planner(scenario, settings)
+            report = {k: v for k, v in res.report.items() if k in ("solve_s", "checks")}
+            if not res.ok:
+                result = {"ok": False, "reason": res.report.get("reason") or "the worker gave no reason", **report}
+                if res.path is not None:
+                    result["plan"] = str(res.path)
+            else:
+                plan = prep = None
+                if self._can_load_planned():  # else: written to the plans folder for a later load
+                    plan, prep = res.load()
                 with self._lock:
-                    can_load = not self._running and (self._loaded is None or not self._loaded.started
-                                                      or self.state_name() == "done")
+                    can_load = plan is not None and self._can_load_planned()
                     if can_load:
+                        adopt = getattr(self._check_plan, "adopt", None)
+                        if adopt is not None:
+                            adopt(plan, prep)
                         old = self._session
-                        self._loaded, self._session = _Loaded(plan, str(path)), None
+                        self._loaded, self._session = _Loaded(plan, str(res.path)), None
                         if old is not None:
                             self._work.put(("close_session", old))
-                result = {"ok": True, "plan": str(path), "sequence": plan.sequence, "loaded": can_load}
-            except Exception as e:
-                result = {"ok": False, "plan": str(path), "reason": f"planned, but refused by the checks: {e}"}
+                result = {"ok": True, "plan": str(res.path), "sequence": res.report.get("sequence"),
+                          "loaded": can_load, **report}
         except Exception as e:
             result = {"ok": False, "reason": str(e)}
         with self._lock:
             self._planning = None
             self._last_plan_result = {"scenario": scenario, **result}
         self.publish("planned", scenario=scenario, **result)
+
+    def _can_load_planned(self) -> bool:
+        """A fresh plan replaces the loaded one only when nothing of it has moved (or it is done)."""
+        with self._lock:
+            return not self._running and (self._loaded is None or not self._loaded.started
+                                          or self.state_name() == "done")
 
     def _motion(self, cmd: str) -> dict[str, Any]:
         with self._lock:
@@ -420,7 +438,10 @@ class Controller:
                 what, arg = self._work.get(timeout=max(0.0, next_t - self._clock()))
             except queue.Empty:
                 now = self._clock()
-                self.timing.add(max(0.0, now - next_t))
+                late = max(0.0, now - next_t)
+                self.timing.add(late)
+                if self._planning is not None:
+                    self.timing_planning.add(late)
                 self._hold_tick(k)
                 k += 1
                 next_t += period

@@ -1,64 +1,100 @@
-"""``plan`` requests: ``silvia plan`` in a separate, lower-priority process.
+"""``plan`` requests: solve AND check in a separate, lower-priority process.
 
-The solve never runs in the daemon's process, so it cannot stall the control loop's interpreter
-(the GIL) and, niced, it yields the CPU to it. The worker writes the plan atomically (as
-``silvia plan -o`` always does); the daemon then loads the file through the same checks as a
-``load``.
+Neither the solve nor the checks a plan goes through before it may move the robot (parsing the
+plan file, ``silvia verify``, the execution gate, the trajectory build) run in the daemon's
+process: they are pure Python for the most part and would hold the interpreter lock (the GIL)
+that the control loop needs every tick (measured: ~1.2 s of checks delayed hold ticks by up to
+the 5 ms switch interval). The worker (:mod:`silvia.daemon.plan_worker`) writes the plan file
+atomically, runs :class:`silvia.daemon.checks.PlanChecker` on it and sends back its report and
+the pickled, checked ``(plan, prepared)``. The daemon unpickles it (about 1 ms) only when it can
+load the plan now; while a round is held or running it keeps the report and the file only.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import pickle
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from silvia.daemon.protocol import plan_cli_args
 from silvia.errors import SilviaError
 
-__all__ = ["PlanFailed", "WorkerPlanner"]
+__all__ = ["PlanFailed", "PlanResult", "WorkerPlanner"]
 
 
 class PlanFailed(SilviaError):
     """The solve found no plan (the reason from ``silvia plan``), timed out, or crashed."""
 
 
-class WorkerPlanner:
-    """Callable ``planner(scenario, settings) -> Path`` of the written plan."""
+@dataclass(frozen=True)
+class PlanResult:
+    """What the worker sent back. ``ok``: the plan is written and passed every check."""
 
-    def __init__(self, out_dir: Path, *, timeout_s: float, niceness: int, workers: int = 1):
+    path: Path | None
+    report: dict[str, Any]
+    blob: bytes | None = None
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.report.get("ok")) and self.blob is not None
+
+    def load(self) -> tuple[Any, Any]:
+        """The checked ``(plan, prepared)`` (unpickled from our own worker: same code, same user)."""
+        if self.blob is None:
+            raise PlanFailed(f"no checked plan to load: {self.report.get('reason')}")
+        return pickle.loads(self.blob)
+
+
+class WorkerPlanner:
+    """Callable ``planner(scenario, settings) -> PlanResult``; raises :class:`PlanFailed` when the
+    worker timed out or crashed (a negative answer is a PlanResult with ``ok`` False)."""
+
+    def __init__(self, out_dir: Path, *, timeout_s: float, niceness: int, workers: int = 1,
+                 robot: str = "silvia", executor_config: Path | None = None):
         self.out_dir = out_dir
         self.workers = workers
         self.timeout_s = timeout_s
         self.niceness = niceness
+        self.robot = robot
+        self.executor_config = executor_config
 
-    def __call__(self, scenario: str, settings: dict[str, Any]) -> Path:
+    def command(self, scenario: str, settings: dict[str, Any], out: Path) -> list[str]:
+        cmd = [sys.executable, "-m", "silvia.daemon.plan_worker", "--robot", self.robot, "-o", str(out)]
+        if self.executor_config is not None:
+            cmd += ["--executor-config", str(self.executor_config)]
+        return cmd + ["--", *plan_cli_args(scenario, settings), "--workers", str(self.workers)]
+
+    def __call__(self, scenario: str, settings: dict[str, Any]) -> PlanResult:
         stem = Path(scenario).stem if scenario.endswith((".yaml", ".yml")) else Path(scenario).name
         out = self.out_dir / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}.plan.yaml"
-        cmd = [sys.executable, "-m", "silvia.cli", "plan", *plan_cli_args(scenario, settings), "--workers", str(self.workers),
-               "-o", str(out), "--json"]
         nice = self.niceness
 
         def lower_priority() -> None:  # in the child, before exec
             os.nice(nice)
 
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=self.timeout_s,
-                                  preexec_fn=lower_priority, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+            proc = subprocess.run(self.command(scenario, settings, out), capture_output=True,
+                                  timeout=self.timeout_s, preexec_fn=lower_priority,
+                                  env={**os.environ, "PYTHONPATH": os.pathsep.join(
                                       p for p in [str(Path(__file__).resolve().parents[2]),
                                                   os.environ.get("PYTHONPATH", "")] if p)})
         except subprocess.TimeoutExpired:
             raise PlanFailed(f"planning {scenario} took longer than {self.timeout_s:g} s (planning.timeout_s); "
                              "the worker was stopped") from None
-        if proc.returncode == 0 and out.is_file():
-            return out
-        reason = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else ""
+        head, _, blob = proc.stdout.partition(b"\n")
         try:
-            info = json.loads(proc.stdout.strip().splitlines()[-1])
-            reason = info.get("reason") or info.get("status") or reason
-        except (ValueError, IndexError):
-            pass
-        raise PlanFailed(f"planning {scenario} failed (exit {proc.returncode}): {reason or 'no reason given'}")
+            report = json.loads(head)
+        except ValueError:
+            err = proc.stderr.decode(errors="replace").strip()
+            raise PlanFailed(f"planning {scenario} failed (exit {proc.returncode}): "
+                             f"{err.splitlines()[-1] if err else 'the worker sent no report'}") from None
+        path = Path(report["plan"]) if report.get("plan") else None
+        if report.get("ok") and proc.returncode == 0 and blob:
+            return PlanResult(path, report, blob)
+        return PlanResult(path, {**report, "ok": False})

@@ -231,6 +231,8 @@ def test_plan_request_solves_in_a_worker_process_and_goes_through_the_checks(sta
         assert not again["ok"] and again["error"]["code"] == "busy"
         ev = _wait_event(c, "planned")
         assert ev["ok"] and ev["loaded"], ev
+        # every check ran in the worker process (the daemon only adopted its checked plan)
+        assert ev["checks"]["verify"] and ev["checks"]["gate"] and ev["checks"]["trajectories"], ev
         path = Path(ev["plan"])
         assert path.parent == plans and path.is_file()
         st = c.request("status")["result"]
