@@ -1,7 +1,7 @@
 """Does a ``plan`` request disturb the daemon's control loop? Hold-loop tick lateness while a
 round is held (aborted), idle versus during a solve in the daemon's worker process.
 
-    PYTHONPATH=. python scripts/bench_daemon.py [--windows 3] [--starts 8] [--robot-process]
+    PYTHONPATH=. python scripts/bench_daemon.py [--windows 3] [--starts 8] [--robot-process] [--config FILE]
 
 Starts ``silvia daemon --emulate`` (the emulated robot with its body, realtime, in the daemon's
 process), or with ``--robot-process`` the emulated robot in its own process (``silvia emulator
@@ -45,6 +45,7 @@ def main() -> int:
     ap.add_argument("--starts", type=int, default=8)
     ap.add_argument("--robot-process", action="store_true",
                     help="the emulated robot in its own process (as on the robot: the daemon drives a port)")
+    ap.add_argument("--config", type=Path, default=None, help="daemon settings file (silvia-daemon/1) to compare")
     a = ap.parse_args()
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="svb-", dir="/tmp") as d:
@@ -62,7 +63,8 @@ def main() -> int:
             bus_args = ["--port", line.split()[1]]
         else:
             bus_args = ["--emulate"]
-        proc = subprocess.Popen([sys.executable, "-m", "silvia.cli", "daemon", *bus_args, "--socket", str(sock),
+        cfg = ["--config", str(a.config.resolve())] if a.config else []
+        proc = subprocess.Popen([sys.executable, "-m", "silvia.cli", "daemon", *bus_args, *cfg, "--socket", str(sock),
                                  "--plans", str(tmp)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         idle: list[dict] = []
         busy: list[dict] = []
@@ -106,7 +108,7 @@ def main() -> int:
         return statistics.median(w[key] for w in ws)
 
     where = "robot in its own process (daemon --port)" if a.robot_process else "robot in the daemon's process (--emulate)"
-    print(f"hold loop at 50 Hz, robot holding an aborted round 1, {where}")
+    print(f"hold loop at 50 Hz, robot holding an aborted round 1, {where}; settings {a.config or 'bundled'}")
     print(f"load average {load0[0]:.2f} before, {load1[0]:.2f} after, on {os.cpu_count()} cores")
     for i, (w, b, r) in enumerate(zip(idle, busy, results)):
         print(f"  pair {i + 1}: idle {w['recent_ticks']} ticks p50/p99/max {w['recent_p50_ms']:.3f} / "

@@ -37,4 +37,7 @@ def load_daemon_settings(path: str | os.PathLike[str] | None = None) -> DaemonSe
         subscriber_queue=sock.integer("subscriber_queue", minimum=1),
         socket_name=name,
         accept_timeout_s=sock.number("accept_timeout_s", positive=True),
+        gil_switch_interval_s=hold.number("gil_switch_interval_s", positive=True),
+        gc_freeze=hold.boolean("gc_freeze"),
+        plan_scheduler=planning.string("scheduler", choices=("other", "batch", "idle")),
     )

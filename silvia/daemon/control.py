@@ -84,6 +84,9 @@ class DaemonSettings:
     subscriber_queue: int
     socket_name: str
     accept_timeout_s: float
+    gil_switch_interval_s: float = 0.005  # sys.setswitchinterval of the daemon (Python's default 5 ms)
+    gc_freeze: bool = False  # gc.freeze() after start-up: the collector no longer rescans start-up objects
+    plan_scheduler: str = "other"  # the worker's Linux scheduling policy: other | batch | idle
 
 
 class TickTiming:

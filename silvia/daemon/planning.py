@@ -56,13 +56,14 @@ class WorkerPlanner:
     worker timed out or crashed (a negative answer is a PlanResult with ``ok`` False)."""
 
     def __init__(self, out_dir: Path, *, timeout_s: float, niceness: int, workers: int = 1,
-                 robot: str = "silvia", executor_config: Path | None = None):
+                 robot: str = "silvia", executor_config: Path | None = None, scheduler: str = "other"):
         self.out_dir = out_dir
         self.workers = workers
         self.timeout_s = timeout_s
         self.niceness = niceness
         self.robot = robot
         self.executor_config = executor_config
+        self.scheduler = scheduler
 
     def command(self, scenario: str, settings: dict[str, Any], out: Path) -> list[str]:
         cmd = [sys.executable, "-m", "silvia.daemon.plan_worker", "--robot", self.robot, "-o", str(out)]
@@ -74,8 +75,12 @@ class WorkerPlanner:
         stem = Path(scenario).stem if scenario.endswith((".yaml", ".yml")) else Path(scenario).name
         out = self.out_dir / f"{stem}-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}.plan.yaml"
         nice = self.niceness
+        policy = {"other": getattr(os, "SCHED_OTHER", None), "batch": getattr(os, "SCHED_BATCH", None),
+                  "idle": getattr(os, "SCHED_IDLE", None)}[self.scheduler]
 
-        def lower_priority() -> None:  # in the child, before exec
+        def lower_priority() -> None:  # in the child, before exec (never above the daemon's priority)
+            if policy is not None and hasattr(os, "sched_setscheduler"):
+                os.sched_setscheduler(0, policy, os.sched_param(0))
             os.nice(nice)
 
         try:

@@ -15,8 +15,10 @@ SIGTERM / SIGINT: abort a running round (it ends holding), then leave. Nothing d
 
 from __future__ import annotations
 
+import gc
 import logging
 import signal
+import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,6 +145,9 @@ def run_daemon(opts: DaemonOptions) -> int:
     from silvia.robot import load_robot
 
     settings = load_daemon_settings(opts.config)
+    # the bus-owner thread gets the interpreter back this soon from any other thread of ours
+    # (the in-process emulator's body, the socket threads); Python's default is 5 ms
+    sys.setswitchinterval(settings.gil_switch_interval_s)
     robot = load_robot(opts.robot)
     servo_map = load_servo_map(robot.source)
     sock_path = opts.socket or default_socket_path(settings.socket_name)
@@ -174,7 +179,7 @@ def run_daemon(opts: DaemonOptions) -> int:
             session_factory=_session_factory(opts, lambda: controller_ref[0].bus_handle, controller_ref),
             planner=WorkerPlanner(plans_out, timeout_s=settings.plan_timeout_s, niceness=settings.plan_niceness,
                                   workers=settings.plan_workers, robot=opts.robot,
-                                  executor_config=opts.executor_config),
+                                  executor_config=opts.executor_config, scheduler=settings.plan_scheduler),
             plans_dir=opts.plans, describe_bus=bus.describe if bus else "emulated robot not placed yet (load a plan)",
             placer=placer, status_extra=lambda: _body_status(controller_ref[0].bus_handle if controller_ref else None))
         controller.bus_handle = bus
@@ -195,6 +200,11 @@ def run_daemon(opts: DaemonOptions) -> int:
         print(f"socket: {sock_path}", flush=True)
         print(f"bus: {controller.describe_bus}" + (f"; holding {len(servo_map.joints)} joints (torque on)" if bus else ""),
               flush=True)
+        if settings.gc_freeze:
+            # everything made at start-up (modules, robot, bus, emulator) is long-lived: keep the
+            # collector from rescanning it (fewer, shorter pauses of the loop's thread)
+            gc.collect()
+            gc.freeze()
         controller.run_control_loop()
     finally:
         if server is not None:

@@ -213,9 +213,15 @@ def test_abort_retry_and_retreat_through_the_socket(start_daemon, tripod_plan, e
             assert end["status"] == "retreated", end
             st = _no_fall(c)
             assert st["state"] == "ready" and st["plan"]["next_round"] == 2
-            # Not run here (reported, outside the daemon): `next` after this retreat runs round 2 from
-            # its start again; in lockstep the tracking monitor aborts it (LM_hip_pitch ~0.32 rad) and
-            # the body then slips (RR) -- a retreat from the lift phase does not give back the start.
+            # the round again from its start, after the retreat: it completes the transition (the
+            # toes the retreat put down again unload and lift as the first time)
+            assert c.request("next")["ok"]
+            end = watch.round_end()
+            assert end["round"] == 2 and end["status"] == "completed", end
+            st = _no_fall(c)
+            assert st["state"] == "done"
+            toes = st["emulated_body"]["toes"]  # braced: every toe on a wall (y = +-0.615 m)
+            assert all(abs(abs(p[1]) - 0.615) < 0.005 for p in toes.values()), toes
     finally:
         watch.close()
 
