@@ -80,6 +80,21 @@ def _plan():
     return plan_from_candidate(sc, res, res.best)
 
 
+class _Aborted(Exception):
+    """The benchmark motion was aborted by a monitor (e.g. the emulator starved on a loaded host)."""
+
+
+def _run_counted(aborts: list, *args) -> dict:
+    """One run; an aborted one is counted and run again (up to 3 times), then the bench gives up."""
+    for _ in range(3):
+        try:
+            return one_run(*args)
+        except _Aborted as e:
+            aborts.append(str(e))
+            print(f"(a run aborted and is repeated: {e})", file=sys.stderr)
+    raise SystemExit(f"the benchmark motion aborted 3 times: {aborts[-1]}")
+
+
 def one_run(plan, prep, rate: float, seconds: float, baud: int, body: bool, record: Path | None = None) -> dict:
     from drivers.dynamixel.sdk_bus import DynamixelSdkBus
     from drivers.emulator import emulator_for_robot
@@ -124,7 +139,7 @@ def one_run(plan, prep, rate: float, seconds: float, baud: int, body: bool, reco
         ex.run_round(settle, "settle")
         out = ex.run_round(_Alternate(prep.trajectories[0], seconds), "bench")
         if not out.completed:
-            raise SystemExit(f"the benchmark motion aborted: {out.fault.message}")
+            raise _Aborted(out.fault.message)
         stats = out.stats.as_dict()
         if tap:
             tap.flush()
@@ -155,6 +170,7 @@ def main() -> int:
     load = os.getloadavg()
     results = {}
     recorded = {}
+    aborts: list[str] = []
     tmp = tempfile.TemporaryDirectory(prefix="bench-stream-")
     for rate in args.rates:
         runs, with_rec = [], []
@@ -162,7 +178,8 @@ def main() -> int:
             order = (False, True) if k % 2 == 0 else (True, False)
             for rec in (order if args.record else (False,)):
                 path = Path(tmp.name) / f"r{rate:g}-{k}.rrd" if rec else None
-                (with_rec if rec else runs).append(one_run(plan, prep, rate, args.seconds, args.baud, args.body, path))
+                (with_rec if rec else runs).append(_run_counted(aborts, plan, prep, rate, args.seconds, args.baud,
+                                                                args.body, path))
         if with_rec:
             recorded[rate] = _summary(with_rec)
             recorded[rate]["dropped"] = statistics.median(r["dropped"] for r in with_rec)
@@ -170,7 +187,7 @@ def main() -> int:
     tmp.cleanup()
     if args.json:
         print(json.dumps({"baud": args.baud, "body": args.body, "loadavg": load, "results": results,
-                          "recorded": recorded}, indent=1))
+                          "recorded": recorded, "aborted_runs": aborts}, indent=1))
         return 0
     print(f"executor stream benchmark: wire timing {args.baud} bit/s, {'with' if args.body else 'without'} the robot "
           f"body, {args.runs} runs x {args.seconds:g} s per rate (medians); load average {load[0]:.1f} "
@@ -185,7 +202,8 @@ def main() -> int:
                   f"p99 {w['jitter_ms']['p99'] - r['jitter_ms']['p99']:+.3f} ms; tick compute "
                   f"p50 {w['compute_ms_p50'] - r['compute_ms_p50']:+.3f} ms; achieved rate "
                   f"{w['rate_hz'] - r['rate_hz']:+.2f} Hz")
-    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}; {len(aborts)} aborted runs repeated"
+          + (f" (e.g. {aborts[0]})" if aborts else ""))
     return 0
 
 
