@@ -189,14 +189,16 @@ def run_daemon(opts: DaemonOptions) -> int:
         server = DaemonServer(sock_path, controller.handle, max_clients=settings.max_clients,
                               subscriber_queue=settings.subscriber_queue)
         controller._publish = server.broadcast
-        server.start()
 
         def on_signal(signum: int, frame: FrameType | None) -> None:
             controller.request_shutdown(signal.Signals(signum).name)
 
+        # before the socket exists: a client that sees the socket may send SIGTERM at once (the
+        # default action would kill the daemon without its abort-and-hold)
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, on_signal)
             signal.signal(signal.SIGINT, on_signal)
+        server.start()
         print(f"socket: {sock_path}", flush=True)
         print(f"bus: {controller.describe_bus}" + (f"; holding {len(servo_map.joints)} joints (torque on)" if bus else ""),
               flush=True)
