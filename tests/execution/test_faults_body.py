@@ -202,3 +202,27 @@ def test_retreat_after_an_abort_returns_to_the_round_start(wall_plan, tmp_path):
         assert np.linalg.norm(np.asarray(back.toes[leg]) - np.asarray(start.toes[leg])) <= 0.002
         assert np.linalg.norm(np.asarray(back.forces[leg]) - np.asarray(start.forces[leg])) <= 0.05 * wall_plan.robot.weight
     assert any(e["event"] == "operator_choice" and e["choice"] == "retreat" for e in run.events)
+
+
+def test_round_2_again_after_its_retreat_completes_the_transition(wall_plan, tmp_path):
+    """Abort round 2 late in its place phase, retreat (the swing toes come down, the load goes back
+    onto them), run round 2 again from its start: the unloading ground toes let go as the first
+    time (no false slip fall of a toe with no normal force) and the transition completes."""
+    from silvia.commands.run_cmd import ScriptedOperator
+
+    ex = []
+
+    def stop(session, k, t):
+        if k == 209 and ex[0].current_label == "round 2":
+            ex[0].request_stop()
+
+    run = run_stack(wall_plan, tmp_path=tmp_path, on_tick=stop, executor_out=ex, hold_after_s=0.0,
+                    operator=ScriptedOperator(abort_choices=["retreat"], after_retreat_choice="retry"))
+    _standing(run)
+    labels = [e["label"] for e in run.events if e["event"] == "round_end"]
+    assert labels == ["settle", "round 1", "round 2", "round 2 retreat", "round 2 retry", "spread"], labels
+    assert run.result.completed, run.result.final_fault
+    last = wall_plan.rounds[-1]
+    st = run.states["spread"]
+    for leg in wall_plan.robot.leg_names:
+        assert np.linalg.norm(np.asarray(st.toes[leg]) - last.legs[leg].p) <= 0.005
