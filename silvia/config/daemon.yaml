@@ -20,6 +20,11 @@ planning:
   scheduler: batch                  # the worker's Linux scheduling policy: other | batch (CPU-bound: it
                                     # never preempts the loop on a wake-up) | idle (runs only on an
                                     # otherwise idle CPU: best for the loop, but a busy host starves it)
+  own_session: true                 # the worker in a session of its own (setsid). With Linux's scheduler
+                                    # autogroups (on by default) every session shares CPU as ONE group:
+                                    # a worker in the daemon's session spends the daemon's share, and
+                                    # niceness inside the group cannot prevent that; its own session
+                                    # charges its CPU to its own group, at the niceness above
 
 socket:
   name: silvia/daemon.sock          # default path under $XDG_RUNTIME_DIR (--socket overrides it)

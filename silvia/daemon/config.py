@@ -40,4 +40,5 @@ def load_daemon_settings(path: str | os.PathLike[str] | None = None) -> DaemonSe
         gil_switch_interval_s=hold.number("gil_switch_interval_s", positive=True),
         gc_freeze=hold.boolean("gc_freeze"),
         plan_scheduler=planning.string("scheduler", choices=("other", "batch", "idle")),
+        plan_own_session=planning.boolean("own_session"),
     )

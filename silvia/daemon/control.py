@@ -87,6 +87,7 @@ class DaemonSettings:
     gil_switch_interval_s: float = 0.005  # sys.setswitchinterval of the daemon (Python's default 5 ms)
     gc_freeze: bool = False  # gc.freeze() after start-up: the collector no longer rescans start-up objects
     plan_scheduler: str = "other"  # the worker's Linux scheduling policy: other | batch | idle
+    plan_own_session: bool = False  # the worker in a session (so a scheduler autogroup) of its own
 
 
 class TickTiming:

@@ -56,7 +56,8 @@ class WorkerPlanner:
     worker timed out or crashed (a negative answer is a PlanResult with ``ok`` False)."""
 
     def __init__(self, out_dir: Path, *, timeout_s: float, niceness: int, workers: int = 1,
-                 robot: str = "silvia", executor_config: Path | None = None, scheduler: str = "other"):
+                 robot: str = "silvia", executor_config: Path | None = None, scheduler: str = "other",
+                 own_session: bool = False):
         self.out_dir = out_dir
         self.workers = workers
         self.timeout_s = timeout_s
@@ -64,6 +65,7 @@ class WorkerPlanner:
         self.robot = robot
         self.executor_config = executor_config
         self.scheduler = scheduler
+        self.own_session = own_session
 
     def command(self, scenario: str, settings: dict[str, Any], out: Path) -> list[str]:
         cmd = [sys.executable, "-m", "silvia.daemon.plan_worker", "--robot", self.robot, "-o", str(out)]
@@ -78,14 +80,22 @@ class WorkerPlanner:
         policy = {"other": getattr(os, "SCHED_OTHER", None), "batch": getattr(os, "SCHED_BATCH", None),
                   "idle": getattr(os, "SCHED_IDLE", None)}[self.scheduler]
 
+        own = self.own_session
+
         def lower_priority() -> None:  # in the child, before exec (never above the daemon's priority)
             if policy is not None and hasattr(os, "sched_setscheduler"):
                 os.sched_setscheduler(0, policy, os.sched_param(0))
             os.nice(nice)
+            if own:  # after setsid: the new session's scheduler autogroup gets the same niceness
+                try:
+                    with open("/proc/self/autogroup", "w") as f:
+                        f.write(str(nice))
+                except OSError:  # no autogroups (kernel option), or not Linux
+                    pass
 
         try:
             proc = subprocess.run(self.command(scenario, settings, out), capture_output=True,
-                                  timeout=self.timeout_s, preexec_fn=lower_priority,
+                                  timeout=self.timeout_s, preexec_fn=lower_priority, start_new_session=own,
                                   env={**os.environ, "PYTHONPATH": os.pathsep.join(
                                       p for p in [str(Path(__file__).resolve().parents[2]),
                                                   os.environ.get("PYTHONPATH", "")] if p)})

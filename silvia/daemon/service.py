@@ -179,7 +179,8 @@ def run_daemon(opts: DaemonOptions) -> int:
             session_factory=_session_factory(opts, lambda: controller_ref[0].bus_handle, controller_ref),
             planner=WorkerPlanner(plans_out, timeout_s=settings.plan_timeout_s, niceness=settings.plan_niceness,
                                   workers=settings.plan_workers, robot=opts.robot,
-                                  executor_config=opts.executor_config, scheduler=settings.plan_scheduler),
+                                  executor_config=opts.executor_config, scheduler=settings.plan_scheduler,
+                                  own_session=settings.plan_own_session),
             plans_dir=opts.plans, describe_bus=bus.describe if bus else "emulated robot not placed yet (load a plan)",
             placer=placer, status_extra=lambda: _body_status(controller_ref[0].bus_handle if controller_ref else None))
         controller.bus_handle = bus
