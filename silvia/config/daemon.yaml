@@ -23,8 +23,8 @@ planning:
   own_session: true                 # the worker in a session of its own (setsid). With Linux's scheduler
                                     # autogroups (on by default) every session shares CPU as ONE group:
                                     # a worker in the daemon's session spends the daemon's share, and
-                                    # niceness inside the group cannot prevent that; its own session
-                                    # charges its CPU to its own group, at the niceness above
+                                    # niceness inside the group cannot prevent that; in its own session
+                                    # its CPU is charged to its own group (the daemon stops it on exit)
 
 socket:
   name: silvia/daemon.sock          # default path under $XDG_RUNTIME_DIR (--socket overrides it)

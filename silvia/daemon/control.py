@@ -426,6 +426,9 @@ class Controller:
                 self._abort_pending = f"daemon {why}"
         if running and session is not None:
             session.abort(f"daemon {why}")
+        stop_planner = getattr(self._planner, "stop", None)
+        if stop_planner is not None:
+            stop_planner()
         self._stop.set()
         self._work.put(("wake", None))
 

@@ -66,6 +66,14 @@ class WorkerPlanner:
         self.executor_config = executor_config
         self.scheduler = scheduler
         self.own_session = own_session
+        self._running: subprocess.Popen[bytes] | None = None
+
+    def stop(self) -> None:
+        """Stop a worker that is still solving (the daemon is shutting down; in its own session the
+        worker would not get the terminal's signals and would finish for nobody)."""
+        proc = self._running
+        if proc is not None and proc.poll() is None:
+            proc.kill()
 
     def command(self, scenario: str, settings: dict[str, Any], out: Path) -> list[str]:
         cmd = [sys.executable, "-m", "silvia.daemon.plan_worker", "--robot", self.robot, "-o", str(out)]
@@ -86,22 +94,23 @@ class WorkerPlanner:
             if policy is not None and hasattr(os, "sched_setscheduler"):
                 os.sched_setscheduler(0, policy, os.sched_param(0))
             os.nice(nice)
-            if own:  # after setsid: the new session's scheduler autogroup gets the same niceness
-                try:
-                    with open("/proc/self/autogroup", "w") as f:
-                        f.write(str(nice))
-                except OSError:  # no autogroups (kernel option), or not Linux
-                    pass
 
+        popen = subprocess.Popen(self.command(scenario, settings, out), stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, preexec_fn=lower_priority, start_new_session=own,
+                                 env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                                     p for p in [str(Path(__file__).resolve().parents[2]),
+                                                 os.environ.get("PYTHONPATH", "")] if p)})
+        self._running = popen
         try:
-            proc = subprocess.run(self.command(scenario, settings, out), capture_output=True,
-                                  timeout=self.timeout_s, preexec_fn=lower_priority, start_new_session=own,
-                                  env={**os.environ, "PYTHONPATH": os.pathsep.join(
-                                      p for p in [str(Path(__file__).resolve().parents[2]),
-                                                  os.environ.get("PYTHONPATH", "")] if p)})
+            stdout, stderr = popen.communicate(timeout=self.timeout_s)
         except subprocess.TimeoutExpired:
+            popen.kill()
+            popen.communicate()
             raise PlanFailed(f"planning {scenario} took longer than {self.timeout_s:g} s (planning.timeout_s); "
                              "the worker was stopped") from None
+        finally:
+            self._running = None
+        proc = subprocess.CompletedProcess(popen.args, popen.returncode, stdout, stderr)
         head, _, blob = proc.stdout.partition(b"\n")
         try:
             report = json.loads(head)
