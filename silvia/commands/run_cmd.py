@@ -259,6 +259,8 @@ def open_emulated_session(plan: Any, servo_map: Any, *, lockstep: bool, faults: 
     body_robot = replace(plan.robot, mass=plan.robot.mass + payload_kg) if payload_kg else plan.robot
     er = emulated_robot(body_robot, plan.surfaces, plan.rounds[0], realtime=not lockstep, faults=faults, baud=wire_baud,
                         **kw)
+    if braced_start(plan):
+        er.body.hold_until_released()   # released by execute_transition once the settle has set the squeeze
     closers: list[Callable[[], None]] = []
     port = er.start()
     closers.append(er.stop)
@@ -275,6 +277,18 @@ def open_emulated_session(plan: Any, servo_map: Any, *, lockstep: bool, faults: 
             c()
         raise
     return Session(joint_bus=jb, clock=clock, bus=bus, emulated=er, closers=closers)
+
+
+def braced_start(plan: Any) -> bool:
+    """Round 0 loads a toe on a surface steeper than 45°: the robot stands by its squeeze.
+
+    Such a start is held (by the operator, emulated: the body stays supported) until the settle
+    move has brought the goals to the round-0 VJM goals; released at torque-on with no squeeze the
+    braced body sags and its wall toes slide (docs/sim.md, "Held until torque is on").
+    """
+    surf = {s.name: s for s in plan.surfaces}
+    return any(lr.surface is not None and float(np.linalg.norm(lr.f)) > 0.0 and abs(surf[lr.surface].normal[2]) < 0.7071
+               for lr in plan.rounds[0].legs.values())
 
 
 def open_hardware_session(port: str, servo_map: Any) -> Session:
@@ -481,6 +495,10 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
                 if 0 < j < len(plan.rounds):
                     reports.append(_report(prep, session, j, False, aborts, outcome))
                 return TransitionResult(False, False, reports, final_fault)
+        if j == 0 and session.emulated is not None and session.emulated.body.operator_holds:
+            session.emulated.body.hold_until_released(False)
+            log.write("support_released", executor.clock.now(), label=label,
+                      why="braced start: the emulated operator lets go once the settle has set the squeeze")
         if 0 < j < len(plan.rounds):
             rep = _report(prep, session, j, True, aborts, outcome)
             reports.append(rep)

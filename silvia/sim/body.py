@@ -164,6 +164,8 @@ class RobotBody:
         self._frames = {s.name: (np.column_stack(s.tangents), np.asarray(s.normal, dtype=float)) for s in surfaces}
         self.settings = settings or load_sim_settings()
         self.body_fixed = body_fixed
+        #: held by the operator past torque-on (a braced start: see hold_until_released)
+        self.operator_holds = False
         self.chains = LegChains(robot)
         self.leg_names = robot.leg_names
         self.n = self.chains.n
@@ -255,7 +257,7 @@ class RobotBody:
                     self.q[li, k] = self._shafts[j].angle_rad
                     self.springs.track(j, self.q[li, k])
         was_supported = self.supported
-        if self.supported and not self.body_fixed:
+        if self.supported and not self.body_fixed and not self.operator_holds:
             idx = self._stance_idx()
             joints = (idx[:, None] * self.n + np.arange(self.n)).ravel()
             if len(joints) and bool(np.all(self.springs.active[joints])):
@@ -282,6 +284,17 @@ class RobotBody:
             self.com, self.rot, self.q, self.contacts = saved
             return
         self._apply()
+
+    def hold_until_released(self, hold: bool = True) -> None:
+        """Keep the body supported after torque-on until ``hold_until_released(False)``.
+
+        Why: a robot braced between walls stands only by its squeeze. Released at torque-on with
+        its goals at the present angles (no squeeze), it sags and its wall toes slide before the
+        settle move has pressed them in. On the real robot the operator holds it in the walls
+        until the settle is done; this models that. Releasing hands the body to its springs at
+        the next step (the stance must then be held by the goals in force).
+        """
+        self.operator_holds = bool(hold)
 
     # -- the equilibrium -------------------------------------------------------------------
     def _evaluate(self, com: np.ndarray, rot: np.ndarray, idx: np.ndarray) -> _Eval:
