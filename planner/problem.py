@@ -445,6 +445,7 @@ class TransitionProblem:
             goal = np.array([self.scenario.goal_feet[leg].p for leg in self.legs])
             lbx[ix["p"][-1]] = goal
             ubx[ix["p"][-1]] = goal
+        _pin_goal_com(lbx, ubx, ix, self.scenario)
         Fi = ix["F"]
         lbx[Fi] = -_BIG_FORCE
         ubx[Fi] = _BIG_FORCE
@@ -610,3 +611,15 @@ def fits(problem: TransitionProblem, scenario: Scenario) -> bool:
     s = scenario.planner
     return (problem.structure == ProblemStructure.from_settings(s) and same_task(problem.scenario, scenario)
             and problem.contacts == contact_table(scenario, s))
+
+
+def _pin_goal_com(lbx: np.ndarray, ubx: np.ndarray, ix: dict, scenario: Scenario) -> None:
+    """The last round's COM is the scenario's ``goal.com`` when it gives one.
+
+    Why: only the goal toes are imposed otherwise, and the cost (body steps) then leaves the body
+    where it started. Walking needs the body to come along: a stance shifted forward with the body
+    left behind puts the COM on the edge of the last support (margin about 0).
+    """
+    if getattr(scenario, "goal_com", None) is not None:
+        lbx[ix["com"][-1]] = scenario.goal_com
+        ubx[ix["com"][-1]] = scenario.goal_com

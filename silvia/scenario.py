@@ -185,6 +185,7 @@ class Scenario:
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
     sha256: str | None = None
+    goal_com: tuple[float, float, float] | None = None  # m, world: the last round's COM (optional)
 
     def surface(self, name: str) -> Surface:
         for s in self.surfaces:
@@ -419,8 +420,9 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
         if fs.surface is None:
             raise init.child("feet").child(leg).error("every foot must stand on a surface in the initial stance", "surface")
     goal = v.child("goal")
-    goal.reject_unknown(["feet"])
+    goal.reject_unknown(["feet", "com"])
     goal_feet = _foot_states(goal.child("feet"), robot, surfaces)
+    goal_com = goal.vector("com", 3) if goal.has("com") else None
     settings = planner_settings_from(v.child("planner"))
     problems = _geometry_problems(robot, surfaces, com, rpy, initial_feet, goal_feet, settings)
     if problems:
@@ -432,4 +434,5 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
         surfaces=tuple(surfaces.values()), initial_com=(com[0], com[1], com[2]),
         initial_rpy=(rpy[0], rpy[1], rpy[2]), initial_feet=initial_feet, goal_feet=goal_feet,
         planner=settings, data=copy.deepcopy(data), source=source, sha256=sha256,
+        goal_com=None if goal_com is None else (goal_com[0], goal_com[1], goal_com[2]),
     )
