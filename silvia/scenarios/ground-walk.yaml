@@ -12,7 +12,7 @@
 # To describe your own site: copy this file, edit the surfaces, stances and settings, and pass the
 # path to `silvia plan`. Units: m, rad. World frame: z up, x forward, y left.
 schema: silvia-scenario/1
-name: ground-walk-tripod
+name: ground-walk
 description: One gait cycle on flat ground, 0.15 m forward, from the nominal stance (mu about 1)
 robot: silvia                    # a bundled robot name, or a path relative to this file
 

@@ -1,0 +1,123 @@
+"""The bundled scenarios of issue 10 (wall-to-ground, ground-walk, tube-to-platform): each loads, solves
+with few starts, verifies with its support margins, and gives the sequence the paper reports; the
+gait is read from the plan's rounds (which legs move, which carry load), never typed in."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.select import select_candidates
+from planner.solve import plan_transition
+from silvia.cli import main
+from silvia.plan import load_plan
+from silvia.scenario import bundled_scenarios, load_scenario
+from silvia.verify import verify_plan
+
+TRIPODS = (frozenset({"LF", "LR", "RM"}), frozenset({"LM", "RF", "RR"}))
+
+
+def moved_sets(plan) -> list[frozenset[str]]:
+    """Per round 1..M: the legs whose toe moved more than the plan's move threshold."""
+    thr = plan.parameters.move_threshold
+    out = []
+    for prev, cur in zip(plan.rounds, plan.rounds[1:]):
+        out.append(frozenset(leg for leg in cur.legs if np.linalg.norm(cur.legs[leg].p - prev.legs[leg].p) > thr))
+    return out
+
+
+def loaded_sets(plan) -> list[frozenset[str]]:
+    """Per round 0..M: the legs carrying load."""
+    thr = 1e-3 * plan.robot.weight
+    return [frozenset(leg for leg, lr in r.legs.items() if np.linalg.norm(lr.f) > thr) for r in plan.rounds]
+
+
+@pytest.fixture(scope="module")
+def walk_selection():
+    """ground-walk searched from 8 starts (the tripod and the 2-4 come from different ones), verified,
+    measured and ranked as `silvia plan` does."""
+    sc = load_scenario("ground-walk").with_settings(starts=8)
+    return select_candidates(sc, plan_transition(sc, workers=2))
+
+
+@pytest.fixture(scope="module")
+def plans(walk_selection, tmp_path_factory):
+    """`silvia plan NAME --starts 6` for the scenarios whose recommended plan the tests read."""
+    d = tmp_path_factory.mktemp("bundled")
+    out = {}
+    for name in ("wall-to-ground",):
+        path = d / f"{name}.yaml"
+        assert main(["plan", name, "--starts", "6", "-o", str(path), "--quiet"]) == 0, name
+        out[name] = load_plan(path)
+    out["ground-walk"] = walk_selection.best.plan
+    return out
+
+
+def test_the_issue_10_scenarios_are_bundled_and_load():
+    names = bundled_scenarios()
+    for name in ("parallel-wall", "wall-to-ground", "ground-walk", "tube-to-platform"):
+        assert name in names
+        sc = load_scenario(name)
+        assert sc.name == name and sc.planner.rounds >= 1
+
+
+@pytest.mark.parametrize("name", ["wall-to-ground", "ground-walk"])
+def test_recommended_plan_verifies_and_is_safe(plans, name):
+    plan = plans[name]
+    assert verify_plan(plan) == []
+    limit = plan.robot.toe_contact.min_margin
+    assert all(r.margin is not None and r.margin >= limit for r in plan.rounds), [r.margin for r in plan.rounds]
+
+
+def test_wall_to_ground_is_the_parallel_wall_tripod_reversed(plans):
+    """The paper: reversing the ground-to-wall sequence works. Parallel-wall's recommended tripod
+    lifts one tripod onto the walls, then the other; down from the walls, the tripod that landed last
+    (unloaded on the wall) lifts first, and each round keeps three supports."""
+    plan = plans["wall-to-ground"]
+    moved = moved_sets(plan)
+    assert len(moved) == 2 and set(moved) == set(TRIPODS)
+    loaded = loaded_sets(plan)
+    assert len(loaded[1]) == 3 and loaded[1] == moved[1]     # on the walls, the other tripod holds
+    surf = {s.name: s for s in plan.surfaces}
+    for leg in moved[0]:                                     # the first to move step from a wall to the ground
+        assert abs(surf[plan.rounds[0].legs[leg].surface].normal[2]) < 0.1
+        assert plan.rounds[1].legs[leg].p[2] == pytest.approx(0.0, abs=1e-4)
+
+
+def test_ground_walk_recommends_the_tripod_gait(plans):
+    plan = plans["ground-walk"]
+    moved, loaded = moved_sets(plan), loaded_sets(plan)
+    assert set(moved) == set(TRIPODS), moved                 # 3-3: one tripod, then the other
+    legs = frozenset(plan.robot.leg_names)
+    assert loaded[1] == legs - moved[0] and loaded[2] == legs - moved[1]   # the standing tripod holds the body
+    assert plan.rounds[-1].com[0] == pytest.approx(0.15, abs=1e-6)   # the body came along (goal.com)
+
+
+def test_ground_walk_finds_the_2_4_gait_from_other_starts_and_flags_it(walk_selection):
+    """The paper: from other initial guesses the planner converges to the repeated 2-4 gait (the
+    middles, then the four corners). It stands on two legs in its second round: margin 0, not
+    recommended, listed with the command that writes it."""
+    sel = walk_selection
+    assert sel.status == "solved" and set(moved_sets(sel.best.plan)) == set(TRIPODS)
+    middles, corners = frozenset({"LM", "RM"}), frozenset({"LF", "LR", "RF", "RR"})
+    two_four = [r for r in sel.below if moved_sets(r.plan) == [middles, corners]]
+    assert two_four, [moved_sets(r.plan) for r in sel.below]
+    assert two_four[0].margins[2] == pytest.approx(0.0, abs=1e-6)
+    assert loaded_sets(two_four[0].plan)[2] == middles
+
+
+def test_tube_to_platform_surfaces_are_a_ring_of_facets_and_bounded_platform_patches():
+    sc = load_scenario("tube-to-platform")
+    walls = [s for s in sc.surfaces if s.name.startswith("wall_")]
+    platform = [s for s in sc.surfaces if s.name.startswith("platform")]
+    assert len(walls) == 12 and platform and all(s.bounds is not None for s in walls + platform)
+    for s in walls:                                          # inward normals, horizontal
+        o, n = np.asarray(s.origin), np.asarray(s.normal)
+        assert abs(n[2]) < 1e-9 and float(o[:2] @ n[:2]) < 0
+    for leg, fs in sc.initial_feet.items():
+        assert fs.surface.startswith("wall_")
+        assert sc.goal_feet[leg].surface.startswith("platform")
+        # a goal toe stands outside the tube's hole, on the platform around the rim
+        assert np.hypot(*sc.goal_feet[leg].p[:2]) > max(np.hypot(*np.asarray(v)[:2]) for s in walls for v in s.bounds)
