@@ -1,0 +1,37 @@
+"""A bundled scenario other than the parallel wall, executed end to end on the emulated servos with
+the simulated robot body (lockstep): the ground-walk tripod cycle. A run that ends in a fall fails."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from silvia.cli import main
+from silvia.plan import load_plan
+from tests.execution.conftest import run_stack
+
+
+@pytest.fixture(scope="module")
+def walk_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("walk")
+    path = d / "walk.yaml"
+    assert main(["plan", "ground-walk", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
+    plan = load_plan(path)
+    return plan, run_stack(plan, tmp_path=d)
+
+
+def test_ground_walk_cycle_executes_without_a_fall(walk_run):
+    plan, run = walk_run
+    for label, st in run.states.items():
+        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
+    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2]
+    end = run.states["after hold"]
+    # the body walked with the plan: 0.15 m forward, every toe where the last round put it
+    assert end.com[0] == pytest.approx(plan.rounds[-1].com[0], abs=0.01)
+    for leg, lr in plan.rounds[-1].legs.items():
+        assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
+    for rep in run.result.rounds:                       # the standing tripod carries the planned load
+        for leg, fp in rep.planned_forces.items():
+            fp = np.asarray(fp)
+            if np.linalg.norm(fp) > 1.0:
+                assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < 0.15 * np.linalg.norm(fp), leg
