@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
-from silvia.scenario import PlannerSettings, Scenario
+from silvia.scenario import PlannerSettings, Scenario, Surface
 
 __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProblem", "build_problem", "contact_table",
            "fits", "same_task"]
@@ -118,10 +118,31 @@ def contact_table(scenario: Scenario, settings: PlannerSettings) -> tuple[tuple[
                                  if abs(float(x.distance(pg))) <= 1e-9 and x.contains(pg, tol=1e-9)))
             else:
                 row.append(tuple(s for s, x in enumerate(surfs)
-                                 if abs(float(x.distance(p0))) <= j * step + 1e-9
-                                 and (not settings.goal_constraint or abs(float(x.distance(pg))) <= (M - j) * step + 1e-9)))
+                                 if _reach_distance(x, p0) <= j * step + 1e-9
+                                 and (not settings.goal_constraint or _reach_distance(x, pg) <= (M - j) * step + 1e-9)))
         table.append(tuple(row))
     return tuple(table)
+
+
+def _reach_distance(surface: Surface, p: np.ndarray) -> float:
+    """Distance [m] from p to the part of ``surface`` a toe may load: its plane, or, when it has
+    ``bounds``, its polygon (a tube's facet across the tube is out of reach, though its plane is not)."""
+    d = float(surface.distance(p))
+    hp = surface.edge_halfplanes()
+    if hp is None:
+        return abs(d)
+    foot = np.asarray(p, dtype=float) - d * np.asarray(surface.normal)
+    if bool(np.all(hp[0] @ foot <= hp[1])):
+        return abs(d)
+    v = np.asarray(surface.bounds, dtype=float)
+    edge = min(_segment_distance(foot, a, b) for a, b in zip(v, np.roll(v, -1, axis=0)))
+    return float(np.hypot(d, edge))
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
 
 
 @dataclass

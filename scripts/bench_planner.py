@@ -6,6 +6,9 @@ Cases (each timed sample is one call; the table shows medians):
   solver built once beforehand), with the scenario's default settings of each tree;
 - ``nominal-ms3``: the same with ``--min-support 3`` (the old path's way to a safe plan);
 - ``fixed``: one fixed-sequence solve (the 3-3 tripod, contacts imposed);
+- ``scenario:NAME``: the bundled scenario NAME as `silvia plan NAME` searches it (its own settings,
+  every start, solver built once beforehand), e.g. ``scenario:wall-to-ground``, ``scenario:ground-walk``,
+  ``scenario:tube-to-platform`` (a baseline without the scenario reports an error row);
 - ``start-M`` for M = 2 .. --max-rounds: one free start, in-process; sample r uses start r mod 5
   (start 0 interpolates, starts 1..4 guess different sequence types), so the median spans starts.
 
@@ -70,6 +73,17 @@ class Worker:
             dt, cpu = time.perf_counter() - t0, _cpu() - c0
             ok = sum(s.success for s in res.starts)
             return {"t": dt, "cpu": cpu, "build": build, "iters": sum(s.iterations for s in res.starts),
+                    "info": f"{ok}/{len(res.starts)} conv, best {res.best.sequence.name if res.best else '-'}"}
+        if case.startswith("scenario:"):
+            from silvia.scenario import load_scenario
+
+            sc = load_scenario(case.split(":", 1)[1])
+            pr, build = self.problem(case, sc)
+            t0, c0 = time.perf_counter(), _cpu()
+            res = plan_transition(sc, problem=pr, diagnose=False)
+            ok = sum(s.success for s in res.starts)
+            return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build,
+                    "iters": sum(s.iterations for s in res.starts),
                     "info": f"{ok}/{len(res.starts)} conv, best {res.best.sequence.name if res.best else '-'}"}
         if case == "fixed":
             pr, build = self.problem("nominal", self.sc)

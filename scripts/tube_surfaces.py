@@ -17,7 +17,7 @@ __all__ = ["tube_surfaces"]
 
 
 def _v(x: float, y: float, z: float) -> str:
-    return f"[{x:.4f}, {y:.4f}, {z:.4f}]"
+    return f"[{x:.6f}, {y:.6f}, {z:.4f}]"
 
 
 def tube_surfaces(radius: float, sides: int, rim: float, outer: float, depth: float, mu_wall: float,
