@@ -307,6 +307,8 @@ class TransitionProblem:
                     # unbounded surfaces are half-spaces no toe may enter
                     if surf.bounds is None:
                         nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg"))
+                    else:  # a bounded patch's plane may be crossed, but not by a loaded toe: F_n·d >= 0
+                        region.append((-Fn[j][i][s] * dist[j][i][s], j, leg, f"{surf.name} side", "nonpos"))
                     if structure.complementarity_rows:
                         comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
                     penalty.append(Fn[j][i][s] * dist[j][i][s])
