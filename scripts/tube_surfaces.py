@@ -5,7 +5,7 @@ bounded surface with its inward normal); the platform around the rim is four rec
 (left, right, front, back of the hole, from the rim's outer edge to ``outer``). Every
 patch is convex, as the Surface model requires. Used to write silvia/scenarios/tube-to-platform.yaml:
 
-    PYTHONPATH=. python scripts/tube_surfaces.py --radius 0.42 --sides 12 --rim 0.03 --outer 1.0 --depth 0.6
+    PYTHONPATH=. python scripts/tube_surfaces.py --radius 0.50 --sides 12 --rim 0.03 --outer 1.0 --depth 0.6 --chamfer 0.005
 """
 
 from __future__ import annotations
@@ -21,8 +21,13 @@ def _v(x: float, y: float, z: float) -> str:
 
 
 def tube_surfaces(radius: float, sides: int, rim: float, outer: float, depth: float, mu_wall: float,
-                  mu_platform: float) -> list[str]:
-    """YAML lines (flow style), walls first. Facet k is centred at angle 360°·k/sides (0 = +x)."""
+                  mu_platform: float, chamfer: float = 0.005) -> list[str]:
+    """YAML lines (flow style), walls first. Facet k is centred at angle 360°·k/sides (0 = +x).
+
+    The facets stop ``chamfer`` below the rim (a rounded rim edge): a toe standing on the platform,
+    in the plane z = 0 behind the facets' planes, then lies outside every facet's polygon, so
+    neither the planner nor the body simulation can take it for a toe pressed into the tube wall.
+    """
     if sides % 4:
         raise ValueError("sides must be a multiple of 4 (a facet on each axis bounds the hole's extent)")
     half = math.pi / sides
@@ -32,8 +37,9 @@ def tube_surfaces(radius: float, sides: int, rim: float, outer: float, depth: fl
         c, s = math.cos(a), math.sin(a)
         corner = radius / math.cos(half)
         v = [(corner * math.cos(a + e), corner * math.sin(a + e)) for e in (-half, half)]
-        bounds = [_v(v[0][0], v[0][1], -depth), _v(v[1][0], v[1][1], -depth), _v(v[1][0], v[1][1], 0.0),
-                  _v(v[0][0], v[0][1], 0.0)]
+        top = -chamfer
+        bounds = [_v(v[0][0], v[0][1], -depth), _v(v[1][0], v[1][1], -depth), _v(v[1][0], v[1][1], top),
+                  _v(v[0][0], v[0][1], top)]
         lines.append(f"  - {{name: wall_{k:02d}, origin: {_v(radius * c, radius * s, 0.0)}, "
                      f"normal: [{-c + 0.0:.6f}, {-s + 0.0:.6f}, 0.0], mu: {mu_wall},\n"
                      f"     bounds: [{', '.join(bounds)}]}}")
@@ -53,16 +59,17 @@ def tube_surfaces(radius: float, sides: int, rim: float, outer: float, depth: fl
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--radius", type=float, default=0.42, help="tube inner apothem [m]")
+    ap.add_argument("--radius", type=float, default=0.50, help="tube inner apothem [m]")
     ap.add_argument("--sides", type=int, default=12)
     ap.add_argument("--rim", type=float, default=0.03, help="wall thickness at the rim [m]")
     ap.add_argument("--outer", type=float, default=1.0, help="platform outer apothem [m]")
     ap.add_argument("--depth", type=float, default=0.6, help="facet height below the rim [m]")
+    ap.add_argument("--chamfer", type=float, default=0.005, help="facets stop this far below the rim [m]")
     ap.add_argument("--mu-wall", type=float, default=1.0)
     ap.add_argument("--mu-platform", type=float, default=0.6)
     a = ap.parse_args()
     print("surfaces:")
-    print("\n".join(tube_surfaces(a.radius, a.sides, a.rim, a.outer, a.depth, a.mu_wall, a.mu_platform)))
+    print("\n".join(tube_surfaces(a.radius, a.sides, a.rim, a.outer, a.depth, a.mu_wall, a.mu_platform, a.chamfer)))
 
 
 if __name__ == "__main__":
