@@ -41,7 +41,7 @@ def tube_surfaces(radius: float, sides: int, rim: float, outer: float, depth: fl
         bounds = [_v(v[0][0], v[0][1], -depth), _v(v[1][0], v[1][1], -depth), _v(v[1][0], v[1][1], top),
                   _v(v[0][0], v[0][1], top)]
         lines.append(f"  - {{name: wall_{k:02d}, origin: {_v(radius * c, radius * s, 0.0)}, "
-                     f"normal: [{-c + 0.0:.6f}, {-s + 0.0:.6f}, 0.0], mu: {mu_wall},\n"
+                     f"normal: [{round(-c, 6) + 0.0:.6f}, {round(-s, 6) + 0.0:.6f}, 0.0], mu: {mu_wall},\n"
                      f"     bounds: [{', '.join(bounds)}]}}")
     # the platform: four rectangles around the hole (left, right, front, back). The hole lies within
     # |x|, |y| <= radius + rim (its facets at 0°, 90°, 180°, 270° are the outermost along the axes,

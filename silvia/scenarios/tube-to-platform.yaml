@@ -3,22 +3,31 @@
 # rim. Unlike the parallel wall, the surface it steps onto lies around the tube, outside it.
 #
 # Dimensions (chosen for SiLVIA, silvia/robots/silvia.yaml): the body's hips lie within 0.28 m of
-# its centre and a leg reaches 0.53 m from its hip-yaw axis. The tube's inner radius is 0.42 m
-# (a 0.84 m shaft, a large culvert or manhole): wide enough for the body and the folded legs to
-# brace (a middle toe 0.17 m out from its hip, the knee well bent, so the squeeze runs along the
-# leg and costs little hip torque), narrow enough that, standing over the hole at the usual 0.21 m,
-# every toe reaches the platform beyond the rim (toes 0.52 to 0.58 m from the axis).
+# its centre and a leg reaches 0.53 m from its hip-yaw axis (coxa 0.05, femur 0.22, tibia 0.26 m).
+# The tube's inner radius is 0.50 m (a 1.0 m shaft, a large culvert or a manhole chamber): narrow
+# enough that, standing over the hole, every toe reaches the platform beyond the rim (toes 0.56 to
+# 0.64 m from the axis, 0.36 to 0.38 m out from their hips); wide enough that a braced middle leg
+# is not folded to its knee limit: its toe is 0.25 m out from the hip pitch axis, and the executor's
+# swing first retracts it 0.04 m along the wall normal (motion.swing_clearance_m). In a 0.84 m tube
+# (tried first) that retraction needs the knee beyond its -150° limit and the plan is refused
+# before motion.
 # Start: the robot has climbed to the top of the tube: hips at the rim's height, toes on the tube
-# wall 0.01 m below the rim, each at its hip's x (corner toes at x = +-0.20 m). Goal: standing on
-# the platform, toes at x = 0, +-0.30 m, 0.50 to 0.52 m to the side, the body over the hole.
+# wall 0.01 m below the rim, each at its hip's x (corner toes at x = +-0.20 m). Starting deeper
+# does not work with the executor's swing: it carries a toe in a straight line from 0.04 m inside
+# the wall to 0.04 m above its target, which passes under the rim (into the wall) when the toe
+# starts more than about 0.015 m below it (the planner has rounds, not swing paths; docs/planner.md).
+# Goal: standing on the platform, toes at x = 0, +-0.30 m, 0.56 to 0.58 m to the side, the body
+# over the middle of the hole (goal.com).
 #
-# Surfaces: the tube wall is a ring of 12 flat facets (a regular 12-gon of inner apothem 0.42 m,
+# Surfaces: the tube wall is a ring of 12 flat facets (a regular 12-gon of inner apothem 0.50 m,
 # facet k centred at 30°·k from +x, its normal pointing into the tube), each bounded to its own
-# rectangle from 0.6 m below the rim up to the rim; the platform is four rectangles in z = 0 around
-# the hole (left, right, front, back, from 0.45 m, the rim's outer edge, to 1.0 m; the corners
+# rectangle from 0.6 m below the rim up to 5 mm below it (a rounded rim edge: a toe on the
+# platform is then outside every facet's polygon); the platform is four rectangles in z = 0 around
+# the hole (left, right, front, back, from 0.53 m, the rim's outer edge, to 1.0 m; the corners
 # beside the rim between them are left out, so no toe is planned there). Every patch is convex
-# (the Surface model's bounds); a toe may load a patch only inside its polygon. Regenerate with other
-# dimensions: `python scripts/tube_surfaces.py --radius R --sides N --rim T --outer A --depth D`.
+# (the Surface model's bounds); a toe may load a patch only inside its polygon, and a loaded toe
+# may not stand behind a patch's plane. Regenerate with other dimensions:
+# `python scripts/tube_surfaces.py --radius R --sides N --rim T --outer A --depth D --chamfer C`.
 # Friction: the wall rubber-padded like the parallel walls (mu 1.0); the platform bare concrete
 # with the anti-slip toe tape (mu 0.6).
 #
@@ -26,7 +35,7 @@
 # path to `silvia plan`. Units: m, rad. World frame: z up, x forward, y left; the tube's axis is z.
 schema: silvia-scenario/1
 name: tube-to-platform
-description: Out of a vertical tube (0.84 m across, 12 wall facets) onto the platform around its rim
+description: Out of a vertical tube (1.0 m across, 12 wall facets) onto the platform around its rim
 robot: silvia                    # a bundled robot name, or a path relative to this file
 
 surfaces:                        # normal points out of the material, into free space
@@ -36,13 +45,13 @@ surfaces:                        # normal points out of the material, into free 
      bounds: [[0.500000, 0.133975, -0.6000], [0.366025, 0.366025, -0.6000], [0.366025, 0.366025, -0.0050], [0.500000, 0.133975, -0.0050]]}
   - {name: wall_02, origin: [0.250000, 0.433013, 0.0000], normal: [-0.500000, -0.866025, 0.0], mu: 1.0,
      bounds: [[0.366025, 0.366025, -0.6000], [0.133975, 0.500000, -0.6000], [0.133975, 0.500000, -0.0050], [0.366025, 0.366025, -0.0050]]}
-  - {name: wall_03, origin: [0.000000, 0.500000, 0.0000], normal: [-0.000000, -1.000000, 0.0], mu: 1.0,
+  - {name: wall_03, origin: [0.000000, 0.500000, 0.0000], normal: [0.000000, -1.000000, 0.0], mu: 1.0,
      bounds: [[0.133975, 0.500000, -0.6000], [-0.133975, 0.500000, -0.6000], [-0.133975, 0.500000, -0.0050], [0.133975, 0.500000, -0.0050]]}
   - {name: wall_04, origin: [-0.250000, 0.433013, 0.0000], normal: [0.500000, -0.866025, 0.0], mu: 1.0,
      bounds: [[-0.133975, 0.500000, -0.6000], [-0.366025, 0.366025, -0.6000], [-0.366025, 0.366025, -0.0050], [-0.133975, 0.500000, -0.0050]]}
   - {name: wall_05, origin: [-0.433013, 0.250000, 0.0000], normal: [0.866025, -0.500000, 0.0], mu: 1.0,
      bounds: [[-0.366025, 0.366025, -0.6000], [-0.500000, 0.133975, -0.6000], [-0.500000, 0.133975, -0.0050], [-0.366025, 0.366025, -0.0050]]}
-  - {name: wall_06, origin: [-0.500000, 0.000000, 0.0000], normal: [1.000000, -0.000000, 0.0], mu: 1.0,
+  - {name: wall_06, origin: [-0.500000, 0.000000, 0.0000], normal: [1.000000, 0.000000, 0.0], mu: 1.0,
      bounds: [[-0.500000, 0.133975, -0.6000], [-0.500000, -0.133975, -0.6000], [-0.500000, -0.133975, -0.0050], [-0.500000, 0.133975, -0.0050]]}
   - {name: wall_07, origin: [-0.433013, -0.250000, 0.0000], normal: [0.866025, 0.500000, 0.0], mu: 1.0,
      bounds: [[-0.500000, -0.133975, -0.6000], [-0.366025, -0.366025, -0.6000], [-0.366025, -0.366025, -0.0050], [-0.500000, -0.133975, -0.0050]]}
