@@ -121,3 +121,33 @@ def test_tube_to_platform_surfaces_are_a_ring_of_facets_and_bounded_platform_pat
         assert sc.goal_feet[leg].surface.startswith("platform")
         # a goal toe stands outside the tube's hole, on the platform around the rim
         assert np.hypot(*sc.goal_feet[leg].p[:2]) > max(np.hypot(*np.asarray(v)[:2]) for s in walls for v in s.bounds)
+
+
+@pytest.fixture(scope="module")
+def tube_tripod(tmp_path_factory):
+    """The tube's tripod with its contacts imposed (one smooth solve: fast); the free search is the
+    slow test below."""
+    path = tmp_path_factory.mktemp("tube") / "tube.yaml"
+    assert main(["plan", "tube-to-platform", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
+    return load_plan(path)
+
+
+def test_tube_tripod_climbs_out_verified_and_safe(tube_tripod):
+    plan = tube_tripod
+    assert verify_plan(plan) == []
+    assert min(r.margin for r in plan.rounds) >= plan.robot.toe_contact.min_margin
+    loaded = loaded_sets(plan)
+    surf = {s.name: s for s in plan.surfaces}
+    # round 1: braced in the tube on the other tripod; round 2: standing on the platform
+    assert all(plan.rounds[1].legs[leg].surface.startswith("wall_") for leg in loaded[1])
+    assert all(plan.rounds[2].legs[leg].surface.startswith("platform") for leg in loaded[2])
+    for leg in loaded[2]:
+        assert surf[plan.rounds[2].legs[leg].surface].contains(plan.rounds[2].legs[leg].p)
+
+
+@pytest.mark.slow
+def test_tube_free_search_recommends_the_tripod(tmp_path):
+    path = tmp_path / "tube.yaml"
+    assert main(["plan", "tube-to-platform", "--starts", "4", "-o", str(path), "--quiet"]) == 0
+    plan = load_plan(path)
+    assert set(moved_sets(plan)) == set(TRIPODS) and verify_plan(plan) == []

@@ -35,3 +35,31 @@ def test_ground_walk_cycle_executes_without_a_fall(walk_run):
             fp = np.asarray(fp)
             if np.linalg.norm(fp) > 1.0:
                 assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < 0.15 * np.linalg.norm(fp), leg
+
+
+@pytest.mark.slow
+def test_tube_to_platform_executes_without_a_fall(tmp_path):
+    path = tmp_path / "tube.yaml"
+    assert main(["plan", "tube-to-platform", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
+    plan = load_plan(path)
+    run = run_stack(plan, tmp_path=tmp_path, hold_after_s=0.5)
+    for label, st in run.states.items():
+        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
+    assert run.result.completed
+    end = run.states["after hold"]
+    for leg, lr in plan.rounds[-1].legs.items():       # every toe on the platform where the plan put it
+        assert end.surfaces[leg] is None or end.surfaces[leg].startswith("platform"), (leg, end.surfaces[leg])
+        assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known: lifting a toe off a wall in the body sim (round 1 of wall-to-ground): "
+                   "the unloaded wall toes slide up the wall instead of letting go and the slip limit reports a fall; "
+                   "see docs/planner.md, 'Wall to ground'")
+def test_wall_to_ground_executes_without_a_fall(tmp_path):
+    path = tmp_path / "w2g.yaml"
+    assert main(["plan", "wall-to-ground", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
+    run = run_stack(load_plan(path), tmp_path=tmp_path, hold_after_s=0)
+    for label, st in run.states.items():
+        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
+    assert run.result.completed
