@@ -30,7 +30,7 @@ def _copy_robot(tmp_path: Path, mutate) -> Path:
 
 
 def test_unknown_scenario_lists_the_bundled_ones():
-    with pytest.raises(ConfigError, match=r"unknown scenario 'parallel-wal'.*bundled scenarios: \['parallel-wall'"):
+    with pytest.raises(ConfigError, match=r"unknown scenario 'parallel-wal'.*bundled scenarios: \[[^]]*'parallel-wall'"):
         load_scenario("parallel-wal")
 
 

@@ -151,3 +151,18 @@ def test_tube_free_search_recommends_the_tripod(tmp_path):
     assert main(["plan", "tube-to-platform", "--starts", "4", "-o", str(path), "--quiet"]) == 0
     plan = load_plan(path)
     assert set(moved_sets(plan)) == set(TRIPODS) and verify_plan(plan) == []
+
+
+def test_a_bounded_surface_is_in_reach_by_its_polygon_not_its_plane():
+    """A tube facet across the tube lies on a plane close to every toe, but its polygon is out of
+    the foot step limit: it gets no force variables (the tube's contact table was 54 per round)."""
+    from planner.problem import contact_table
+
+    sc = load_scenario("tube-to-platform")
+    table = contact_table(sc, sc.planner)
+    names = [s.name for s in sc.surfaces]
+    lm = sc.robot.leg_names.index("LM")
+    reach = {names[s] for s in table[1][lm]}
+    assert "wall_03" in reach and "platform_left" in reach       # its own facet, the platform beside it
+    assert not reach & {"wall_08", "wall_09", "wall_10", "platform_right"}   # the far side of the tube
+    assert sum(len(a) for a in table[1]) < 30

@@ -52,14 +52,44 @@ def test_tube_to_platform_executes_without_a_fall(tmp_path):
         assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
 
 
+@pytest.fixture(scope="module")
+def wall_to_ground_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("w2g")
+    path = d / "w2g.yaml"
+    assert main(["plan", "wall-to-ground", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
+    plan = load_plan(path)
+    released = []          # the body state at the first tick after the operator let go
+
+    def on_tick(session, k, t):
+        st = session.body_state()
+        if not st.supported:
+            released.append(st)
+
+    run = run_stack(plan, tmp_path=d, hold_after_s=0, on_tick=on_tick)
+    run.states["released"] = released[0]
+    return plan, run
+
+
+@pytest.mark.slow
+def test_a_braced_start_is_held_until_the_settle_has_set_the_squeeze(wall_to_ground_run):
+    """Released at torque-on with no squeeze, the braced body sagged about 39 mm before the settle
+    pressed the toes in; held through the settle it stands at the planned pose, every toe loaded."""
+    plan, run = wall_to_ground_run
+    assert run.states["settle"].supported                 # held through the settle
+    st = run.states["released"]
+    assert st.fall is None and not st.supported
+    assert np.linalg.norm(st.com - plan.rounds[0].com) < 0.002
+    for leg, lr in plan.rounds[0].legs.items():
+        assert np.linalg.norm(np.asarray(st.forces[leg]) - lr.f) < 0.1 * np.linalg.norm(lr.f) + 0.5, leg
+    assert any(e.get("event") == "support_released" for e in run.events)
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="known: lifting a toe off a wall in the body sim (round 1 of wall-to-ground): "
                    "the unloaded wall toes slide up the wall instead of letting go and the slip limit reports a fall; "
                    "see docs/planner.md, 'Wall to ground'")
-def test_wall_to_ground_executes_without_a_fall(tmp_path):
-    path = tmp_path / "w2g.yaml"
-    assert main(["plan", "wall-to-ground", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
-    run = run_stack(load_plan(path), tmp_path=tmp_path, hold_after_s=0)
+def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
+    plan, run = wall_to_ground_run
     for label, st in run.states.items():
         assert st.fall is None, f"the robot fell during {label}: {st.fall}"
     assert run.result.completed
