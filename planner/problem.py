@@ -40,7 +40,7 @@ import numpy as np
 
 import planner.bar_toes as bar_toes
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
-from silvia.scenario import PlannerSettings, Scenario
+from silvia.scenario import PlannerSettings, Scenario, Surface
 
 __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProblem", "build_problem", "contact_table",
            "fits", "same_task"]
@@ -122,10 +122,31 @@ def contact_table(scenario: Scenario, settings: PlannerSettings) -> tuple[tuple[
                                  if abs(float(x.distance(pg))) <= 1e-9 and x.contains(pg, tol=1e-9)))
             else:
                 row.append(tuple(s for s, x in enumerate(surfs)
-                                 if abs(float(x.distance(p0))) <= j * step + 1e-9
-                                 and (not settings.goal_constraint or abs(float(x.distance(pg))) <= (M - j) * step + 1e-9)))
+                                 if _reach_distance(x, p0) <= j * step + 1e-9
+                                 and (not settings.goal_constraint or _reach_distance(x, pg) <= (M - j) * step + 1e-9)))
         table.append(tuple(row))
     return tuple(table)
+
+
+def _reach_distance(surface: Surface, p: np.ndarray) -> float:
+    """Distance [m] from p to the part of ``surface`` a toe may load: its plane, or, when it has
+    ``bounds``, its polygon (a tube's facet across the tube is out of reach, though its plane is not)."""
+    d = float(surface.distance(p))
+    hp = surface.edge_halfplanes()
+    if hp is None:
+        return abs(d)
+    foot = np.asarray(p, dtype=float) - d * np.asarray(surface.normal)
+    if bool(np.all(hp[0] @ foot <= hp[1])):
+        return abs(d)
+    v = np.asarray(surface.bounds, dtype=float)
+    edge = min(_segment_distance(foot, a, b) for a, b in zip(v, np.roll(v, -1, axis=0)))
+    return float(np.hypot(d, edge))
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
 
 
 @dataclass
@@ -289,6 +310,8 @@ class TransitionProblem:
                     # unbounded surfaces are half-spaces no toe may enter
                     if surf.bounds is None:
                         nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg"))
+                    else:  # a bounded patch's plane may be crossed, but not by a loaded toe: F_n·d >= 0
+                        region.append((-Fn[j][i][s] * dist[j][i][s], j, leg, f"{surf.name} side", "nonpos"))
                     if structure.complementarity_rows:
                         comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
                     penalty.append(Fn[j][i][s] * dist[j][i][s])
@@ -454,6 +477,7 @@ class TransitionProblem:
             goal = np.array([self.scenario.goal_feet[leg].p for leg in self.legs])
             lbx[ix["p"][-1]] = goal
             ubx[ix["p"][-1]] = goal
+        _pin_goal_com(lbx, ubx, ix, self.scenario)
         Fi = ix["F"]
         lbx[Fi] = -_BIG_FORCE
         ubx[Fi] = _BIG_FORCE
@@ -658,3 +682,15 @@ def fits(problem: TransitionProblem, scenario: Scenario) -> bool:
     s = scenario.planner
     return (problem.structure == ProblemStructure.from_settings(s) and same_task(problem.scenario, scenario)
             and problem.contacts == contact_table(scenario, s))
+
+
+def _pin_goal_com(lbx: np.ndarray, ubx: np.ndarray, ix: dict, scenario: Scenario) -> None:
+    """The last round's COM is the scenario's ``goal.com`` when it gives one.
+
+    Why: only the goal toes are imposed otherwise, and the cost (body steps) then leaves the body
+    where it started. Walking needs the body to come along: a stance shifted forward with the body
+    left behind puts the COM on the edge of the last support (margin about 0).
+    """
+    if getattr(scenario, "goal_com", None) is not None:
+        lbx[ix["com"][-1]] = scenario.goal_com
+        ubx[ix["com"][-1]] = scenario.goal_com
