@@ -1,9 +1,12 @@
 """One start: presolve of the guessed sequence, the complementarity homotopy, the polish; and
 several starts in parallel processes.
 
-Per start: the start's guessed sequence is first solved with its contacts fixed
+Per start: the start's guessed sequence (screened by :mod:`planner.screen`; with switchability
+each leg is loaded only in alternate rounds) is first solved with its contacts fixed
 (:mod:`planner.fixed`); if that is feasible, its solution is the starting point and the homotopy
-begins at a penalty that keeps it complementary. Otherwise the complementarity schedule of the
+begins at a penalty that keeps it complementary, each stage capped at ``PRESOLVED_MAX_ITER``
+iterations: a stage that wanders off and does not settle within the cap leaves the start with its
+presolved mode (feasible and complementary by construction), which is then polished. Otherwise the complementarity schedule of the
 settings runs from the guess (by default a penalty rho·sum(F·d) with rho growing tenfold per stage;
 optionally the Scholtes relaxation F·d <= sigma), each stage warm-started from the previous primal
 solution. The solver is built once; rho and sigma are parameters. A start counts as converged only
@@ -25,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from planner.fixed import run_stages, solve_move_rounds
-from planner.guess import initial_guess, start_move_rounds
+from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
+from planner.screen import screen_sequence
 from silvia.scenario import PlannerSettings
 
 __all__ = ["run_starts", "solve_start"]
@@ -58,26 +62,52 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
             warm.time_s = time.perf_counter() - t0
             return warm
         pre_iters = warm.iterations
+    kind, presolved = "homotopy", None
     if x0 is None:
         x0, n, informed = _sequence_informed_guess(problem, settings, start, relax)
         pre_iters += n
         if informed and stages is None:
-            stages = _after_presolve(settings)
+            stages, kind, presolved = _after_presolve(settings), "presolved", x0
     res = run_stages(problem, settings, start, x0, bounds,
-                     stages if stages is not None else settings.complementarity.stages(), check_goal=not polish)
+                     stages if stages is not None else settings.complementarity.stages(), check_goal=not polish,
+                     kind=kind)
     res.iterations += pre_iters
-    if res.success and polish:
-        x, n, status = _polish(problem, settings, res.x, relax)
-        res.iterations += n
-        if x is None:
-            res = StartResult(start, False, f"polish failed: {status}", res.iterations, 0.0, None)
-        else:
-            miss = problem.goal_error(x)
-            ok = miss <= settings.goal_tolerance
-            res = StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)",
-                              res.iterations, 0.0, x if ok else None)
+    fallback = presolved is not None and _complementary(problem, settings, presolved)
+    if not res.success and fallback:
+        # the penalty stage left the presolved mode and did not settle within its cap: keep the
+        # presolved point (feasible, complementary)
+        log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
+        res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
+    elif res.success and polish:
+        res = _polished(problem, settings, start, res.x, res.iterations, relax)
+        if not res.success and fallback:
+            # IPOPT is local: the polish of the stage's point can fail (it declared one such polish
+            # infeasible); the presolved mode is still a feasible, complementary answer
+            log.debug("start %d: %s; keeping the presolved mode", start, res.status)
+            res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
     res.time_s = time.perf_counter() - t0
     return res
+
+
+def _polished(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,
+              relax: frozenset[str]) -> StartResult:
+    """The polish of a complementary point, checked against the goal."""
+    xp, n, status = _polish(problem, settings, x, relax)
+    iters += n
+    if xp is None:
+        return StartResult(start, False, f"polish failed: {status}", iters, 0.0, None)
+    miss = problem.goal_error(xp)
+    ok = miss <= settings.goal_tolerance
+    return StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)", iters, 0.0,
+                       xp if ok else None)
+
+
+def _keep_presolved(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,
+                    relax: frozenset[str], polish: bool) -> StartResult:
+    """A start's answer from its presolved point: the point itself when it is its own polish."""
+    if not polish or _already_polished(problem, settings, x):
+        return StartResult(start, True, "presolved mode kept", iters, 0.0, x)
+    return _polished(problem, settings, start, x, iters, relax)
 
 
 def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
@@ -85,12 +115,15 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
     about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
     mr = start_move_rounds(problem, settings, start)
-    if mr is None or (settings.switchability and problem.M >= 3):
-        # the presolve does not impose switchability, and with M >= 3 a sequence that moves each
-        # leg once leaves some leg standing in two consecutive rounds, which the presolve loads:
-        # its point always failed the complementarity check (30 to 100 iterations wasted)
+    if mr is None:
         return initial_guess(problem, settings, start), 0, False
-    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True)
+    # with switchability the guess loads each leg only in alternate rounds (planner.screen.
+    # load_pattern), so that its feasible point is complementary for M >= 3 too
+    loaded = start_load_pattern(problem, settings, start)
+    if not screen_sequence(problem, settings, mr, loaded, relax=relax).ok:
+        # only when no guess of any type passes the screen: its presolve cannot be feasible
+        return initial_guess(problem, settings, start), 0, False
+    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True, loaded=loaded)
     if pre.success and pre.x is not None:
         return pre.x, pre.iterations, True
     return initial_guess(problem, settings, start), pre.iterations, False
@@ -105,6 +138,22 @@ def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray
     lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
     out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind="smooth")
     return (out.x if out.ok else None), out.iterations, out.status
+
+
+NUMERICALLY_UNLOADED = 1e-6  # of m·g: a force this small is zero for the polish (about 0.1 mN on SiLVIA)
+
+
+def _already_polished(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray) -> bool:
+    """A presolved point is its own polish (the presolve already solved with the contact mode
+    imposed and every toe pinned) unless a foot carries a load between numerical zero and the
+    force threshold, which the polish would set to zero and re-balance."""
+    fn = problem.unpack(x)["F"][..., 2]
+    return not bool(np.any((fn > NUMERICALLY_UNLOADED) & (fn <= settings.force_threshold)))
+
+
+def _complementary(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray) -> bool:
+    P = problem.parameters(settings, 1.0, 1.0)
+    return problem.max_complementarity(x, P) <= settings.complementarity.tolerance
 
 
 def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:

@@ -164,6 +164,8 @@ class RobotBody:
         self._frames = {s.name: (np.column_stack(s.tangents), np.asarray(s.normal, dtype=float)) for s in surfaces}
         self.settings = settings or load_sim_settings()
         self.body_fixed = body_fixed
+        #: held by the operator past torque-on (a braced start: see hold_until_released)
+        self.operator_holds = False
         self.chains = LegChains(robot)
         self.leg_names = robot.leg_names
         self.n = self.chains.n
@@ -255,7 +257,7 @@ class RobotBody:
                     self.q[li, k] = self._shafts[j].angle_rad
                     self.springs.track(j, self.q[li, k])
         was_supported = self.supported
-        if self.supported and not self.body_fixed:
+        if self.supported and not self.body_fixed and not self.operator_holds:
             idx = self._stance_idx()
             joints = (idx[:, None] * self.n + np.arange(self.n)).ravel()
             if len(joints) and bool(np.all(self.springs.active[joints])):
@@ -282,6 +284,17 @@ class RobotBody:
             self.com, self.rot, self.q, self.contacts = saved
             return
         self._apply()
+
+    def hold_until_released(self, hold: bool = True) -> None:
+        """Keep the body supported after torque-on until ``hold_until_released(False)``.
+
+        Why: a robot braced between walls stands only by its squeeze. Released at torque-on with
+        its goals at the present angles (no squeeze), it sags and its wall toes slide before the
+        settle move has pressed them in. On the real robot the operator holds it in the walls
+        until the settle is done; this models that. Releasing hands the body to its springs at
+        the next step (the stance must then be held by the goals in force).
+        """
+        self.operator_holds = bool(hold)
 
     # -- the equilibrium -------------------------------------------------------------------
     def _evaluate(self, com: np.ndarray, rot: np.ndarray, idx: np.ndarray) -> _Eval:
@@ -326,14 +339,19 @@ class RobotBody:
     def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
                   move_body: bool) -> np.ndarray:
         """Equations: the body's equilibrium (if it moves) and, per sliding toe, its tangential
-        force on the friction cone along the slip, T^T f - mu (n·f) s = 0 (2 each)."""
+        force on the friction cone along the slip, T^T f - mu max(n·f, 0) s = 0 (2 each).
+
+        The max matters for a toe pulled off its surface but not yet let go (normal force between
+        0 and -release_force: goal rounding, or a toe unloading at the end of a transfer): it has
+        no friction, so it slides to where its leg pulls it no more. Without the max the "friction"
+        -mu|n·f| would push it along its slip and the solver walked it off (a false slip fall)."""
         parts = [wrench] if move_body else []
         for i, leg in enumerate(names):
             if leg in sliding:
                 c = self.contacts[leg]
                 t, n = self._frames[c.surface.name]
                 f = ev_f[..., i, :]
-                parts.append(f @ t - c.surface.mu * (f @ n)[..., None] * sliding[leg][0])
+                parts.append(f @ t - c.surface.mu * np.maximum(f @ n, 0.0)[..., None] * sliding[leg][0])
         return np.concatenate(parts, axis=-1) if parts else np.zeros(ev_f.shape[:-2] + (0,))
 
     def _jacobian(self, ev: _Eval, idx: np.ndarray, names: list[str], sliding: dict, move_body: bool,
