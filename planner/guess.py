@@ -200,4 +200,5 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     x[ix["F"]] = F
     if "support" in ix:
         x[ix["support"]] = (F[1:, :, :, 2].sum(axis=2) > 0).astype(float)
+    problem.obstacle_terms.guess(problem, x)
     return x

@@ -38,6 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.obstacles import ObstacleTerms
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario
 
@@ -105,11 +106,12 @@ def contact_table(scenario: Scenario, settings: PlannerSettings) -> tuple[tuple[
     """
     M, legs, surfs = settings.rounds, list(scenario.robot.leg_names), list(scenario.surfaces)
     names = [x.name for x in surfs]
-    step = settings.step_limits.foot
+    sl = settings.step_limits
     table = []
     for j in range(M + 1):
         row = []
         for leg in legs:
+            step = sl.foot_of(leg)
             p0, pg = np.asarray(scenario.initial_feet[leg].p), np.asarray(scenario.goal_feet[leg].p)
             if j == 0:
                 row.append((names.index(scenario.initial_feet[leg].surface),))
@@ -182,6 +184,7 @@ class TransitionProblem:
         var.add("F", (M + 1, N, S, 3))
         if structure.min_support:
             var.add("support", (M, N))  # b in [0, 1]: how much leg i counts as support in round j
+        self.obstacle_terms = ObstacleTerms(scenario, M, self.legs, structure.kinematics, goal_fixed=structure.goal_fixed).allocate(var)
         x = ca.SX.sym("x", var.n)
         self.x = x
 
@@ -193,7 +196,7 @@ class TransitionProblem:
         par.add("rpy0", (3,))
         par.add("p0", (N, 3))
         par.add("goal", (N, 3))
-        par.add("w", (5,))
+        par.add("w", (6,))
         par.add("rho", (1,))
         par.add("support_force", (1,))
         P = ca.SX.sym("P", par.n)
@@ -375,10 +378,11 @@ class TransitionProblem:
             add("support_force", "support", rows)
             add("support_count", "support", count)
 
+        add("obstacle", "obstacle", self.obstacle_terms.rows(x, self.legs, p, q, com, rot, self.kin, com_b))
         self.g = ca.vertcat(*g)
 
         # cost
-        w = [Par("w", k) for k in range(5)]
+        w = [Par("w", k) for k in range(6)]
         goal = [Par("goal", i) for i in range(N)]
         terminal = sum(ca.sumsqr(p[M][i] - goal[i]) for i in range(N))
         body_cost = sum(ca.sumsqr(com[j] - com[j - 1]) for j in range(1, M + 1))
@@ -390,12 +394,13 @@ class TransitionProblem:
             foot_cost = sum(ca.sumsqr(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
         force_cost = sum(F[j][i][s][2] + ca.sqrt(F[j][i][s][0] ** 2 + F[j][i][s][1] ** 2 + _EPS_ABS ** 2) - _EPS_ABS
                          for j in range(M + 1) for i in range(N) for s in range(S))
+        force_sq = sum(ca.sumsqr(F[j][i][s]) for j in range(M + 1) for i in range(N) for s in range(S))
         self.cost_terms = dict(terminal=terminal, body_step=body_cost, rotation_step=rot_cost,
-                               foot_step=foot_cost, force_l1=force_cost)
+                               foot_step=foot_cost, force_l1=force_cost, force_l2=force_sq)
         self.complementarity_products = ca.vertcat(*penalty)
         self.complementarity_residual = sum(penalty)
         self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
-                  + Par("rho", 0) * self.complementarity_residual)
+                  + w[5] * force_sq + Par("rho", 0) * self.complementarity_residual)
         self._solvers: dict[str, Any] = {}
         self.memo: dict[Any, Any] = {}  # derived data of this problem (e.g. the starts' ranked guesses)
         self._eval: Any = None
@@ -412,7 +417,7 @@ class TransitionProblem:
         P[ix["p0"]] = [sc.initial_feet[leg].p for leg in self.legs]
         P[ix["goal"]] = [sc.goal_feet[leg].p for leg in self.legs]
         w = settings.weights
-        P[ix["w"]] = [w.terminal, w.body_step, w.rotation_step, w.foot_step, w.force_l1]
+        P[ix["w"]] = [w.terminal, w.body_step, w.rotation_step, w.foot_step, w.force_l1, w.force_l2]
         P[ix["rho"]] = rho
         P[ix["support_force"]] = settings.min_support_force
         return P
@@ -452,6 +457,7 @@ class TransitionProblem:
         if "support" in ix:
             lbx[ix["support"]] = 0.0
             ubx[ix["support"]] = 1.0
+        self.obstacle_terms.bounds(lbx, ubx)
         # forces only where a foot can touch (round 0: the surface it stands on); IPOPT removes
         # the variables fixed here from the problem
         for j, row in enumerate(self.contacts):
@@ -474,6 +480,9 @@ class TransitionProblem:
             lo_of[f"step_rot{k}"], hi_of[f"step_rot{k}"] = -sl.rotation[k], sl.rotation[k]
         lbg = np.array([lo_of[k] for k in self._bound_kind])
         ubg = np.array([hi_of[k] for k in self._bound_kind])
+        if sl.foot_per_leg:  # a leg's own foot step limit
+            grp = self.group("step_foot")
+            ubg[grp.start:grp.stop] = [sl.foot_of(leg) ** 2 for _, leg, _ in grp.rows]
         if "friction" in relax:
             grp = self.group("friction")
             ubg[grp.start:grp.stop] = np.inf

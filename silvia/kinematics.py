@@ -266,6 +266,22 @@ class LegKinematics:
         points.append(pos + rot @ self._toe)
         return np.stack(points, axis=-2)
 
+    def chain_points_casadi(self, q: Any) -> list[Any]:
+        """Each joint origin and the toe in the body frame, as CasADi 3-vectors (planner only)."""
+        import casadi as ca
+
+        t, rm = self._mount
+        pos: Any = ca.DM(t)
+        rot: Any = ca.DM(rm)
+        points = []
+        for k, jt in enumerate(self._joints):
+            pos = pos + ca.mtimes(rot, ca.DM(jt.xyz))
+            rot = ca.mtimes(rot, ca.DM(jt.rfix))
+            points.append(pos)
+            c, s = ca.cos(q[k]), ca.sin(q[k])
+            rot = ca.mtimes(rot, c * ca.DM(np.eye(3)) + s * ca.DM(jt.skew) + (1 - c) * ca.DM(jt.outer))
+        return points + [pos + ca.mtimes(rot, ca.DM(self._toe))]
+
     def jacobian(self, q: Any) -> Any:
         """d toe / d q in the body frame; numpy (..., n) -> (..., 3, n), or CasADi 3xn."""
         if _is_casadi(q):

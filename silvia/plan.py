@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from silvia.obstacles import Obstacle, obstacle_dict, obstacles_from
 from silvia.robot import Robot, robot_from_dict
 from silvia.scenario import Surface, surfaces_from
 from silvia.yamlio import Validator, atomic_write_text, dump_yaml, load_yaml_file
@@ -88,6 +89,7 @@ class Plan:
     robot_source: dict[str, Any] = field(default_factory=dict)
     created: str = ""
     source: str | None = None
+    obstacles: tuple[Obstacle, ...] = ()  # volumes no toe or leg link enters (silvia.obstacles)
 
     def surface(self, name: str) -> Surface:
         for s in self.surfaces:
@@ -116,6 +118,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "scenario": {
             **plan.scenario_source,
             "surfaces": [_surface_dict(s) for s in plan.surfaces],
+            **({"obstacles": [obstacle_dict(o) for o in plan.obstacles]} if plan.obstacles else {}),
             "goal": {leg: {"p": _floats(p), "surface": plan.goal_surfaces.get(leg)} for leg, p in plan.goal.items()},
             "note": "file_as_written is the scenario file as written, before command-line overrides; "
                     "the settings the planner used are under parameters",
@@ -225,7 +228,10 @@ def load_plan(path: str | Path) -> Plan:
         max_jt_inf=pv.number("max_jt_inf", positive=True), rounds=pv.integer("rounds", minimum=1),
         step_limits={"body": list(sl.vector("body", 3, positive=True)),
                      "rotation": list(sl.vector("rotation", 3, positive=True)),
-                     "foot": sl.number("foot", positive=True)},
+                     "foot": sl.number("foot", positive=True),
+                     **({"foot_per_leg": {leg: sl.child("foot_per_leg").number(leg, positive=True)
+                                          for leg in sl.child("foot_per_leg").mapping()}}
+                        if sl.has("foot_per_leg") else {})},
         goal_tolerance=pv.number("goal_tolerance", positive=True),
         force_threshold=pv.number("force_threshold", positive=True),
         move_threshold=pv.number("move_threshold", positive=True),
@@ -279,4 +285,5 @@ def load_plan(path: str | Path) -> Plan:
         scenario_source={k: sv.mapping().get(k) for k in ("name", "source", "sha256")},
         robot_source={k: rv.mapping().get(k) for k in ("source", "sha256")},
         created=v.text("created"), source=str(p),
+        obstacles=obstacles_from(sv.child("obstacles") if sv.has("obstacles") else None),
     )

@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 
 from silvia.errors import ConfigError
+from silvia.obstacles import Obstacle, obstacles_from
 from silvia.robot import MAX_LENGTH_M, Robot, load_robot, resolve_robot_path
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
 
@@ -103,6 +104,11 @@ class StepLimits:
     body: tuple[float, float, float]  # m per round, per axis
     rotation: tuple[float, float, float]  # rad per round, per axis
     foot: float  # m per round, Euclidean
+    foot_per_leg: tuple[tuple[str, float], ...] = ()  # (leg, m): a leg's own foot step limit, overrides foot
+
+    def foot_of(self, leg: str) -> float:
+        """The foot step limit of ``leg`` [m]: its own (``foot_per_leg``) or the common one."""
+        return dict(self.foot_per_leg).get(leg, self.foot)
 
 
 @dataclass(frozen=True)
@@ -112,6 +118,7 @@ class Weights:
     rotation_step: float  # per rad^2
     foot_step: float  # per m (norm cost) or m^2 (squared cost)
     force_l1: float  # per unit of force / (m g)
+    force_l2: float = 0.0  # per unit of |f|^2 / (m g)^2: spreads the load over the legs (the paper's incline)
 
 
 @dataclass(frozen=True)
@@ -185,6 +192,7 @@ class Scenario:
     data: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
     source: str | None = None
     sha256: str | None = None
+    obstacles: tuple[Obstacle, ...] = ()  # volumes no toe or leg link enters (silvia.obstacles)
 
     def surface(self, name: str) -> Surface:
         for s in self.surfaces:
@@ -238,9 +246,9 @@ _PLANNER_KEYS = [
 def planner_settings_from(v: Validator) -> PlannerSettings:
     v.reject_unknown(_PLANNER_KEYS)
     sl = v.child("step_limits")
-    sl.reject_unknown(["body", "rotation", "foot"])
+    sl.reject_unknown(["body", "rotation", "foot", "foot_per_leg"])
     w = v.child("weights")
-    w.reject_unknown(["terminal", "body_step", "rotation_step", "foot_step", "force_l1"])
+    w.reject_unknown(["terminal", "body_step", "rotation_step", "foot_step", "force_l1", "force_l2"])
     comp = v.child("complementarity")
     ms = v.child("min_support")
     ms.reject_unknown(["legs", "force"])
@@ -255,13 +263,15 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         reach_model=v.string("reach_model", choices=["full", "sphere"]),  # type: ignore[arg-type]
         reach_radius=v.number("reach_radius", positive=True, maximum=MAX_LENGTH_M),
         max_jt_inf=v.number("max_jt_inf", positive=True) if v.has("max_jt_inf") else None,
-        step_limits=StepLimits((body[0], body[1], body[2]), (rot[0], rot[1], rot[2]), sl.number("foot", positive=True)),
+        step_limits=StepLimits((body[0], body[1], body[2]), (rot[0], rot[1], rot[2]), sl.number("foot", positive=True),
+                               _foot_per_leg(sl)),
         weights=Weights(
             terminal=w.number("terminal", positive=True),
             body_step=w.number("body_step", nonnegative=True),
             rotation_step=w.number("rotation_step", nonnegative=True),
             foot_step=w.number("foot_step", nonnegative=True),
             force_l1=w.number("force_l1", nonnegative=True),
+            force_l2=w.number("force_l2", 0.0, nonnegative=True),
         ),
         foot_step_cost=v.string("foot_step_cost", choices=["norm", "squared"]),  # type: ignore[arg-type]
         starts=v.integer("starts", minimum=1, maximum=256),
@@ -276,6 +286,14 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         min_margin=v.number("min_margin", nonnegative=True) if v.has("min_margin") else None,
     )
     return settings
+
+
+def _foot_per_leg(sl: Validator) -> tuple[tuple[str, float], ...]:
+    """``step_limits.foot_per_leg: {LF: 0.2, ...}``: per-leg foot step limits [m] (optional)."""
+    if not sl.has("foot_per_leg"):
+        return ()
+    fv = sl.child("foot_per_leg")
+    return tuple((leg, fv.number(leg, positive=True)) for leg in fv.mapping())
 
 
 def _schedule_from(v: Validator) -> ComplementaritySchedule:
@@ -408,8 +426,9 @@ def _geometry_problems(robot: Robot, surfaces: dict[str, Surface], com: Any, rpy
 def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None = None,
                        sha256: str | None = None) -> Scenario:
     v = Validator(data, source=source)
-    v.reject_unknown(["schema", "name", "description", "robot", "surfaces", "initial", "goal", "planner"])
+    v.reject_unknown(["schema", "name", "description", "robot", "surfaces", "obstacles", "initial", "goal", "planner"])
     surfaces = surfaces_from(v.child("surfaces"))
+    obstacles = obstacles_from(v.child("obstacles") if v.has("obstacles") else None)
     init = v.child("initial")
     init.reject_unknown(["com", "rpy", "feet"])
     com = init.vector("com", 3)
@@ -422,7 +441,12 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
     goal.reject_unknown(["feet"])
     goal_feet = _foot_states(goal.child("feet"), robot, surfaces)
     settings = planner_settings_from(v.child("planner"))
+    unknown_legs = [leg for leg, _ in settings.step_limits.foot_per_leg if leg not in robot.leg_names]
+    if unknown_legs:
+        raise v.child("planner").child("step_limits").child("foot_per_leg").error(
+            f"unknown leg(s) {unknown_legs}; the robot's legs are {list(robot.leg_names)}")
     problems = _geometry_problems(robot, surfaces, com, rpy, initial_feet, goal_feet, settings)
+    problems += _obstacle_problems(obstacles, initial_feet, goal_feet)
     if problems:
         where = f"{source}: " if source else ""
         raise ConfigError(where + "the scenario cannot be planned, before any solve:\n  " + "\n  ".join(problems)
@@ -431,5 +455,18 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
         name=v.string("name"), description=v.text("description"), robot=robot,
         surfaces=tuple(surfaces.values()), initial_com=(com[0], com[1], com[2]),
         initial_rpy=(rpy[0], rpy[1], rpy[2]), initial_feet=initial_feet, goal_feet=goal_feet,
-        planner=settings, data=copy.deepcopy(data), source=source, sha256=sha256,
+        planner=settings, data=copy.deepcopy(data), source=source, sha256=sha256, obstacles=obstacles,
     )
+
+
+def _obstacle_problems(obstacles: tuple[Obstacle, ...], initial: dict[str, FootState], goal: dict[str, FootState],
+                       tol: float = 1e-4) -> list[str]:
+    """Initial or goal toes inside an obstacle volume (touching its boundary is allowed)."""
+    out = []
+    for stage, feet in (("initial", initial), ("goal", goal)):
+        for leg, fs in feet.items():
+            for o in obstacles:
+                d = float(o.depth(np.asarray(fs.p)))
+                if d > tol:
+                    out.append(f"{stage}.feet.{leg}.p: toe is {d * 1000:.1f} mm inside obstacle {o.name!r}")
+    return out

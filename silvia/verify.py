@@ -13,8 +13,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from silvia.errors import KinematicsError
-from silvia.kinematics import RobotKinematics
+from silvia.kinematics import RobotKinematics, toe_world
 from silvia.margin import MarginResult, round_margin
+from silvia.obstacles import leg_link_segments
 from silvia.plan import Plan
 
 __all__ = ["Tolerances", "Violation", "verify_plan", "violations_as_dicts"]
@@ -110,6 +111,7 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                     d = float(s.distance(lr.p))
                     if d < -tol.position_m:
                         bad(j, leg, "penetration", f"toe is {-d * 1000:.2f} mm inside {s.name}", -d)
+            _check_obstacles(plan, kin, r, leg, q, tol, bad)
             if lr.state == "stance":
                 s = plan.surface(lr.surface)  # type: ignore[arg-type]
                 d = float(s.distance(lr.p))
@@ -149,8 +151,9 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                     dr[k] - sl["rotation"][k])
         for leg, lr in r.legs.items():
             dp = float(np.linalg.norm(lr.p - prev.legs[leg].p))
-            if dp > sl["foot"] + tol.step:
-                bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {sl['foot']} m)", dp - sl["foot"])
+            foot = float((sl.get("foot_per_leg") or {}).get(leg, sl["foot"]))
+            if dp > foot + tol.step:
+                bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {foot} m)", dp - foot)
             if lr.state == "stance" and dp > tol.position_m:
                 bad(j, leg, "slip", f"loaded toe moved {dp * 1000:.3f} mm since round {j - 1}", dp)
             if prm.switchability and j >= 2 and lr.state == "stance" and prev.legs[leg].state == "stance":
@@ -218,6 +221,25 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
             bad(last.index, leg, "goal", f"toe ends {e * 1000:.1f} mm from its goal (tolerance {prm.goal_tolerance * 1000:.1f} mm)",
                 e - prm.goal_tolerance)
     return out
+
+
+def _check_obstacles(plan: Plan, kin: RobotKinematics, r: object, leg: str, q: np.ndarray | None,
+                     tol: Tolerances, bad: object) -> None:
+    """The toe, and with joint angles the femur and tibia, stay out of every obstacle volume."""
+    lr = r.legs[leg]  # type: ignore[attr-defined]
+    j = r.index  # type: ignore[attr-defined]
+    for o in plan.obstacles:
+        d = float(o.depth(lr.p))
+        if d > tol.position_m:
+            bad(j, leg, "obstacle", f"{leg} toe is {d * 1000:.2f} mm inside obstacle {o.name!r}", d)  # type: ignore[operator]
+            continue
+        if q is None:
+            continue
+        world = toe_world(r.com, r.rpy, plan.robot.com, kin[leg].chain_points(q))  # type: ignore[attr-defined]
+        for link, a, b in leg_link_segments(world, plan.robot.leg(leg).joint_names):
+            d = o.segment_depth(a, b)
+            if d > tol.position_m:
+                bad(j, leg, "obstacle", f"{leg} {link} passes {d * 1000:.2f} mm deep through obstacle {o.name!r}", d)  # type: ignore[operator]
 
 
 def violations_as_dicts(violations: list[Violation]) -> list[dict[str, object]]:
