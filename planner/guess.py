@@ -14,6 +14,7 @@ import itertools
 
 import numpy as np
 
+from planner.stepping import route_through_stones
 from planner.problem import TransitionProblem
 from silvia.scenario import PlannerSettings
 
@@ -161,6 +162,7 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
             move_round = _stratified_move_rounds(problem, start, settings.seed)
         frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
     p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
+    p = route_through_stones(problem, p, frac)  # a leg whose goal is beyond its step limit lands on the way
 
     # body: follow the feet's mean horizontal position, keep the initial height
     shift = p.mean(axis=1) - p0.mean(axis=0)

@@ -38,7 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from planner.obstacles import ObstacleTerms
+from planner.obstacles import ObstacleTerms, landing_rows, pin_still_legs
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario
 
@@ -73,6 +73,7 @@ class ProblemStructure:
     # sigma = 1, were inactive and only made every factorisation larger)
     complementarity_rows: bool = True
     goal_fixed: bool = True  # the last round's toes are the goal (no rows for what that fixes)
+    landing: bool = False  # no leg moves in two consecutive rounds (planner.obstacles.landing_rows)
 
     @property
     def kinematics(self) -> bool:
@@ -82,7 +83,8 @@ class ProblemStructure:
     @classmethod
     def from_settings(cls, s: PlannerSettings) -> "ProblemStructure":
         return cls(s.rounds, s.switchability, s.torque_model, s.reach_model, s.foot_step_cost,
-                   s.min_support_legs > 0, s.complementarity.method == "scholtes", s.goal_constraint)
+                   s.min_support_legs > 0, s.complementarity.method == "scholtes", s.goal_constraint,
+                   landing=s.land_between_moves)
 
 
 @dataclass
@@ -344,6 +346,7 @@ class TransitionProblem:
                     rows.append((Fn_tot[j][i] * dp[k] - sigma, j, leg, "+d" + "xyz"[k], "nonpos"))
                     rows.append((-Fn_tot[j][i] * dp[k] - sigma, j, leg, "-d" + "xyz"[k], "nonpos"))
         add("no_slip", "no_slip", rows)
+        add("landing", "landing", landing_rows(structure, p, sigma, self.legs, penalty) if structure.landing else [])
 
         # step limits
         body, rotn, foot = [], [], []
@@ -519,6 +522,8 @@ class TransitionProblem:
                 if j >= 1:
                     lbx[pix[j - 1, i]] = val
                     ubx[pix[j - 1, i]] = val
+        if self.structure.landing:
+            pin_still_legs(self, settings, x, lbx, ubx)
         return lbx, ubx, lbg, ubg
 
     def group(self, name: str) -> ConstraintGroup:

@@ -172,6 +172,7 @@ class PlannerSettings:
     force_threshold: float  # fraction of m g: a foot carrying less is unloaded
     move_threshold: float  # m: a foot moving more than this in a round counts as lifted
     min_margin: float | None = None  # least support margin of every round; None: the robot's toe_contact.min_margin
+    land_between_moves: bool = False  # a leg never moves in two consecutive rounds (each move ends in a landing)
 
     def margin_limit(self, robot: Robot) -> float:
         """The support margin every round of a plan must keep (these settings, else the robot's)."""
@@ -240,6 +241,7 @@ _PLANNER_KEYS = [
     "rounds", "s_mu", "s_tau", "switchability", "torque_model", "reach_model", "reach_radius",
     "max_jt_inf", "step_limits", "weights", "foot_step_cost", "starts", "seed", "complementarity",
     "goal_tolerance", "force_threshold", "move_threshold", "min_support", "goal_constraint", "min_margin",
+    "land_between_moves",
 ]
 
 
@@ -284,6 +286,7 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         force_threshold=v.number("force_threshold", positive=True, maximum=0.5),
         move_threshold=v.number("move_threshold", positive=True),
         min_margin=v.number("min_margin", nonnegative=True) if v.has("min_margin") else None,
+        land_between_moves=v.boolean("land_between_moves", False),
     )
     return settings
 

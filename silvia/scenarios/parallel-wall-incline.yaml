@@ -1,0 +1,101 @@
+# Parallel walls with an incline (the paper, Section III-C, "Others"): the bricks of
+# parallel-wall-steps.yaml replaced by an incline along the left wall. As there, LF and LR step at
+# most 0.2 m per round and every move ends on a surface, so they land on the incline on their way
+# to the wall. The cost adds the L2 norm of the contact forces (weights.force_l2: spreads the
+# load over the legs, the paper's incentive to turn the body) and weighs the body's rotation step
+# ten times less than the parallel wall does. Report: the body roll, pitch, yaw per round.
+#
+# Units: m, rad. World frame: z up, x forward, y left.
+schema: silvia-scenario/1
+name: parallel-wall-incline
+description: Ground to parallel walls, an incline along the left wall; L2 force cost, low rotation weight
+robot: silvia                    # a bundled robot name, or a path relative to this file
+
+surfaces:                        # normal points out of the material, into free space
+  - {name: ground,     origin: [0.0, 0.0, 0.0],    normal: [0.0, 0.0, 1.0],  mu: 1.0}
+  - {name: left_wall,  origin: [0.0, 0.615, 0.0],  normal: [0.0, -1.0, 0.0], mu: 1.0}
+  - {name: right_wall, origin: [0.0, -0.615, 0.0], normal: [0.0, 1.0, 0.0],  mu: 1.0}
+  # optional per surface: bounds: [[x, y, z], ...]  convex polygon (world vertices, in order)
+  # The incline: a wedge along the left wall rising from the ground at y = 0.50 m to 0.07 m at the
+  # wall (31.3 deg), 0.8 m long; a toe may load it inside this polygon. Its friction (mu 1.0, the
+  # walls' rubber) is chosen: the paper gives none.
+  - name: incline
+    origin: [0.0, 0.5, 0.0]
+    normal: [0.0, -0.519946947, 0.854198556]
+    mu: 1.0
+    bounds: [[-0.40, 0.5, 0.0], [0.40, 0.5, 0.0], [0.40, 0.615, 0.07], [-0.40, 0.615, 0.07]]
+
+# Obstacle volumes: convex solids no toe and no leg link (femur, tibia) may enter; touching their
+# boundary is allowed (a toe on the incline). Each is one of
+#   box: {min: [x, y, z], max: [x, y, z]}          axis-aligned box
+#   prism: {base: [[x, y, z], ...], height: h}      convex horizontal polygon extruded up by h
+#   vertices: [[x, y, z], ...]                     convex hull of the points
+# The wedge under the incline, extended 1 cm into the ground and the wall (its sloped face is the
+# incline's plane), so that the ground under it and the wall behind it count as inside.
+obstacles:
+  - name: wedge
+    vertices: [[-0.40, 0.483571, -0.01], [0.40, 0.483571, -0.01], [-0.40, 0.625, -0.01], [0.40, 0.625, -0.01],
+               [-0.40, 0.625, 0.076087], [0.40, 0.625, 0.076087]]
+
+initial:
+  com: [0.0, 0.0, 0.21]          # centre of mass, world
+  rpy: [0.0, 0.0, 0.0]
+  feet:
+    LF: {p: [0.30, 0.46, 0.0],  surface: ground}
+    LM: {p: [0.0, 0.49, 0.0],   surface: ground}
+    LR: {p: [-0.30, 0.46, 0.0], surface: ground}
+    RF: {p: [0.30, -0.46, 0.0], surface: ground}
+    RM: {p: [0.0, -0.49, 0.0],  surface: ground}
+    RR: {p: [-0.30, -0.46, 0.0], surface: ground}
+
+goal:                            # the climbing start posture
+  feet:
+    LF: {p: [0.22, 0.615, 0.18],  surface: left_wall}
+    LM: {p: [0.0, 0.615, 0.18],   surface: left_wall}
+    LR: {p: [-0.22, 0.615, 0.18], surface: left_wall}
+    RF: {p: [0.22, -0.615, 0.18], surface: right_wall}
+    RM: {p: [0.0, -0.615, 0.18],  surface: right_wall}
+    RR: {p: [-0.22, -0.615, 0.18], surface: right_wall}
+
+planner:
+  rounds: 3                      # M, rounds after the initial stance
+  s_mu: 1.1                      # friction safety factor: cone ||f_t|| <= (mu / s_mu) f_n
+  s_tau: 1.8                     # torque safety factor: |tau| <= tau_max / s_tau
+  switchability: false           # off, as in parallel-wall-steps.yaml
+  torque_model: full             # full: |J(q)^T f| <= tau_max/s_tau; bound: ||f||_inf <= tau_max/(s_tau max||J^T||_inf)
+  reach_model: full              # full: toe = FK(q) within joint limits; sphere: ||toe - hip|| <= reach_radius
+  reach_radius: 0.50             # m, sphere model only: toe within this of the hip (the paper's Delta_FK)
+  # max_jt_inf: 0.9635           # m, overrides the robot's constant in the bound model
+  step_limits:
+    body: [0.25, 0.25, 0.25]     # m per round, per axis
+    rotation: [0.35, 0.35, 0.35] # rad per round, per axis
+    foot: 0.6                    # m per round (toe travel)
+    foot_per_leg: {LF: 0.2, LR: 0.2}  # m: as in parallel-wall-steps.yaml, LF and LR cannot reach
+                                 # their wall goals (0.25 m away) in one step
+  goal_constraint: true          # true: the last round's toes are exactly the goal; false: the
+                                 # paper's terminal cost (weights.terminal) pulls them there
+  weights:
+    terminal: 10000.0            # per m^2 of final toe error (only with goal_constraint: false)
+    body_step: 1.0               # per m^2
+    rotation_step: 0.1           # per rad^2 (parallel wall: 1.0): turning the body is cheap
+    foot_step: 1.0               # per m of toe travel (norm cost: no split moves)
+    force_l1: 0.1                # per unit of |f| / (m g), summed over legs and rounds
+    force_l2: 1.0                # per unit of |f|^2 / (m g)^2 (optional, default 0): spreads the load
+  foot_step_cost: norm           # norm | squared
+  starts: 16                     # initial guesses (stratified over sequence types), run in parallel processes
+  seed: 0
+  complementarity:               # how F·d = 0 (and no-slip, switchability) is reached
+    method: penalty              # penalty: rho·sum(F·d) in the cost | scholtes: F·d <= sigma
+    start: 1.0                   # rho (penalty) or sigma (scholtes) of the first stage
+    end: 100000.0                # ... of the last stage (scholtes: e.g. 1.0e-8); penalty stages
+                                 # stop early once every product is below the tolerance
+    factor: 10.0                 # per stage (scholtes: e.g. 0.1)
+    tolerance: 1.0e-6            # largest product F/(m g)·d [m] before the polish fixes the mode
+  min_support:                   # optional guard against two-support rounds (off in the paper)
+    legs: 0                      # K: every round keeps at least K loaded legs (0 = off)
+    force: 0.05                  # of m g: the least load that counts a leg as support
+  goal_tolerance: 0.005          # m: the final toe must be this close to the goal
+  force_threshold: 0.001         # of m g: a foot carrying less than this is unloaded
+  move_threshold: 0.005          # m: a foot moving more than this in a round was lifted
+  land_between_moves: true       # every move ends on a surface: no leg moves in two consecutive rounds
+
