@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["stepping_stone", "route_through_stones"]
+__all__ = ["route_through_stones", "stepping_stone"]
 
 log = logging.getLogger(__name__)
 
@@ -80,3 +80,4 @@ def route_through_stones(problem: Any, p: np.ndarray, frac: np.ndarray) -> np.nd
         out[1:second, i] = w
         out[second:, i] = p[-1, i]
     return out
+

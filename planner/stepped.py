@@ -1,0 +1,84 @@
+"""Imposed contact sequences in which a leg may move twice (ground, stepping stone, goal).
+
+``planner.fixed`` imposes sequences that move every leg once, straight to its goal. The steps
+scenario's sequences (the paper's 3-3-3 and 3-1-2-2) move LF and LR twice: onto a brick, then to
+the wall. :func:`solve_stepping_sequence` imposes which legs move in which round and which surface
+each may load; where a leg lands between its two moves is left to the NLP.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from planner.guess import initial_guess
+from planner.fixed import run_stages
+from planner.stepping import stepping_stone
+
+__all__ = ["solve_stepping_sequence", "stepping_sequence_bounds"]
+
+
+def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[int]]) -> tuple[np.ndarray, ...]:
+    """Bounds that impose a sequence in which a leg may move twice (``moves``: leg -> its move
+    rounds). Before its first move a leg stands at its initial toe, after its last at its goal; in
+    a move round it carries nothing; between two moves its toe is free but may load only the
+    surface of its stepping stone (or of its goal, when it has none). Every toe is pinned: at its
+    stepping stone (``planner.stepping.stepping_stone``) between two moves (a leg without one
+    waits at its goal). The NLP chooses the body poses, joint angles and forces."""
+    sc = problem.scenario
+    lbx, ubx, lbg, ubg = problem.bounds(settings)
+    ix = problem.var.index
+    names = [s.name for s in problem.surfaces]
+    for i, leg in enumerate(problem.legs):
+        mv = sorted(moves[leg])
+        stone = stepping_stone(sc, leg)
+        via = sc.goal_feet[leg].surface
+        if stone is not None:
+            via = next(s.name for s in problem.surfaces if abs(float(s.distance(stone))) < 1e-6 and s.contains(stone, 1e-6))
+        for j in range(1, problem.M + 1):
+            allowed: str | None
+            if j < mv[0]:
+                lbx[ix["p"][j - 1, i]] = ubx[ix["p"][j - 1, i]] = sc.initial_feet[leg].p
+                allowed = sc.initial_feet[leg].surface
+            elif j >= mv[-1]:
+                lbx[ix["p"][j - 1, i]] = ubx[ix["p"][j - 1, i]] = sc.goal_feet[leg].p
+                allowed = sc.goal_feet[leg].surface
+            else:
+                lbx[ix["p"][j - 1, i]] = ubx[ix["p"][j - 1, i]] = stone if stone is not None else sc.goal_feet[leg].p
+                allowed = via
+            if j in mv:
+                allowed = None
+            for s, name in enumerate(names):
+                if name != allowed:
+                    lbx[ix["F"][j, i, s]] = 0.0
+                    ubx[ix["F"][j, i, s]] = 0.0
+    return lbx, ubx, lbg, ubg
+
+
+def solve_stepping_sequence(problem: Any, settings: Any, lifted: list[list[str]], *, retries: int = 2) -> Any:
+    """Solve the sequence ``lifted`` (legs moving in each round; a leg may appear in two rounds,
+    its first move landing on its stepping stone). The contact surfaces and footholds are imposed;
+    the body, the joint angles and the forces are the NLP's: one smooth solve, like
+    ``planner.fixed``. Returns the :class:`planner.results.StartResult`."""
+    if settings.switchability and problem.M >= 3:
+        raise ValueError("an imposed sequence does not enforce switchability when M >= 3; turn it off")
+    if len(lifted) != problem.M:
+        raise ValueError(f"the sequence has {len(lifted)} rounds, the problem {problem.M}")
+    moves: dict[str, list[int]] = {leg: [] for leg in problem.legs}
+    for j, legs in enumerate(lifted, start=1):
+        for leg in legs:
+            moves[leg].append(j)
+    never = [leg for leg, mv in moves.items() if not mv]
+    if never:
+        raise ValueError(f"legs {never} never move; every leg must reach its goal")
+    bounds = stepping_sequence_bounds(problem, settings, moves)
+    mr = np.array([moves[leg][-1] if stepping_stone(problem.scenario, leg) is not None else moves[leg][0]
+                   for leg in problem.legs])
+    res = None
+    for k in range(1 + retries):  # IPOPT is local: a failure from one guess proves little
+        x0 = np.clip(initial_guess(problem, settings, 1 + k, mr, jitter=k > 0), bounds[0], bounds[1])
+        res = run_stages(problem, settings, 1 + k, x0, bounds, [(1.0, 0.0)], kind="smooth")
+        if res.success:
+            break
+    return res

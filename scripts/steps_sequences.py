@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""The paper's steps sequences (Section III-B), imposed, at both brick frictions.
+
+For each of parallel-wall-steps-equal-friction (bricks mu 1.0, the walls') and
+parallel-wall-steps (bricks mu 0.5) it solves, with the contacts imposed
+(``planner.stepped.solve_stepping_sequence``: LF and LR land on their brick between their two
+moves), the paper's 3-3-3 (M = 3) and 3-1-2-2 (M = 4), and for each solution writes the plan,
+runs ``silvia verify``'s checks and reports the support margin of every round. An imposed solve
+that fails is IPOPT's local answer from 3 guesses, not a proof of infeasibility.
+
+Usage: python scripts/steps_sequences.py [-o DIR]   (plans written as DIR/<scenario>-<sequence>.yaml)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from planner.problem import build_problem, ProblemStructure
+from planner.results import PlanResult, to_candidate
+from planner.export import plan_from_candidate
+from planner.stepped import solve_stepping_sequence
+from silvia.plan import write_plan
+from silvia.scenario import load_scenario
+from silvia.verify import verify_plan
+
+SEQUENCES = {
+    "3-3-3": [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]],
+    "3-1-2-2": [["LF", "LR", "RM"], ["LM"], ["RF", "RR"], ["LF", "LR"]],
+}
+SCENARIOS = ["parallel-wall-steps-equal-friction", "parallel-wall-steps"]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", type=Path, help="folder for the plans (default: none written)")
+    args = ap.parse_args()
+    if args.output:
+        args.output.mkdir(parents=True, exist_ok=True)
+    print(f"{'scenario':38s} {'imposed':8s} {'result':40s} margins per round")
+    for scn in SCENARIOS:
+        for name, seq in SEQUENCES.items():
+            sc = load_scenario(scn).with_settings(rounds=len(seq), starts=1)
+            t0 = time.perf_counter()
+            pr = build_problem(sc)
+            res = solve_stepping_sequence(pr, sc.planner, seq)
+            dt = time.perf_counter() - t0
+            if not res.success:
+                print(f"{scn:38s} {name:8s} {'no solution: ' + res.status:40s} ({res.iterations} it, {dt:.1f} s)")
+                continue
+            cand = to_candidate(pr, sc.planner, res)
+            result = PlanResult("solved", [cand], [res], sc.planner, ProblemStructure.from_settings(sc.planner), dt, 0.0)
+            plan = plan_from_candidate(sc, result, cand)
+            bad = verify_plan(plan)
+            margins = " / ".join(f"{r.margin:.3f}" for r in plan.rounds)
+            safe = min(r.margin for r in plan.rounds) >= plan.parameters.min_margin
+            verdict = f"{cand.sequence.name}, verify {'ok' if not bad else f'{len(bad)} violations'}, " + (
+                "safe" if safe else "below margin")
+            print(f"{scn:38s} {name:8s} {verdict:40s} {margins} ({res.iterations} it, {dt:.1f} s)")
+            for v in bad[:5]:
+                print(f"    {v}")
+            if args.output:
+                write_plan(plan, args.output / f"{scn}-{name}.yaml")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
