@@ -156,6 +156,11 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                 bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {foot} m)", dp - foot)
             if lr.state == "stance" and dp > tol.position_m:
                 bad(j, leg, "slip", f"loaded toe moved {dp * 1000:.3f} mm since round {j - 1}", dp)
+            if prm.settings.get("land_between_moves") and j >= 2 and dp > prm.move_threshold:
+                dprev = float(np.linalg.norm(prev.legs[leg].p - plan.rounds[j - 2].legs[leg].p))
+                if dprev > prm.move_threshold:
+                    bad(j, leg, "landing", f"moves in rounds {j - 1} and {j} ({dprev * 1000:.0f} and {dp * 1000:.0f} mm) "
+                        "without landing in between (land_between_moves is on)", min(dp, dprev))
             if prm.switchability and j >= 2 and lr.state == "stance" and prev.legs[leg].state == "stance":
                 bad(j, leg, "switchability", f"loaded in rounds {j - 1} and {j} with switchability on", np.nan)
 

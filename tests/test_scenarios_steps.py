@@ -1,0 +1,244 @@
+"""Obstacle volumes, the steps and incline scenarios, the L2 force cost and the landing rule."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from silvia.errors import ConfigError
+from silvia.obstacles import Obstacle, obstacles_from
+from silvia.plan import load_plan, write_plan
+from silvia.robot import load_robot, resolve_robot_path
+from silvia.scenario import load_scenario, scenario_from_dict
+from silvia.verify import verify_plan
+from silvia.yamlio import Validator, load_yaml_file
+
+BASE_PLAN = Path(__file__).parent / "corpus" / "base_plan.yaml"
+SCENARIOS = Path(__file__).resolve().parents[1] / "silvia" / "scenarios"
+
+
+def _box(name: str, lo, hi) -> Obstacle:
+    return obstacles_from(Validator([{"name": name, "box": {"min": list(lo), "max": list(hi)}}]))[0]
+
+
+# -- geometry (core) -------------------------------------------------------------------------------
+def test_depth_and_segment_depth_are_exact():
+    o = _box("b", (0, 0, 0), (1, 2, 3))
+    assert o.depth([0.5, 1.0, 1.0]) == pytest.approx(0.5)  # nearest face x = 0 or x = 1
+    assert o.depth([0.5, 1.0, 3.0]) == pytest.approx(0.0)  # on the top face: touching is allowed
+    assert o.depth([2.0, 1.0, 1.0]) == pytest.approx(-1.0)
+    # a segment through the box along x at y = 1, z = 1: deepest point 0.5 inside
+    assert o.segment_depth([-1, 1, 1], [2, 1, 1]) == pytest.approx(0.5)
+    # a segment passing beside it, and one cutting only a corner region (both ends outside)
+    assert o.segment_depth([-1, 3, 1], [2, 3, 1]) < 0
+    assert o.segment_depth([-0.5, 0.25, 1.0], [0.25, -0.5, 1.0]) <= 0  # passes outside the corner
+    assert o.segment_depth([-0.25, 0.5, 1.0], [0.5, -0.25, 1.0]) == pytest.approx(0.125)  # cuts it: ends outside
+
+
+def test_prism_and_vertices_give_the_same_volume():
+    base = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    a = obstacles_from(Validator([{"name": "p", "prism": {"base": base, "height": 0.5}}]))[0]
+    b = _box("b", (0, 0, 0), (1, 1, 0.5))
+    pts = np.random.default_rng(0).uniform(-0.5, 1.5, size=(200, 3))
+    assert np.allclose(a.depth(pts), b.depth(pts))
+
+
+# -- scenario schema -------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def steps_data():
+    return load_yaml_file(SCENARIOS / "parallel-wall-steps.yaml")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(resolve_robot_path("silvia", field="robot"))
+
+
+@pytest.mark.parametrize("mutate, field, words", [
+    (lambda d: d["obstacles"][0].update(vertices=[[0, 0, 0]] * 4), "obstacles[0]", "exactly one of"),
+    (lambda d: d["obstacles"][0]["box"]["max"].__setitem__(2, -0.05), "obstacles[0].box.max", "must exceed min"),
+    (lambda d: d["obstacles"].__setitem__(0, {"name": "flat", "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]}),
+     "obstacles[0].vertices", "do not span a volume"),
+    (lambda d: d["obstacles"][1].update(name="brick_front"), "obstacles[1].name", "used twice"),
+    (lambda d: d["obstacles"][0].update(colour="red"), "obstacles[0]", "colour"),
+    (lambda d: d["planner"]["step_limits"]["foot_per_leg"].update(XX=0.1), "planner.step_limits.foot_per_leg", "XX"),
+    (lambda d: d["planner"]["step_limits"]["foot_per_leg"].update(LF=-0.1), "planner.step_limits.foot_per_leg.LF", ">"),
+    (lambda d: d["planner"]["weights"].update(force_l2=-1), "planner.weights.force_l2", ">= 0"),
+    (lambda d: d["planner"].update(land_between_moves="yes"), "planner.land_between_moves", ""),
+])
+def test_schema_errors_name_the_field(steps_data, robot, mutate, field, words):
+    data = copy.deepcopy(steps_data)
+    mutate(data)
+    with pytest.raises(ConfigError) as e:
+        scenario_from_dict(data, robot, source="steps.yaml")
+    assert f"steps.yaml: {field}" in str(e.value) and words in str(e.value)
+
+
+def test_an_initial_toe_inside_an_obstacle_is_refused(steps_data, robot):
+    data = copy.deepcopy(steps_data)
+    data["obstacles"].append({"name": "rock", "box": {"min": [0.25, 0.40, -0.01], "max": [0.35, 0.50, 0.05]}})
+    with pytest.raises(ConfigError, match=r"initial\.feet\.LF\.p: toe is 10\.0 mm inside obstacle 'rock'"):
+        scenario_from_dict(data, robot, source="steps.yaml")
+
+
+@pytest.mark.parametrize("name", ["parallel-wall-steps", "parallel-wall-steps-equal-friction", "parallel-wall-incline"])
+def test_bundled_scenarios_load(name):
+    sc = load_scenario(name)
+    assert sc.obstacles and sc.planner.step_limits.foot_of("LF") == 0.2 and sc.planner.step_limits.foot_of("LM") == 0.6
+    assert sc.planner.land_between_moves
+
+
+def test_brick_friction_is_the_only_difference_of_the_equal_friction_variant():
+    real, equal = load_scenario("parallel-wall-steps"), load_scenario("parallel-wall-steps-equal-friction")
+    mu = {s.name: (s.mu, t.mu) for s, t in zip(real.surfaces, equal.surfaces)}
+    assert mu["brick_front_top"] == (0.5, 1.0) and mu["left_wall"] == (1.0, 1.0)
+    assert real.obstacles == equal.obstacles and real.planner == equal.planner
+
+
+# -- verify: from the plan file alone --------------------------------------------------------------
+@pytest.fixture(scope="module")
+def base_plan():
+    return load_plan(BASE_PLAN)
+
+
+def test_verify_refuses_a_toe_inside_a_brick_naming_obstacle_and_leg(base_plan):
+    lf = base_plan.rounds[0].legs["LF"].p  # (0.30, 0.46, 0.0), on the ground
+    brick = _box("brick_front", lf + [-0.05, -0.05, -0.01], lf + [0.05, 0.05, 0.065])
+    bad = verify_plan(dataclasses.replace(base_plan, obstacles=(brick,)))
+    hits = [v for v in bad if v.check == "obstacle"]
+    assert hits and hits[0].leg == "LF" and hits[0].round == 0
+    assert "LF toe is 10.00 mm inside obstacle 'brick_front'" in str(hits[0])
+    assert not verify_plan(base_plan)  # the same plan without it holds
+
+
+def test_verify_refuses_a_link_through_an_obstacle_that_the_toe_misses(base_plan):
+    r = base_plan.rounds[0]
+    from silvia.kinematics import RobotKinematics, toe_world
+
+    pts = toe_world(r.com, r.rpy, base_plan.robot.com, RobotKinematics(base_plan.robot)["LF"].chain_points(r.legs["LF"].q))
+    mid = 0.5 * (pts[3] + pts[4])  # middle of the tibia (knee to toe)
+    post = _box("post", mid - 0.01, mid + 0.01)
+    bad = [v for v in verify_plan(dataclasses.replace(base_plan, obstacles=(post,))) if v.check == "obstacle"]
+    assert [(v.round, v.leg) for v in bad] == [(0, "LF")] and "LF tibia passes" in bad[0].detail and "'post'" in bad[0].detail
+
+
+def test_the_plan_file_carries_the_obstacles(base_plan, tmp_path):
+    brick = _box("brick", (1.0, 1.0, 0.0), (1.2, 1.1, 0.065))
+    path = write_plan(dataclasses.replace(base_plan, obstacles=(brick,)), tmp_path / "p.yaml")
+    back = load_plan(path)
+    assert [o.name for o in back.obstacles] == ["brick"]
+    assert np.allclose(back.obstacles[0].halfspaces[1], brick.halfspaces[1])
+    # and a plan file whose obstacle now swallows a toe is refused by verify alone
+    import yaml
+
+    data = yaml.safe_load(path.read_text())
+    lf = base_plan.rounds[0].legs["LF"].p
+    data["scenario"]["obstacles"][0]["vertices"] = [list(v) for v in _box("brick", lf - 0.05, lf + 0.05).vertices]
+    path.write_text(yaml.safe_dump(data))
+    assert any(v.check == "obstacle" and v.leg == "LF" for v in verify_plan(load_plan(path)))
+
+
+def test_verify_checks_per_leg_step_limits_and_landing(base_plan):
+    params = base_plan.parameters
+    sl = dict(params.step_limits, foot_per_leg={"LF": 0.2})
+    plan = dataclasses.replace(base_plan, parameters=dataclasses.replace(params, step_limits=sl))
+    bad = [v for v in verify_plan(plan) if v.check == "step limit"]
+    assert bad and all(v.leg == "LF" for v in bad) and "limit 0.2 m" in bad[0].detail
+    # a leg moving in two consecutive rounds, with the landing rule on
+    settings = dict(params.settings, land_between_moves=True)
+    moved = {leg for leg, lr in base_plan.rounds[1].legs.items()
+             if np.linalg.norm(lr.p - base_plan.rounds[0].legs[leg].p) > params.move_threshold}
+    moved2 = {leg for leg, lr in base_plan.rounds[2].legs.items()
+              if np.linalg.norm(lr.p - base_plan.rounds[1].legs[leg].p) > params.move_threshold}
+    assert moved and not moved & moved2  # 3-3: nobody moves twice, so the rule holds
+    plan = dataclasses.replace(base_plan, parameters=dataclasses.replace(params, settings=settings))
+    assert not [v for v in verify_plan(plan) if v.check == "landing"]
+
+
+# -- the NLP ---------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def steps_problem():
+    from planner.problem import build_problem
+
+    sc = load_scenario("parallel-wall-steps").with_settings(rounds=4)
+    return build_problem(sc)
+
+
+def test_nlp_rows_exclude_a_toe_inside_a_brick_for_every_face_choice(steps_problem):
+    pr = steps_problem
+    sc = pr.scenario
+    grp = pr.group("obstacle")
+    i = pr.legs.index("LF")
+    n = next(k for k, (j, ii, o) in enumerate(pr.obstacle_terms.items) if (j, ii, o) == (2, i, 0))
+    row = next(r for r, (j, leg, d) in enumerate(grp.rows) if (j, leg) == (2, "LF") and d.startswith("brick_front: toe"))
+    P = pr.parameters(sc.planner, 1.0)
+    ix = pr.var.index
+
+    def best_row(toe):
+        vals = []
+        for k in range(len(pr.obstacle_terms.faces[0][1])):
+            x = np.zeros(pr.var.n)
+            x[ix["p"][1, i]] = toe
+            x[pr.obstacle_terms.index[n]] = 0.0
+            x[pr.obstacle_terms.index[n, k]] = 1.0
+            vals.append(pr.evaluate(x, P)["g"][grp.start + row])
+        return max(vals)
+
+    assert best_row([0.26, 0.56, 0.03]) < 0  # inside the brick: no face weights satisfy the row
+    assert best_row([0.26, 0.56, 0.065]) == pytest.approx(0.0, abs=1e-12)  # on its top: allowed
+    assert best_row([0.26, 0.45, 0.0]) > 0  # beside it
+
+
+def test_force_l2_is_a_cost_term_with_its_weight(steps_problem):
+    pr = steps_problem
+    w = pr.parameters(pr.scenario.planner, 1.0)[pr.par.index["w"]]
+    assert w[-1] == 0.0  # the steps scenario does not set it
+    inc = load_scenario("parallel-wall-incline")
+    assert inc.planner.weights.force_l2 == 1.0 and inc.planner.weights.rotation_step == 0.1
+    x = np.zeros(pr.var.n)
+    x[pr.var.index["F"][0, 0, 0]] = [0.1, 0.2, 0.3]
+    assert pr.evaluate(x, pr.parameters(pr.scenario.planner, 1.0))["force_l2"] == pytest.approx(0.14)
+
+
+def test_landing_products_exist_only_when_asked(steps_problem):
+    from planner.problem import build_problem
+
+    on = steps_problem
+    off = build_problem(on.scenario.with_settings(land_between_moves=False))
+    # one product |dp_j|·|dp_(j+1)| per leg and pair of consecutive rounds (in the penalty)
+    assert on.complementarity_products.numel() - off.complementarity_products.numel() == on.N * (on.M - 1)
+    assert on.structure.landing and not off.structure.landing
+
+
+@pytest.mark.slow
+def test_steps_sequences_change_with_the_brick_friction(tmp_path):
+    """The paper's change, with the contacts imposed: 3-3-3 holds with the walls' friction on the
+    bricks and fails with the real one; 3-1-2-2 (one more round) holds with the real one. Each plan
+    that exists passes verify (obstacles, margins) from its file."""
+    from planner.export import plan_from_candidate
+    from planner.problem import ProblemStructure, build_problem
+    from planner.results import PlanResult, to_candidate
+    from planner.stepped import solve_stepping_sequence
+
+    s333 = [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]
+    s3122 = [["LF", "LR", "RM"], ["LM"], ["RF", "RR"], ["LF", "LR"]]
+    out = {}
+    for scn, seq, tag in (("parallel-wall-steps-equal-friction", s333, "equal 333"), ("parallel-wall-steps", s333, "real 333"),
+                          ("parallel-wall-steps", s3122, "real 3122")):
+        sc = load_scenario(scn).with_settings(rounds=len(seq), starts=1)
+        pr = build_problem(sc)
+        res = solve_stepping_sequence(pr, sc.planner, seq, retries=0 if tag == "real 333" else 2)
+        out[tag] = res.success
+        if res.success:
+            cand = to_candidate(pr, sc.planner, res)
+            plan = plan_from_candidate(sc, PlanResult("solved", [cand], [res], sc.planner,
+                                                      ProblemStructure.from_settings(sc.planner), 0.0, 0.0), cand)
+            back = load_plan(write_plan(plan, tmp_path / f"{tag}.yaml"))
+            assert back.obstacles and not verify_plan(back), tag
+            on_brick = back.rounds[2].legs["LF"]
+            assert on_brick.state == "stance" and on_brick.surface == "brick_front_top"
+    assert out == {"equal 333": True, "real 333": False, "real 3122": True}
