@@ -18,6 +18,9 @@ time when other jobs share the cores.
 
 Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baseline REV | --no-baseline]
        [--cases nominal,fixed,start-2,...]
+Steps cases (issue 10, not in the default set; run with --no-baseline, older trees lack the
+scenarios): steps-3122, steps-equal-333 (one imposed stepping-sequence solve), steps-plan and
+incline-plan (the free multi-start plan of parallel-wall-steps, M = 4, and parallel-wall-incline).
 """
 
 from __future__ import annotations
@@ -77,6 +80,8 @@ class Worker:
             res = solve_fixed_sequence(pr, self.sc.planner, TRIPOD)
             return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                     "info": "ok" if res.success else res.status}
+        if case in STEPS_CASES:  # the bundled steps/incline scenarios (issue 10): absent from older trees
+            return _steps_sample(self, case)
         if case.startswith("start-"):
             m = int(case.split("-")[1])
             sc = self.sc.with_settings(rounds=m)
@@ -87,6 +92,34 @@ class Worker:
             return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                     "info": f"start {k}: {'ok' if res.success else res.status}", "ok": bool(res.success)}
         raise ValueError(case)
+
+
+STEPS_CASES = {  # case: (scenario, rounds, imposed sequence or None for the free multi-start plan)
+    "steps-3122": ("parallel-wall-steps", 4, [["LF", "LR", "RM"], ["LM"], ["RF", "RR"], ["LF", "LR"]]),
+    "steps-equal-333": ("parallel-wall-steps-equal-friction", 3, [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]),
+    "steps-plan": ("parallel-wall-steps", 4, None),
+    "incline-plan": ("parallel-wall-incline", 3, None),
+}
+
+
+def _steps_sample(w: "Worker", case: str) -> dict[str, Any]:
+    """One imposed stepping-sequence solve (planner.stepped), or one free plan, of a steps case."""
+    from planner.solve import plan_transition
+    from planner.stepped import solve_stepping_sequence
+    from silvia.scenario import load_scenario
+
+    name, rounds, seq = STEPS_CASES[case]
+    sc = load_scenario(name).with_settings(rounds=rounds)
+    pr, build = w.problem(case, sc)
+    t0, c0 = time.perf_counter(), _cpu()
+    if seq is not None:
+        res = solve_stepping_sequence(pr, sc.planner, seq)
+        return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
+                "info": "ok" if res.success else res.status}
+    out = plan_transition(sc, problem=pr, diagnose=False)
+    ok = sum(s.success for s in out.starts)
+    return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": sum(s.iterations for s in out.starts),
+            "info": f"{ok}/{len(out.starts)} conv, best {out.best.sequence.name if out.best else '-'}"}
 
 
 def _cpu() -> float:
