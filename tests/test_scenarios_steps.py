@@ -242,3 +242,25 @@ def test_steps_sequences_change_with_the_brick_friction(tmp_path):
             on_brick = back.rounds[2].legs["LF"]
             assert on_brick.state == "stance" and on_brick.surface == "brick_front_top"
     assert out == {"equal 333": True, "real 333": False, "real 3122": True}
+
+
+@pytest.mark.slow
+def test_the_planner_moves_a_leg_around_an_obstacle(base_plan):
+    """A post placed on the tibia of a leg that reached the wall in round 1 of the bundled 3-3 plan:
+    that plan now fails verify; solving the same sequence with the post in the scenario gives a
+    plan that avoids it (the body and the joints move; the toes are where they were)."""
+    from planner.export import plan_from_candidate
+    from planner.fixed import plan_sequence
+    from silvia.kinematics import RobotKinematics, toe_world
+
+    r = base_plan.rounds[1]
+    leg = base_plan.lifted[0][0]
+    pts = toe_world(r.com, r.rpy, base_plan.robot.com, RobotKinematics(base_plan.robot)[leg].chain_points(r.legs[leg].q))
+    mid = 0.5 * (pts[3] + pts[4])
+    post = _box("post", mid - 0.005, mid + 0.005)
+    assert any(v.check == "obstacle" and v.leg == leg for v in verify_plan(dataclasses.replace(base_plan, obstacles=(post,))))
+    sc = dataclasses.replace(load_scenario("parallel-wall"), obstacles=(post,))
+    res = plan_sequence(sc, base_plan.lifted)
+    assert res.best is not None, res.diagnosis
+    plan = plan_from_candidate(sc, res, res.best)
+    assert plan.obstacles == (post,) and not verify_plan(plan)
