@@ -52,5 +52,7 @@ def run(args: argparse.Namespace) -> int:
               "torque, joint limits, no slip, contacts, switchability, support margins, the sequence and the "
               "initial stance and goal all hold"
               + (f"; the contact torques of the bar toes ({' '.join(plan.robot.toe_contact.bar_legs())}) too"
-                 if plan.robot.toe_contact.bar_legs() else ""))
+                 if plan.robot.toe_contact.bar_legs() else "")
+              + (f"; no toe, femur or tibia enters the obstacles ({' '.join(o.name for o in plan.obstacles)})"
+                 if plan.obstacles else ""))
     return EXIT_NEGATIVE if violations else EXIT_OK
