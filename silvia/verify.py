@@ -159,13 +159,11 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                 bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {foot} m)", dp - foot)
             if lr.state == "stance" and dp > tol.position_m:
                 bad(j, leg, "slip", f"loaded toe moved {dp * 1000:.3f} mm since round {j - 1}", dp)
-            if prm.settings.get("land_between_moves") and j >= 2 and dp > prm.move_threshold:
-                dprev = float(np.linalg.norm(prev.legs[leg].p - plan.rounds[j - 2].legs[leg].p))
-                if dprev > prm.move_threshold:
-                    bad(j, leg, "landing", f"moves in rounds {j - 1} and {j} ({dprev * 1000:.0f} and {dp * 1000:.0f} mm) "
-                        "without landing in between (land_between_moves is on)", min(dp, dprev))
             if prm.switchability and j >= 2 and lr.state == "stance" and prev.legs[leg].state == "stance":
                 bad(j, leg, "switchability", f"loaded in rounds {j - 1} and {j} with switchability on", np.nan)
+
+    if prm.settings.get("land_between_moves"):
+        _check_landing(plan, bad)
 
     # the support margin of every round, recomputed; at least the limit the plan was made with
     for r in plan.rounds:
@@ -229,6 +227,21 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
             bad(last.index, leg, "goal", f"toe ends {e * 1000:.1f} mm from its goal (tolerance {prm.goal_tolerance * 1000:.1f} mm)",
                 e - prm.goal_tolerance)
     return out
+
+
+def _check_landing(plan: Plan, bad: object) -> None:
+    """``land_between_moves``: a leg that moves again has carried load (stood) since its last move."""
+    thr = plan.parameters.move_threshold
+    for leg in plan.robot.leg_names:
+        last, loaded = None, True
+        for prev, r in zip(plan.rounds, plan.rounds[1:]):
+            if float(np.linalg.norm(r.legs[leg].p - prev.legs[leg].p)) > thr:
+                if last is not None and not loaded:
+                    bad(r.index, leg, "landing", f"moves in round {last} and again in round {r.index} without carrying "  # type: ignore[operator]
+                        "load in between (land_between_moves is on: every move ends on a surface)", np.nan)
+                last, loaded = r.index, False
+            elif r.legs[leg].state == "stance":
+                loaded = True
 
 
 def _check_obstacles(plan: Plan, kin: RobotKinematics, r: object, leg: str, q: np.ndarray | None,
