@@ -157,6 +157,14 @@ def test_verify_checks_per_leg_step_limits_and_landing(base_plan):
     assert moved and not moved & moved2  # 3-3: nobody moves twice, so the rule holds
     plan = dataclasses.replace(base_plan, parameters=dataclasses.replace(params, settings=settings))
     assert not [v for v in verify_plan(plan) if v.check == "landing"]
+    # a leg that stops in the air half-way in round 1 and goes on in round 2 never landed
+    leg = sorted(moved)[0]
+    r1 = plan.rounds[1]
+    half = 0.5 * (plan.rounds[0].legs[leg].p + r1.legs[leg].p) + [0.0, 0.0, 0.05]
+    legs = dict(r1.legs, **{leg: dataclasses.replace(r1.legs[leg], p=half)})
+    hover = dataclasses.replace(plan, rounds=[plan.rounds[0], dataclasses.replace(r1, legs=legs), plan.rounds[2]])
+    landing = [v for v in verify_plan(hover) if v.check == "landing"]
+    assert [(v.round, v.leg) for v in landing] == [(2, leg)] and "without carrying load" in landing[0].detail
 
 
 # -- the NLP ---------------------------------------------------------------------------------------
