@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.export import plan_from_candidate
+from planner.problem import TransitionProblem
 from planner.results import Candidate, Diagnosis, PlanResult
 from silvia.kinematics import RobotKinematics
 from silvia.margin import Contact, characteristic_length, support_margin
@@ -175,10 +176,10 @@ def supported_sequences(scenario: Scenario, rounds: int, min_legs: int = 3) -> l
 
 
 def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
-              kin: RobotKinematics) -> tuple[list[Ranked], list[str]]:
+              kin: RobotKinematics, problem: TransitionProblem | None = None) -> tuple[list[Ranked], list[str]]:
     """Solve the most promising well-supported sequences with contacts imposed, until one is safe."""
     from planner.fixed import solve_fixed_sequence
-    from planner.problem import ProblemStructure, build_problem
+    from planner.problem import ProblemStructure, build_problem, fits
     from planner.solve import to_candidate
 
     s = result.settings
@@ -186,7 +187,8 @@ def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
         return [], ["(not tried: a fixed-sequence solve does not enforce switchability for M >= 3)"]
     seen = {_key(c.sequence.lifted) for c in result.candidates}
     maps = mirror_maps(scenario.robot)
-    problem = build_problem(scenario, ProblemStructure.from_settings(s))
+    if problem is None or not fits(problem, scenario):  # the search's solver when given (a sweep's cell)
+        problem = build_problem(scenario, ProblemStructure.from_settings(s))
     found, notes = [], []
     for score, lifted in supported_sequences(scenario, s.rounds):
         if len(notes) >= tries:
@@ -215,11 +217,13 @@ def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
     return found, notes
 
 
-def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries: int = 6) -> Selection:
+def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries: int = 6,
+                      problem: TransitionProblem | None = None) -> Selection:
     """Verify, measure, filter, re-rank and merge the candidates of ``result`` (module docstring).
 
     ``fallback_tries`` (0: none) bounds the imposed-sequence solves tried when the search found no
-    safe plan. ``result.candidates`` is left as the recommendable candidates, best first, so that
+    safe plan; ``problem``, the solver the search used, saves the fallback a rebuild.
+    ``result.candidates`` is left as the recommendable candidates, best first, so that
     code that reads it (JSON output, export) sees only plans `silvia plan` stands behind.
     """
     robot = scenario.robot
@@ -234,7 +238,7 @@ def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries:
     notes: list[str] = []
     t0 = time.perf_counter()
     if not ok and below and fallback_tries > 0:
-        extra, notes = _fallback(scenario, result, limit, fallback_tries, kin)
+        extra, notes = _fallback(scenario, result, limit, fallback_tries, kin, problem)
         ok += extra
     fallback_time = time.perf_counter() - t0 if notes else 0.0
     ranked = ok

@@ -34,6 +34,7 @@ __all__ = [
     "MAX_MAGNITUDE",
     "Validator",
     "parse_yaml_text",
+    "atomic_write_bytes",
     "atomic_write_text",
     "dump_yaml",
     "file_sha256",
@@ -252,6 +253,11 @@ def check_schema(data: Mapping[str, Any], expected: str, *, source: str | None =
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write ``text`` to ``path`` atomically: temporary file beside it, fsync, rename."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (a picture, a table): temporary file beside it, fsync, rename."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.exists():
@@ -263,8 +269,8 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
         umask = os.umask(0)
         os.umask(umask)
         os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, p)

@@ -1,0 +1,117 @@
+"""Run a sweep's cells on ``dask.distributed``: a local cluster of processes, or an existing scheduler.
+
+Each cell is one task (:func:`planner.sweep.solve_cell`). A task depends on the futures of its
+warm parents (:func:`planner.sweep.warm_parents`), so Dask runs a wave of the grid in parallel and
+hands each cell its neighbours' solutions, wherever they were solved. Each worker builds its solver
+once: :class:`SolverCache`, a worker plugin, holds a :class:`planner.sweep.ProblemCache` for the
+life of the worker, and every task on that worker takes its problem from there.
+
+A cell's starts run sequentially in the task's thread: Dask parallelises over cells (a worker
+process does not fork start processes of its own), so ``--workers`` is the whole parallelism.
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
+
+from planner.sweep import Cell, CellResult, ProblemCache, solve_cell, wave_order, warm_parents
+from silvia.errors import ConfigError, SilviaError
+from silvia.scenario import Scenario
+
+__all__ = ["CONNECT_TIMEOUT_S", "PLUGIN_NAME", "SolverCache", "SweepEngineError", "dask_client", "run_on_dask"]
+
+log = logging.getLogger(__name__)
+
+PLUGIN_NAME = "silvia-sweep-solvers"
+CONNECT_TIMEOUT_S = 10.0  # how long `--scheduler ADDRESS` waits for a scheduler to answer
+
+
+class SweepEngineError(SilviaError):
+    """A cell task failed on a worker (a bug or a lost worker, not an infeasible cell)."""
+
+
+class SolverCache(WorkerPlugin):
+    """Per worker: the solvers built so far, kept between tasks (built once per problem structure)."""
+
+    name = PLUGIN_NAME
+
+    def __init__(self) -> None:
+        self.cache = ProblemCache()
+        self.address = ""
+
+    def setup(self, worker: Any) -> None:
+        self.cache = ProblemCache()
+        self.address = str(worker.address)
+
+
+def _cell_task(scenario: Scenario, cell: Cell, warm: bool, *parents: CellResult) -> CellResult:
+    """One cell on a worker, with that worker's cached solver."""
+    worker = get_worker()
+    plugin: SolverCache = worker.plugins[PLUGIN_NAME]
+    return solve_cell(scenario, cell, plugin.cache, parents, warm=warm, worker=plugin.address)
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, workers: int = 1) -> Iterator[Client]:
+    """A client of ``scheduler`` (an address such as tcp://10.0.0.5:8786), or of a new local cluster
+    of ``workers`` processes with one thread each. A scheduler that does not answer is a ConfigError
+    (exit 2) that names the address and how to start one."""
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError, ValueError) as e:
+            raise ConfigError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_TIMEOUT_S:g} s "
+                              f"({type(e).__name__}: {e}). Start one with `dask-scheduler` (it prints its address, "
+                              "e.g. tcp://HOST:8786) and workers with `dask-worker tcp://HOST:8786 --nthreads 1`, "
+                              "or leave out --scheduler to run on a local cluster") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def run_on_dask(client: Client, scenario: Scenario, cells: list[Cell], *, warm: bool = True,
+                on_result: Callable[[CellResult], None] | None = None) -> list[CellResult]:
+    """Solve every cell on the client's cluster; results in the order of ``cells``.
+
+    With ``warm`` each task waits for its warm parents and starts from the better one; without it
+    every cell is independent and cold (the baseline the warm start is measured against)."""
+    client.register_plugin(SolverCache(), name=PLUGIN_NAME)
+    [sc] = client.scatter([scenario], broadcast=True)
+    tag = uuid.uuid4().hex[:8]
+    futures: dict[tuple[int, int], Any] = {}
+    for cell in wave_order(cells):
+        parents = [futures[k] for k in warm_parents(cell) if k in futures] if warm else []
+        futures[(cell.i, cell.j)] = client.submit(_cell_task, sc, cell, warm, *parents, pure=False,
+                                                  key=f"silvia-sweep-{tag}-{cell.i}-{cell.j}")
+    where = {f.key: k for k, f in futures.items()}
+    done: dict[tuple[int, int], CellResult] = {}
+    for fut in as_completed(list(futures.values())):
+        k = where[fut.key]
+        try:
+            res = fut.result()
+        except Exception as e:  # noqa: BLE001 - the worker's exception, re-raised with the cell it belongs to
+            for f in futures.values():
+                f.cancel()
+            raise SweepEngineError(f"cell {k} failed on its worker: {type(e).__name__}: {e}") from e
+        done[k] = res
+        if on_result is not None:
+            on_result(res)
+    return [done[(c.i, c.j)] for c in cells]
