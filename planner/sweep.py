@@ -35,7 +35,7 @@ from planner.select import Ranked, select_candidates
 from planner.solve import plan_transition
 from silvia.scenario import Scenario
 
-__all__ = ["MAX_POINTS", "Cell", "CellResult", "ProblemCache", "SweepRow", "cells_of", "parse_range",
+__all__ = ["MAX_POINTS", "Cell", "CellResult", "ProblemCache", "SweepRow", "cells_of", "changes_along", "parse_range",
            "run_inline", "solve_cell", "table_csv", "warm_parents", "wave_order"]
 
 log = logging.getLogger(__name__)
@@ -246,3 +246,29 @@ def table_csv(rows: list[SweepRow]) -> str:
                 d[k] = "" if math.isnan(v) else f"{v:.6g}"
         w.writerow(d)
     return buf.getvalue()
+
+
+def changes_along(rows: list[SweepRow], *, s_mu: float | None = None, s_tau: float | None = None,
+                  cheapest: bool = False) -> list[tuple[float, float, str, str]]:
+    """Where the winner changes along one line of the grid (the row of the S_tau value nearest
+    ``s_tau``, or the column of the S_mu nearest ``s_mu``): (value before, value after, winner
+    before, winner after), a winner being 'SEQ' (safe), 'SEQ (fragile)' or 'infeasible'.
+    ``cheapest``: the cost-only winner instead of silvia plan's."""
+    if (s_mu is None) == (s_tau is None):
+        raise ValueError("give exactly one of s_mu, s_tau: the line to walk along")
+    fixed, moving = ("s_tau", "s_mu") if s_tau is not None else ("s_mu", "s_tau")
+    target = s_tau if s_tau is not None else s_mu
+    line_at = min({getattr(r, fixed) for r in rows}, key=lambda v: abs(v - target))  # type: ignore[operator]
+    line = sorted((r for r in rows if getattr(r, fixed) == line_at), key=lambda r: getattr(r, moving))
+
+    def name(r: SweepRow) -> str:
+        seq = r.cheapest_sequence if cheapest else r.sequence
+        if not seq:
+            return "infeasible"
+        return seq if (cheapest or r.safe) else f"{seq} (fragile)"
+
+    out = []
+    for a, b in zip(line, line[1:]):
+        if name(a) != name(b):
+            out.append((getattr(a, moving), getattr(b, moving), name(a), name(b)))
+    return out

@@ -30,6 +30,7 @@ COMMAND_MODULES = (
     "daemon_cmd",
     "ctl_cmd",
     "calibrate_cmd",
+    "sweep_cmd",
 )
 """Modules of silvia/commands/, one subcommand each, in the order ``silvia --help`` lists them."""
 

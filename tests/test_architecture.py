@@ -6,7 +6,8 @@ Layers, bottom to top (README "Layout"):
    verify, margin, calibration_data}``;
 1. ``planner`` and ``drivers``, each on the core only (never on each other);
 2. ``silvia.sim`` (the robot body behind the emulator), ``silvia.execution`` (a plan becomes
-   monitored motion), ``calibration`` (routines) and ``silvia.recording``, on layers 0 and 1; the
+   monitored motion), ``calibration`` (routines), ``silvia.recording`` and ``silvia.sweep`` (the
+   sweep's Dask engine and picture), on layers 0 and 1; the
    executor and the calibration routines never import the simulation, which sits behind the
    emulator where a real robot would be;
 3. the command line and the daemon (``silvia.cli``, ``silvia.commands``, ``silvia.daemon``), which
@@ -28,7 +29,7 @@ PACKAGES = ("silvia", "planner", "drivers", "calibration")
 
 CORE = {"silvia", "silvia.errors", "silvia.exit_codes", "silvia.yamlio", "silvia.robot", "silvia.scenario",
         "silvia.kinematics", "silvia.plan", "silvia.verify", "silvia.margin", "silvia.calibration_data"}
-LAYER2_PREFIXES = ("silvia.sim", "silvia.execution", "calibration", "silvia.recording")
+LAYER2_PREFIXES = ("silvia.sim", "silvia.execution", "calibration", "silvia.recording", "silvia.sweep")
 TOP_PREFIXES = ("silvia.cli", "silvia.commands", "silvia.daemon")
 FORBIDDEN = [  # (importer prefix, imported prefix, why)
     ("silvia.execution", "silvia.sim", "the executor must work on a real robot: the simulation sits behind the emulator"),

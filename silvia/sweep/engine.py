@@ -24,7 +24,8 @@ from planner.sweep import Cell, CellResult, ProblemCache, solve_cell, wave_order
 from silvia.errors import ConfigError, SilviaError
 from silvia.scenario import Scenario
 
-__all__ = ["CONNECT_TIMEOUT_S", "PLUGIN_NAME", "SolverCache", "SweepEngineError", "dask_client", "run_on_dask"]
+__all__ = ["CONNECT_TIMEOUT_S", "PLUGIN_NAME", "SolverCache", "SweepEngineError", "check_address", "dask_client",
+           "run_on_dask"]
 
 log = logging.getLogger(__name__)
 
@@ -57,19 +58,48 @@ def _cell_task(scenario: Scenario, cell: Cell, warm: bool, *parents: CellResult)
     return solve_cell(scenario, cell, plugin.cache, parents, warm=warm, worker=plugin.address)
 
 
+def check_address(text: str) -> str:
+    """A scheduler address as Dask writes it (tcp://HOST:PORT, tls://HOST:PORT, or HOST:PORT);
+    ValueError with the fix otherwise. Checked before anything connects or runs."""
+    from distributed.comm import get_address_host_port
+
+    try:
+        get_address_host_port(text)
+    except ValueError as e:
+        raise ValueError(f"{text!r} is not a Dask scheduler address ({e}); write it as tcp://HOST:PORT, "
+                         "as `dask scheduler` prints it (e.g. tcp://10.0.0.5:8786)") from None
+    return text
+
+
 @contextmanager
 def dask_client(scheduler: str | None = None, workers: int = 1) -> Iterator[Client]:
     """A client of ``scheduler`` (an address such as tcp://10.0.0.5:8786), or of a new local cluster
     of ``workers`` processes with one thread each. A scheduler that does not answer is a ConfigError
-    (exit 2) that names the address and how to start one."""
+    (exit 2) that names the address and how to start one. Dask's own INFO chatter (scheduler
+    started, worker registered) is held back unless this process logs at DEBUG (``silvia -vv``)."""
+    dask_log = logging.getLogger("distributed")
+    saved = dask_log.level
+    if logging.getLogger().getEffectiveLevel() > logging.DEBUG:
+        dask_log.setLevel(logging.WARNING)
+    try:
+        with _client(scheduler, workers) as client:
+            yield client
+    finally:
+        dask_log.setLevel(saved)
+
+
+@contextmanager
+def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError) as e:
+        except (OSError, TimeoutError) as e:
             raise ConfigError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_TIMEOUT_S:g} s "
-                              f"({type(e).__name__}: {e}). Start one with `dask-scheduler` (it prints its address, "
-                              "e.g. tcp://HOST:8786) and workers with `dask-worker tcp://HOST:8786 --nthreads 1`, "
+                              f"({type(e).__name__}: {e}). Start one with `dask scheduler` (it prints its address, "
+                              "e.g. tcp://HOST:8786) and workers with `dask worker tcp://HOST:8786 --nthreads 1`, "
                               "or leave out --scheduler to run on a local cluster") from None
+        except ValueError as e:
+            raise ConfigError(f"--scheduler {scheduler}: {e}") from None
         try:
             yield client
         finally:

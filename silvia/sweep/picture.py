@@ -1,0 +1,118 @@
+"""The sweep's picture: which contact sequence wins where (PNG, matplotlib's Agg canvas).
+
+Two panels over the same (S_mu, S_tau) axes:
+
+- left, what ``silvia plan`` does at those factors: a plain cell is the recommended (safe) plan;
+  a hatched, paler cell has verified plans but none keeps the margin limit in every round (the
+  cheapest of them is shown; silvia plan writes nothing there); grey with a cross: infeasible;
+- right, the cheapest verified plan at any margin: the paper's criterion (cost alone).
+
+The paper's reported points are drawn on both, labelled with the sequence the paper found. The
+figure is built on a bare ``Figure`` with the Agg canvas (no pyplot, no global backend state) and
+written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Rectangle
+
+from planner.sweep import SweepRow
+from silvia.sweep.reference import PaperPoint
+from silvia.yamlio import atomic_write_bytes
+
+__all__ = ["render_map", "sequence_colours"]
+
+_FIXED = {"3-3": "#1f77b4", "4-2": "#ff7f0e", "2-4": "#2ca02c"}  # the paper's three, always the same colours
+_OTHERS = ["#d62728", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#7f7f7f", "#aec7e8", "#ffbb78",
+           "#98df8a", "#ff9896", "#c5b0d5", "#c49c94"]
+_INFEASIBLE = "#d9d9d9"
+
+
+def sequence_colours(names: Sequence[str]) -> dict[str, str]:
+    """A colour per sequence name: the paper's three fixed, the others in order of appearance."""
+    out = dict(_FIXED)
+    k = 0
+    for n in names:
+        if n and n not in out:
+            out[n] = _OTHERS[k % len(_OTHERS)]
+            k += 1
+    return out
+
+
+def _edges(values: list[float]) -> list[float]:
+    """Cell edges halfway between grid values (a single value gets a ±5 % cell)."""
+    if len(values) == 1:
+        return [values[0] * 0.95, values[0] * 1.05]
+    mids = [(a + b) / 2 for a, b in zip(values, values[1:])]
+    return [values[0] - (mids[0] - values[0])] + mids + [values[-1] + (values[-1] - mids[-1])]
+
+
+def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, points: list[PaperPoint],
+           mus: list[float], taus: list[float], label_cells: bool) -> None:
+    em, et = _edges(mus), _edges(taus)
+    for r in rows:
+        i, j = mus.index(r.s_mu), taus.index(r.s_tau)
+        x0, x1, y0, y1 = em[i], em[i + 1], et[j], et[j + 1]
+        seq = r.sequence if which == "plan" else r.cheapest_sequence
+        if not seq:
+            face, hatch, alpha, text = _INFEASIBLE, "xx", 1.0, "infeasible"
+        elif which == "plan" and not r.safe:
+            face, hatch, alpha, text = colours[seq], "///", 0.45, seq
+        else:
+            face, hatch, alpha, text = colours[seq], None, 1.0, seq
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=face, alpha=alpha, hatch=hatch,
+                               edgecolor="white", linewidth=0.8))
+        if label_cells:
+            ax.text((x0 + x1) / 2, (y0 + y1) / 2, "×" if text == "infeasible" else text, ha="center",
+                    va="center", fontsize=7, color="black")
+    for p in points:
+        ax.plot([p.s_mu], [p.s_tau], marker="*", markersize=15, color="gold", markeredgecolor="black",
+                linestyle="none", zorder=5)
+        ax.annotate(f"paper: {p.sequence}\n({p.note})", (p.s_mu, p.s_tau), xytext=(8, 6),
+                    textcoords="offset points", fontsize=7, zorder=6,
+                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0.5})
+    xs = em + [p.s_mu for p in points]
+    ys = et + [p.s_tau for p in points]
+    pad_x, pad_y = 0.03 * (max(xs) - min(xs)), 0.03 * (max(ys) - min(ys))
+    ax.set_xlim(min(xs) - pad_x, max(xs) + pad_x)
+    ax.set_ylim(min(ys) - pad_y, max(ys) + pad_y)
+    ax.set_xlabel("S_mu, friction safety factor (the planner uses mu / S_mu)")
+    ax.set_ylabel("S_tau, torque safety factor (the planner uses tau_max / S_tau)")
+
+
+def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: float,
+               points: Sequence[PaperPoint] = ()) -> Path:
+    """Draw the map of ``rows`` (one per cell of a full grid) and write it to ``path`` as PNG, atomically."""
+    mus = sorted({r.s_mu for r in rows})
+    taus = sorted({r.s_tau for r in rows})
+    colours = sequence_colours([r.sequence for r in rows] + [r.cheapest_sequence for r in rows])
+    fig = Figure(figsize=(13.5, 6.2), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2, sharey=True)
+    label_cells = max(len(mus), len(taus)) <= 24
+    _panel(axes[0], rows, colours, "plan", list(points), mus, taus, label_cells)
+    _panel(axes[1], rows, colours, "cheapest", list(points), mus, taus, label_cells)
+    axes[0].set_title(f"silvia plan's choice (margin >= {margin_limit:g} in every round)", fontsize=10)
+    axes[1].set_title("cheapest verified plan, any margin (the paper's criterion: cost only)", fontsize=10)
+    used = sorted({r.sequence for r in rows if r.sequence} | {r.cheapest_sequence for r in rows if r.cheapest_sequence},
+                  key=lambda s: (s not in _FIXED, s))
+    handles: list[object] = [Patch(facecolor=colours[s], label=s) for s in used]
+    handles += [Patch(facecolor="#888888", alpha=0.45, hatch="///",
+                      label=f"no plan keeps margin {margin_limit:g}: cheapest fragile plan shown, none written"),
+                Patch(facecolor=_INFEASIBLE, hatch="xx", label="infeasible: no start converged"),
+                Line2D([], [], marker="*", markersize=12, color="gold", markeredgecolor="black", linestyle="none",
+                       label="the paper's reported sequence")]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=11)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.89, bottom=0.2, wspace=0.05)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return atomic_write_bytes(path, buf.getvalue())
