@@ -105,8 +105,10 @@ def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
         finally:
             client.close()
         return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    # no dashboard; the scheduler's HTTP endpoint on a free port (the default 8787 clashes with any
+    # other cluster on the machine)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
     try:
         client = Client(cluster)
         try:

@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Sweep benchmark: cells per second of `silvia sweep` on 1 and 2 local Dask workers, and what the
+warm start between neighbours saves against cold cells.
+
+Two local clusters (1 worker, 2 workers; processes, one thread each) stay up for the whole run and
+take turns sample by sample, so a load change on this shared machine hits both alike. A sample is
+one full sweep of the grid (``run_on_dask``: the worker plugin is registered afresh, so each
+sample builds its solver once per worker, as a real sweep does). Per sample the script records:
+
+- wall time from the first submit to the last result, and cells/s;
+- CPU seconds of the worker processes over the sample (``client.run(time.process_time)``), and of
+  the cell tasks' threads (the solves themselves);
+- IPOPT iterations over every cell.
+
+Then, on the 1-worker cluster, the same grid cold (``warm=False``: no neighbour solutions) for the
+iteration and CPU gain of the warm start. Medians are printed with the load average before and
+after. The cluster start time (processes spawned, imports) is printed separately: it is paid once
+per sweep, not per cell.
+
+Usage: python scripts/bench_sweep.py [--repeats 3] [--s-mu 1.1:2.3:4] [--s-tau 1.8:3.0:4] [--starts 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from typing import Any
+
+
+def _sample(client: Any, scenario: Any, cells: list[Any], warm: bool) -> dict[str, float]:
+    from silvia.sweep.engine import run_on_dask
+
+    cpu0 = sum(client.run(time.process_time).values())
+    t0 = time.perf_counter()
+    results = run_on_dask(client, scenario, cells, warm=warm)
+    wall = time.perf_counter() - t0
+    cpu = sum(client.run(time.process_time).values()) - cpu0
+    rows = [r.row for r in results]
+    return {"wall": wall, "cells_per_s": len(rows) / wall, "worker_cpu": cpu,
+            "task_cpu": sum(r.cpu_time_s for r in rows), "iterations": sum(r.iterations for r in rows),
+            "safe": sum(r.safe for r in rows), "builds": sum(r.built_problem for r in rows)}
+
+
+def _median(samples: list[dict[str, float]], key: str) -> float:
+    return statistics.median(s[key] for s in samples)
+
+
+def main() -> None:
+    from planner.sweep import cells_of, parse_range
+    from silvia.scenario import load_scenario
+    from silvia.sweep.engine import dask_client
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--s-mu", default="1.1:2.3:4")
+    ap.add_argument("--s-tau", default="1.8:3.0:4")
+    ap.add_argument("--starts", type=int, default=4)
+    args = ap.parse_args()
+    scenario = load_scenario("parallel-wall").with_settings(starts=args.starts)
+    cells = cells_of(parse_range(args.s_mu, "--s-mu"), parse_range(args.s_tau, "--s-tau"))
+    load0 = os.getloadavg()
+    print(f"grid {args.s_mu} x {args.s_tau} = {len(cells)} cells, {args.starts} starts per cell, "
+          f"{args.repeats} repeats; {os.cpu_count()} CPUs, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
+    samples: dict[str, list[dict[str, float]]] = {"1 worker": [], "2 workers": [], "1 worker, cold": []}
+    t0 = time.perf_counter()
+    with dask_client(None, 1) as c1:
+        start1 = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        with dask_client(None, 2) as c2:
+            start2 = time.perf_counter() - t0
+            c1.run(lambda: None)
+            c2.run(lambda: None)
+            for rep in range(args.repeats):
+                for name, client, warm in (("1 worker", c1, True), ("2 workers", c2, True), ("1 worker, cold", c1, False)):
+                    s = _sample(client, scenario, cells, warm)
+                    samples[name].append(s)
+                    print(f"  sample {rep + 1} {name:<15} {s['wall']:7.2f} s wall  {s['cells_per_s']:6.3f} cells/s  "
+                          f"worker CPU {s['worker_cpu']:6.2f} s  task CPU {s['task_cpu']:6.2f} s  "
+                          f"{int(s['iterations'])} iterations  {int(s['safe'])} safe  {int(s['builds'])} solver builds  "
+                          f"load {os.getloadavg()[0]:.2f}", flush=True)
+    load1 = os.getloadavg()
+    print(f"\ncluster start: 1 worker {start1:.2f} s, 2 workers {start2:.2f} s (once per sweep)")
+    print(f"{'case':<16}{'wall s':>9}{'cells/s':>10}{'worker CPU s':>14}{'task CPU s':>12}{'iterations':>12}")
+    for name, ss in samples.items():
+        print(f"{name:<16}{_median(ss, 'wall'):9.2f}{_median(ss, 'cells_per_s'):10.3f}{_median(ss, 'worker_cpu'):14.2f}"
+              f"{_median(ss, 'task_cpu'):12.2f}{_median(ss, 'iterations'):12.0f}")
+    one, two, cold = samples["1 worker"], samples["2 workers"], samples["1 worker, cold"]
+    print(f"speed-up 1 -> 2 workers (cells/s, medians): {_median(two, 'cells_per_s') / _median(one, 'cells_per_s'):.2f}x")
+    print(f"warm start against cold (1 worker, medians): iterations {_median(cold, 'iterations'):.0f} -> "
+          f"{_median(one, 'iterations'):.0f} ({_median(cold, 'iterations') / _median(one, 'iterations'):.2f}x), "
+          f"task CPU {_median(cold, 'task_cpu'):.2f} -> {_median(one, 'task_cpu'):.2f} s "
+          f"({_median(cold, 'task_cpu') / _median(one, 'task_cpu'):.2f}x)")
+    print(f"load average at the end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
