@@ -37,8 +37,25 @@ def _grid(flag: str) -> Any:
     return parse
 
 
+_MISSING = ("silvia sweep needs the 'sweep' extra (dask.distributed and matplotlib): pip install "
+            "'silvia-transition[sweep]' (from a checkout: pip install -e '.[sweep]')")
+
+
+def _engine() -> Any:
+    """The Dask side, or a clear error naming the extra to install (exit 2, nothing run)."""
+    try:
+        import silvia.sweep.engine as engine
+        import silvia.sweep.picture  # noqa: F401 - matplotlib, checked before any cell is solved
+    except ImportError as e:
+        raise ConfigError(f"{_MISSING} ({e})") from None
+    return engine
+
+
 def _address(text: str) -> str:
-    from silvia.sweep.engine import check_address
+    try:
+        from silvia.sweep.engine import check_address
+    except ImportError as e:
+        raise argparse.ArgumentTypeError(f"{_MISSING} ({e})") from None
 
     try:
         return check_address(text)
@@ -137,9 +154,11 @@ def _summary(rows: list[Any], wall_s: float, workers: str, csv_path: Path, png_p
 def run(args: argparse.Namespace) -> int:
     from planner.sweep import cells_of, table_csv
     from silvia.scenario import load_scenario
-    from silvia.sweep.engine import dask_client, run_on_dask
-    from silvia.sweep.picture import render_map
     from silvia.sweep.reference import paper_points
+    from silvia.yamlio import atomic_write_text
+
+    engine = _engine()
+    from silvia.sweep.picture import render_map
 
     scenario = load_scenario(args.scenario)
     changes: dict[str, Any] = {"starts": args.starts}
@@ -168,12 +187,11 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"sweep: {len(cells)} cells ({len(args.s_mu)} S_mu x {len(args.s_tau)} S_tau), {args.starts} starts "
               f"each, on {where}", file=sys.stderr, flush=True)
-    with dask_client(args.scheduler, n_workers) as client:
+    with engine.dask_client(args.scheduler, n_workers) as client:
         t0 = time.perf_counter()
-        results = run_on_dask(client, scenario, cells, warm=not args.cold, on_result=progress)
+        results = engine.run_on_dask(client, scenario, cells, warm=not args.cold, on_result=progress)
     wall = time.perf_counter() - t0
     rows = [r.row for r in results]
-    from silvia.yamlio import atomic_write_text
 
     limit = scenario.planner.margin_limit(scenario.robot)
     render_map(rows, png_path, margin_limit=limit, points=points,
