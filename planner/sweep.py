@@ -36,7 +36,7 @@ from planner.solve import plan_transition
 from silvia.scenario import Scenario
 
 __all__ = ["MAX_POINTS", "Cell", "CellResult", "ProblemCache", "SweepRow", "cells_of", "changes_along", "parse_range",
-           "run_inline", "solve_cell", "table_csv", "warm_parents", "wave_order"]
+           "read_table", "run_inline", "solve_cell", "table_csv", "warm_parents", "wave_order"]
 
 log = logging.getLogger(__name__)
 
@@ -272,3 +272,32 @@ def changes_along(rows: list[SweepRow], *, s_mu: float | None = None, s_tau: flo
         if name(a) != name(b):
             out.append((getattr(a, moving), getattr(b, moving), name(a), name(b)))
     return out
+
+
+def read_table(text: str, source: str = "sweep table") -> list[SweepRow]:
+    """Rows back from :func:`table_csv`'s text (to redraw a map or compare sweeps without solving)."""
+    kinds = {f.name: f.type for f in fields(SweepRow)}
+    reader = csv.DictReader(io.StringIO(text))
+    if reader.fieldnames is None or set(reader.fieldnames) != set(kinds):
+        missing = sorted(set(kinds) - set(reader.fieldnames or []))
+        raise ValueError(f"{source}: not a sweep table (columns missing: {missing})")
+    rows = []
+    for n, d in enumerate(reader, start=2):
+        try:
+            vals = {}
+            for k, kind in kinds.items():
+                v = d[k]
+                if kind == "float":
+                    vals[k] = float(v) if v != "" else math.nan
+                elif kind == "int":
+                    vals[k] = int(v)
+                elif kind == "bool":
+                    if v not in ("True", "False"):
+                        raise ValueError(f"{k} must be True or False, got {v!r}")
+                    vals[k] = v == "True"
+                else:
+                    vals[k] = v
+            rows.append(SweepRow(**vals))
+        except ValueError as e:
+            raise ValueError(f"{source}, line {n}: {e}") from None
+    return rows

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from planner.sweep import SweepRow, cells_of, changes_along, parse_range, run_inline, table_csv, warm_parents
+from planner.sweep import (SweepRow, cells_of, changes_along, parse_range, read_table, run_inline, table_csv,
+                          warm_parents)
 from silvia.cli import main
 from silvia.scenario import load_scenario
 
@@ -182,3 +183,11 @@ def test_table_has_one_row_per_cell_and_blank_numbers_when_infeasible() -> None:
     text = table_csv([row, SweepRow(**{**row.__dict__, "s_mu": 1.0})])
     lines = text.splitlines()
     assert len(lines) == 3 and lines[1].startswith("1,3,infeasible") and ",nan" not in text
+    back = read_table(text)
+    assert [(r.s_mu, r.status, r.safe, r.iterations) for r in back] == [(1.0, "infeasible", False, 100),
+                                                                          (2.0, "infeasible", False, 100)]
+    assert math.isnan(back[0].cost) and table_csv(back) == text
+    with pytest.raises(ValueError, match="line 2: safe must be True or False"):
+        read_table(text.replace(",False,", ",maybe,", 1))
+    with pytest.raises(ValueError, match="not a sweep table"):
+        read_table("a,b\n1,2\n")

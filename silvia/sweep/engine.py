@@ -13,6 +13,7 @@ process does not fork start processes of its own), so ``--workers`` is the whole
 from __future__ import annotations
 
 import logging
+import threading
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -38,24 +39,39 @@ class SweepEngineError(SilviaError):
 
 
 class SolverCache(WorkerPlugin):
-    """Per worker: the solvers built so far, kept between tasks (built once per problem structure)."""
+    """Per worker: the solvers built so far, kept between tasks (built once per problem structure).
+
+    One cache per worker thread: a built solver is not shared by two tasks running at once (with
+    the default of one thread per worker, that is one cache per worker)."""
 
     name = PLUGIN_NAME
 
     def __init__(self) -> None:
-        self.cache = ProblemCache()
+        self.caches: dict[int, ProblemCache] = {}
         self.address = ""
+        self._lock = threading.Lock()
 
     def setup(self, worker: Any) -> None:
-        self.cache = ProblemCache()
+        self.caches = {}
         self.address = str(worker.address)
+
+    def cache(self) -> ProblemCache:
+        with self._lock:
+            return self.caches.setdefault(threading.get_ident(), ProblemCache())
+
+    def __getstate__(self) -> dict[str, Any]:  # sent to the workers empty; the lock is made there
+        return {"address": self.address}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__()  # type: ignore[misc]
+        self.address = state["address"]
 
 
 def _cell_task(scenario: Scenario, cell: Cell, warm: bool, *parents: CellResult) -> CellResult:
     """One cell on a worker, with that worker's cached solver."""
     worker = get_worker()
     plugin: SolverCache = worker.plugins[PLUGIN_NAME]
-    return solve_cell(scenario, cell, plugin.cache, parents, warm=warm, worker=plugin.address)
+    return solve_cell(scenario, cell, plugin.cache(), parents, warm=warm, worker=plugin.address)
 
 
 def check_address(text: str) -> str:
