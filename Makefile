@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench thresholds clean
+.PHONY: demo test bench thresholds sweep clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,13 @@ bench: $(STAMP)
 	$(BIN)/python scripts/bench_planner.py
 	$(BIN)/python scripts/bench_bus.py
 	$(BIN)/python scripts/bench_stream.py
+	$(BIN)/python scripts/bench_sweep.py
+
+## The map of contact sequences of the parallel wall on a local Dask cluster (docs/planner.md,
+## "Map of contact sequences"): out/sweep/sweep.csv and out/sweep/sweep.png.
+sweep: $(STAMP)
+	mkdir -p out/sweep
+	$(BIN)/silvia sweep parallel-wall --s-mu 1.1:7.7:12 --s-tau 0.6:9.6:16 --starts 4 --workers 2 -o out/sweep --force
 
 ## The measured phase thresholds of the paper's sequences and max||J^T||_inf of the geometry.
 thresholds: $(STAMP)

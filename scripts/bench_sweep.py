@@ -17,7 +17,7 @@ iteration and CPU gain of the warm start. Medians are printed with the load aver
 after. The cluster start time (processes spawned, imports) is printed separately: it is paid once
 per sweep, not per cell.
 
-Usage: python scripts/bench_sweep.py [--repeats 3] [--s-mu 1.1:2.3:4] [--s-tau 1.8:3.0:4] [--starts 4]
+Usage: python scripts/bench_sweep.py [--repeats 3] [--s-mu 1.1:1.7:3] [--s-tau 1.8:2.4:3] [--starts 4]
 """
 
 from __future__ import annotations
@@ -54,8 +54,8 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--s-mu", default="1.1:2.3:4")
-    ap.add_argument("--s-tau", default="1.8:3.0:4")
+    ap.add_argument("--s-mu", default="1.1:1.7:3")
+    ap.add_argument("--s-tau", default="1.8:2.4:3")
     ap.add_argument("--starts", type=int, default=4)
     args = ap.parse_args()
     scenario = load_scenario("parallel-wall").with_settings(starts=args.starts)

@@ -73,10 +73,10 @@ def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, 
         if label_cells:
             ax.text((x0 + x1) / 2, (y0 + y1) / 2, "×" if text == "infeasible" else text, ha="center",
                     va="center", fontsize=7, color="black")
-    for p in points:
+    for k, p in enumerate(points):  # labels alternate above and below: the paper's points lie close together
         ax.plot([p.s_mu], [p.s_tau], marker="*", markersize=15, color="gold", markeredgecolor="black",
                 linestyle="none", zorder=5)
-        ax.annotate(f"paper: {p.sequence}\n({p.note})", (p.s_mu, p.s_tau), xytext=(8, 6),
+        ax.annotate(f"paper: {p.sequence}\n({p.note})", (p.s_mu, p.s_tau), xytext=(6, 9) if k % 2 == 0 else (6, -28),
                     textcoords="offset points", fontsize=7, zorder=6,
                     bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0.5})
     xs = em + [p.s_mu for p in points]
