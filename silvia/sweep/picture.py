@@ -73,19 +73,23 @@ def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, 
         if label_cells:
             ax.text((x0 + x1) / 2, (y0 + y1) / 2, "×" if text == "infeasible" else text, ha="center",
                     va="center", fontsize=7, color="black")
-    for k, p in enumerate(points):  # labels alternate above and below: the paper's points lie close together
-        ax.plot([p.s_mu], [p.s_tau], marker="*", markersize=15, color="gold", markeredgecolor="black",
-                linestyle="none", zorder=5)
-        ax.annotate(f"paper: {p.sequence}\n({p.note})", (p.s_mu, p.s_tau), xytext=(6, 9) if k % 2 == 0 else (6, -28),
-                    textcoords="offset points", fontsize=7, zorder=6,
-                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0.5})
     xs = em + [p.s_mu for p in points]
     ys = et + [p.s_tau for p in points]
     pad_x, pad_y = 0.03 * (max(xs) - min(xs)), 0.03 * (max(ys) - min(ys))
     ax.set_xlim(min(xs) - pad_x, max(xs) + pad_x)
     ax.set_ylim(min(ys) - pad_y, max(ys) + pad_y)
+    mid = (min(xs) + max(xs)) / 2
+    for k, p in enumerate(points):  # labels alternate above and below (the paper's points lie close
+        left = p.s_mu > mid  # together), and point inwards so that none leaves the panel
+        ax.plot([p.s_mu], [p.s_tau], marker="*", markersize=15, color="gold", markeredgecolor="black",
+                linestyle="none", zorder=5)
+        ax.annotate(f"paper: {p.sequence}\n({p.note})", (p.s_mu, p.s_tau),
+                    xytext=((-6 if left else 6), (9 if k % 2 == 0 else -28)), ha="right" if left else "left",
+                    textcoords="offset points", fontsize=7, zorder=6,
+                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0.5})
     ax.set_xlabel("S_mu, friction safety factor (the planner uses mu / S_mu)")
-    ax.set_ylabel("S_tau, torque safety factor (the planner uses tau_max / S_tau)")
+    if which == "plan":
+        ax.set_ylabel("S_tau, torque safety factor (the planner uses tau_max / S_tau)")
 
 
 def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: float,
@@ -103,7 +107,7 @@ def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: fl
     axes[0].set_title(f"silvia plan's choice (margin >= {margin_limit:g} in every round)", fontsize=10)
     axes[1].set_title("cheapest verified plan, any margin (the paper's criterion: cost only)", fontsize=10)
     used = sorted({r.sequence for r in rows if r.sequence} | {r.cheapest_sequence for r in rows if r.cheapest_sequence},
-                  key=lambda s: (s not in _FIXED, s))
+                  key=lambda s: (list(_FIXED).index(s) if s in _FIXED else len(_FIXED), s))
     handles: list[object] = [Patch(facecolor=colours[s], label=s) for s in used]
     handles += [Patch(facecolor="#888888", alpha=0.45, hatch="///",
                       label=f"no plan keeps margin {margin_limit:g}: cheapest fragile plan shown, none written"),
