@@ -81,13 +81,19 @@ def main() -> None:
                           f"{int(s['iterations'])} iterations  {int(s['safe'])} safe  {int(s['builds'])} solver builds  "
                           f"load {os.getloadavg()[0]:.2f}", flush=True)
     load1 = os.getloadavg()
+    waves: dict[int, int] = {}
+    for c in cells:
+        waves[c.i + c.j] = waves.get(c.i + c.j, 0) + 1
+    bound = len(cells) / sum(-(-n // 2) for n in waves.values())
     print(f"\ncluster start: 1 worker {start1:.2f} s, 2 workers {start2:.2f} s (once per sweep)")
     print(f"{'case':<16}{'wall s':>9}{'cells/s':>10}{'worker CPU s':>14}{'task CPU s':>12}{'iterations':>12}")
     for name, ss in samples.items():
         print(f"{name:<16}{_median(ss, 'wall'):9.2f}{_median(ss, 'cells_per_s'):10.3f}{_median(ss, 'worker_cpu'):14.2f}"
               f"{_median(ss, 'task_cpu'):12.2f}{_median(ss, 'iterations'):12.0f}")
     one, two, cold = samples["1 worker"], samples["2 workers"], samples["1 worker, cold"]
-    print(f"speed-up 1 -> 2 workers (cells/s, medians): {_median(two, 'cells_per_s') / _median(one, 'cells_per_s'):.2f}x")
+    print(f"speed-up 1 -> 2 workers (cells/s, medians): {_median(two, 'cells_per_s') / _median(one, 'cells_per_s'):.2f}x "
+          f"(at best {bound:.2f}x here: a cell waits for its neighbours, so the grid runs in {len(waves)} waves of "
+          f"{', '.join(str(waves[k]) for k in sorted(waves))} cells)")
     print(f"warm start against cold (1 worker, medians): iterations {_median(cold, 'iterations'):.0f} -> "
           f"{_median(one, 'iterations'):.0f} ({_median(cold, 'iterations') / _median(one, 'iterations'):.2f}x), "
           f"task CPU {_median(cold, 'task_cpu'):.2f} -> {_median(one, 'task_cpu'):.2f} s "

@@ -7,7 +7,8 @@ Two panels over the same (S_mu, S_tau) axes:
   cheapest of them is shown; silvia plan writes nothing there); grey with a cross: infeasible;
 - right, the cheapest verified plan at any margin: the paper's criterion (cost alone).
 
-The paper's reported points are drawn on both, labelled with the sequence the paper found. The
+The paper's reported points are drawn on both as numbered stars; the legend gives each one's
+sequence and factors. The
 figure is built on a bare ``Figure`` with the Agg canvas (no pyplot, no global backend state) and
 written atomically.
 """
@@ -78,15 +79,12 @@ def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, 
     pad_x, pad_y = 0.03 * (max(xs) - min(xs)), 0.03 * (max(ys) - min(ys))
     ax.set_xlim(min(xs) - pad_x, max(xs) + pad_x)
     ax.set_ylim(min(ys) - pad_y, max(ys) + pad_y)
-    mid = (min(xs) + max(xs)) / 2
-    for k, p in enumerate(points):  # labels alternate above and below (the paper's points lie close
-        left = p.s_mu > mid  # together), and point inwards so that none leaves the panel
-        ax.plot([p.s_mu], [p.s_tau], marker="*", markersize=15, color="gold", markeredgecolor="black",
-                linestyle="none", zorder=5)
-        ax.annotate(f"paper: {p.sequence}\n({p.note})", (p.s_mu, p.s_tau),
-                    xytext=((-6 if left else 6), (9 if k % 2 == 0 else -28)), ha="right" if left else "left",
-                    textcoords="offset points", fontsize=7, zorder=6,
-                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85, "linewidth": 0.5})
+    for k, p in enumerate(points, start=1):  # numbered stars; the legend says what each is (labels
+        ax.plot([p.s_mu], [p.s_tau], marker="*", markersize=15, color="gold", markeredgecolor="black",  # would
+                linestyle="none", zorder=5)  # overlap: the paper's points lie close together)
+        ax.annotate(str(k), (p.s_mu, p.s_tau), xytext=(7, 5), textcoords="offset points", fontsize=8,
+                    fontweight="bold", zorder=6,
+                    bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.9, "linewidth": 0.5})
     ax.set_xlabel("S_mu, friction safety factor (the planner uses mu / S_mu)")
     if which == "plan":
         ax.set_ylabel("S_tau, torque safety factor (the planner uses tau_max / S_tau)")
@@ -112,11 +110,12 @@ def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: fl
     handles += [Patch(facecolor="#888888", alpha=0.45, hatch="///",
                       label=f"no plan keeps margin {margin_limit:g}: cheapest fragile plan shown, none written"),
                 Patch(facecolor=_INFEASIBLE, hatch="xx", label="infeasible: no start converged"),
-                Line2D([], [], marker="*", markersize=12, color="gold", markeredgecolor="black", linestyle="none",
-                       label="the paper's reported sequence")]
-    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
+                *[Line2D([], [], marker="*", markersize=12, color="gold", markeredgecolor="black", linestyle="none",
+                         label=f"paper {k}: {p.sequence} at S_mu {p.s_mu:g}, S_tau {p.s_tau:g} ({p.note})")
+                  for k, p in enumerate(points, start=1)]]
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.89, bottom=0.2, wspace=0.05)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.9, bottom=0.24, wspace=0.05)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return atomic_write_bytes(path, buf.getvalue())
