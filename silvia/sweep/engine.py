@@ -23,6 +23,7 @@ from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_wo
 
 from planner.sweep import Cell, CellResult, ProblemCache, solve_cell, wave_order, warm_parents
 from silvia.errors import ConfigError, SilviaError
+from silvia.exit_codes import EXIT_NEGATIVE
 from silvia.scenario import Scenario
 
 __all__ = ["CONNECT_TIMEOUT_S", "PLUGIN_NAME", "SolverCache", "SweepEngineError", "check_address", "dask_client",
@@ -35,7 +36,10 @@ CONNECT_TIMEOUT_S = 10.0  # how long `--scheduler ADDRESS` waits for a scheduler
 
 
 class SweepEngineError(SilviaError):
-    """A cell task failed on a worker (a bug or a lost worker, not an infeasible cell)."""
+    """A cell task failed on a worker (a bug or a lost worker, not an infeasible cell). The sweep
+    stops, its other cells are cancelled and nothing is written; ``silvia sweep`` exits 1."""
+
+    exit_code = int(EXIT_NEGATIVE)
 
 
 class SolverCache(WorkerPlugin):
@@ -150,6 +154,7 @@ def run_on_dask(client: Client, scenario: Scenario, cells: list[Cell], *, warm: 
         futures[(cell.i, cell.j)] = client.submit(_cell_task, sc, cell, warm, *parents, pure=False,
                                                   key=f"silvia-sweep-{tag}-{cell.i}-{cell.j}")
     where = {f.key: k for k, f in futures.items()}
+    label = {(c.i, c.j): c.label for c in cells}
     done: dict[tuple[int, int], CellResult] = {}
     for fut in as_completed(list(futures.values())):
         k = where[fut.key]
@@ -158,7 +163,8 @@ def run_on_dask(client: Client, scenario: Scenario, cells: list[Cell], *, warm: 
         except Exception as e:  # noqa: BLE001 - the worker's exception, re-raised with the cell it belongs to
             for f in futures.values():
                 f.cancel()
-            raise SweepEngineError(f"cell {k} failed on its worker: {type(e).__name__}: {e}") from e
+            raise SweepEngineError(f"the sweep stopped, nothing written: cell {label[k]} failed on its "
+                                   f"worker: {type(e).__name__}: {e}") from e
         done[k] = res
         if on_result is not None:
             on_result(res)
