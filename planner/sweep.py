@@ -104,7 +104,7 @@ def warm_parents(cell: Cell) -> list[tuple[int, int]]:
 
 @dataclass
 class SweepRow:
-    """One row of the sweep table (CSV). Forces in m·g units for the margins; times in s."""
+    """One row of the sweep table (CSV). Margins in units of m·g (docs/planner.md, "Support margin"); times in s."""
 
     s_mu: float
     s_tau: float
