@@ -70,6 +70,20 @@ def test_an_unreachable_scheduler_is_a_clear_error(tmp_path: Path, capsys: pytes
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_scheduler_without_workers_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    from distributed import LocalCluster
+
+    import silvia.sweep.engine as engine
+
+    monkeypatch.setattr(engine, "CONNECT_TIMEOUT_S", 1.0)
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=":0") as cluster:
+        code = main(["sweep", "parallel-wall", "--s-mu", "1.1:1.1:1", "--s-tau", "1.8:1.8:1", "-q",
+                     "--scheduler", cluster.scheduler_address, "-o", str(tmp_path)])
+    assert code == 2
+    assert "has no workers" in capsys.readouterr().err and list(tmp_path.iterdir()) == []
+
+
 # -- wave order -------------------------------------------------------------------------------------
 def test_every_cell_comes_after_the_neighbours_it_warm_starts_from() -> None:
     cells = cells_of((1.0, 2.0, 3.0), (1.0, 2.0))

@@ -121,6 +121,12 @@ def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
         except ValueError as e:
             raise ConfigError(f"--scheduler {scheduler}: {e}") from None
         try:
+            try:  # a scheduler without workers would take the tasks and never run them
+                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+            except (TimeoutError, OSError):
+                raise ConfigError(f"--scheduler {scheduler}: the scheduler answered but has no workers (none joined "
+                                  f"within {CONNECT_TIMEOUT_S:g} s); start them with `dask worker {scheduler} "
+                                  "--nthreads 1` on machines that have this project installed") from None
             yield client
         finally:
             client.close()
