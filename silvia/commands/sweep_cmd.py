@@ -134,8 +134,8 @@ def _summary(rows: list[Any], wall_s: float, workers: str, csv_path: Path, png_p
     iters = sum(r.iterations for r in rows)
     warm = sum(1 for r in rows if r.warm_from)
     lines = [
-        f"{n} cells in {wall_s:.1f} s on {workers} ({n / wall_s:.2f} cells/s; CPU {cpu:.1f} s in the cell tasks, "
-        f"{iters} IPOPT iterations; {warm} cells warm-started from a neighbour)",
+        f"{n} cell{'s' if n != 1 else ''} in {wall_s:.1f} s on {workers} ({n / wall_s:.2f} cells/s; CPU {cpu:.1f} s in the cell tasks, "
+        f"{iters} IPOPT iterations; {warm} cell{'s' if warm != 1 else ''} warm-started from a neighbour)",
         f"  {by.get('safe', 0)} safe, {by.get('unsafe', 0)} with fragile plans only (nothing recommended), "
         f"{by.get('infeasible', 0)} infeasible",
         "  winners: " + ", ".join(f"{s}{'' if safe else ' (fragile)'} x{k}" for (s, safe), k in seqs.most_common()),
