@@ -41,7 +41,7 @@ import numpy as np
 import planner.bar_toes as bar_toes
 from planner.obstacles import ObstacleTerms, landing_rows, pin_still_legs
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
-from silvia.scenario import PlannerSettings, Scenario
+from silvia.scenario import PlannerSettings, Scenario, Surface
 
 __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProblem", "build_problem", "contact_table",
            "fits", "same_task"]
@@ -52,8 +52,11 @@ _EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move g
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
+DROP_CONSTANT_ROWS = True  # solve_nlp leaves out rows the bounds make constant (False: the old path, for comparison)
+PRESOLVED_MAX_ITER = 30  # iteration cap of a penalty stage run from a presolved point (planner.homotopy)
 _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     "homotopy": {},
+    "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER},
     "smooth": {"ipopt.mu_oracle": "loqo"},
     "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
 }
@@ -123,10 +126,31 @@ def contact_table(scenario: Scenario, settings: PlannerSettings) -> tuple[tuple[
                                  if abs(float(x.distance(pg))) <= 1e-9 and x.contains(pg, tol=1e-9)))
             else:
                 row.append(tuple(s for s, x in enumerate(surfs)
-                                 if abs(float(x.distance(p0))) <= j * step + 1e-9
-                                 and (not settings.goal_constraint or abs(float(x.distance(pg))) <= (M - j) * step + 1e-9)))
+                                 if _reach_distance(x, p0) <= j * step + 1e-9
+                                 and (not settings.goal_constraint or _reach_distance(x, pg) <= (M - j) * step + 1e-9)))
         table.append(tuple(row))
     return tuple(table)
+
+
+def _reach_distance(surface: Surface, p: np.ndarray) -> float:
+    """Distance [m] from p to the part of ``surface`` a toe may load: its plane, or, when it has
+    ``bounds``, its polygon (a tube's facet across the tube is out of reach, though its plane is not)."""
+    d = float(surface.distance(p))
+    hp = surface.edge_halfplanes()
+    if hp is None:
+        return abs(d)
+    foot = np.asarray(p, dtype=float) - d * np.asarray(surface.normal)
+    if bool(np.all(hp[0] @ foot <= hp[1])):
+        return abs(d)
+    v = np.asarray(surface.bounds, dtype=float)
+    edge = min(_segment_distance(foot, a, b) for a, b in zip(v, np.roll(v, -1, axis=0)))
+    return float(np.hypot(d, edge))
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
 
 
 @dataclass
@@ -291,6 +315,8 @@ class TransitionProblem:
                     # unbounded surfaces are half-spaces no toe may enter
                     if surf.bounds is None:
                         nonpen.append((dist[j][i][s], j, leg, surf.name, "nonneg"))
+                    else:  # a bounded patch's plane may be crossed, but not by a loaded toe: F_n·d >= 0
+                        region.append((-Fn[j][i][s] * dist[j][i][s], j, leg, f"{surf.name} side", "nonpos"))
                     if structure.complementarity_rows:
                         comp.append((Fn[j][i][s] * dist[j][i][s] - sigma, j, leg, surf.name, "nonpos"))
                     penalty.append(Fn[j][i][s] * dist[j][i][s])
@@ -410,6 +436,7 @@ class TransitionProblem:
         self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
                   + w[5] * force_sq + Par("rho", 0) * self.complementarity_residual)
         self._solvers: dict[str, Any] = {}
+        self._row_cols: tuple[np.ndarray, np.ndarray] | None = None  # Jacobian structure (solve_nlp)
         self.memo: dict[Any, Any] = {}  # derived data of this problem (e.g. the starts' ranked guesses)
         self._eval: Any = None
 
@@ -458,6 +485,7 @@ class TransitionProblem:
             goal = np.array([self.scenario.goal_feet[leg].p for leg in self.legs])
             lbx[ix["p"][-1]] = goal
             ubx[ix["p"][-1]] = goal
+        _pin_goal_com(lbx, ubx, ix, self.scenario)
         Fi = ix["F"]
         lbx[Fi] = -_BIG_FORCE
         ubx[Fi] = _BIG_FORCE
@@ -547,7 +575,11 @@ class TransitionProblem:
         LOQO barrier oracle, which took 19 to 26 iterations there against 21 to 36 (it took more
         on the penalty stages, so those keep the default). ``quick``: ``smooth`` with an iteration
         cap of ``QUICK_MAX_ITER``, for the presolve of a start's guessed sequence (a feasible one
-        converges in 20 to 60 iterations; an infeasible one may run to the 500-iteration cap)."""
+        converges in 20 to 60 iterations; an infeasible one may run to the 500-iteration cap).
+        ``presolved``: ``homotopy`` with an iteration cap of ``PRESOLVED_MAX_ITER``, for the penalty
+        stage that starts from a presolved point (one that stays near its mode settles in 14 to 32
+        iterations at M = 2; one that wanders took 50 to 500, and then the start keeps the
+        presolved mode, :mod:`planner.homotopy`)."""
         if kind not in self._solvers:
             extra = dict(_SOLVER_KINDS[kind])
             extra.update(ipopt_options or {})
@@ -558,6 +590,7 @@ class TransitionProblem:
         """Build every solver a multi-start plan uses (before forking the start processes)."""
         for kind in _SOLVER_KINDS:
             self.solver(kind=kind)
+        self._row_structure()
 
     def _build_solver(self, extra: dict[str, Any]) -> Any:
         opts = {
@@ -575,11 +608,44 @@ class TransitionProblem:
         """One IPOPT solve from ``x0`` (clipped into the bounds) with parameters ``P``."""
         lbx, ubx, lbg, ubg = bounds
         solver = self.solver(kind=kind)
-        sol = solver(x0=np.clip(x0, lbx, ubx), p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        x0 = np.clip(x0, lbx, ubx)
+        if DROP_CONSTANT_ROWS:
+            lbg, ubg = self._without_constant_rows(x0, P, bounds)
+        sol = solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         return NlpOutcome(np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)),
                           str(stats.get("return_status", "unknown")),
                           np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
+
+    def _without_constant_rows(self, x0: np.ndarray, P: np.ndarray,
+                               bounds: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg with the rows that these bounds make constant unbounded (IPOPT then leaves them
+        out of every factorisation): a row none of whose variables is free (its Jacobian's
+        structure has no free column) has one value whatever the solver does. Such a row is
+        dropped only if that value is within its bounds; a violated one stays, so that IPOPT still
+        reports the problem infeasible. With a sequence's contacts imposed this drops the friction
+        rows of unloaded feet and the non-penetration and step rows of pinned toes (120 of 354
+        rows at M = 2): the same minima in 16 to 21 iterations instead of 19 to 26."""
+        lbx, ubx, lbg, ubg = bounds
+        rows, cols = self._row_structure()
+        live = np.zeros(len(lbg), dtype=bool)
+        live[rows[lbx[cols] < ubx[cols]]] = True
+        dead = ~live & (np.isfinite(lbg) | np.isfinite(ubg))
+        if not dead.any():
+            return lbg, ubg
+        val = np.asarray(self._g_fun(x0, P)).ravel()
+        ok = dead & (val >= lbg - 1e-9) & (val <= ubg + 1e-9)
+        lbg, ubg = lbg.copy(), ubg.copy()
+        lbg[ok], ubg[ok] = -np.inf, np.inf
+        return lbg, ubg
+
+    def _row_structure(self) -> tuple[np.ndarray, np.ndarray]:
+        """(row, column) of every structural nonzero of dg/dx, computed once."""
+        if self._row_cols is None:
+            rows, cols = ca.jacobian_sparsity(self.g, self.x).get_triplet()
+            self._row_cols = (np.asarray(rows, dtype=int), np.asarray(cols, dtype=int))
+            self._g_fun = ca.Function("g", [self.x, self.P], [self.g])
+        return self._row_cols
 
     def evaluate(self, x: np.ndarray, P: np.ndarray) -> dict[str, Any]:
         """Cost terms and constraint values at a point (for reports)."""
@@ -630,3 +696,15 @@ def fits(problem: TransitionProblem, scenario: Scenario) -> bool:
     s = scenario.planner
     return (problem.structure == ProblemStructure.from_settings(s) and same_task(problem.scenario, scenario)
             and problem.contacts == contact_table(scenario, s))
+
+
+def _pin_goal_com(lbx: np.ndarray, ubx: np.ndarray, ix: dict, scenario: Scenario) -> None:
+    """The last round's COM is the scenario's ``goal.com`` when it gives one.
+
+    Why: only the goal toes are imposed otherwise, and the cost (body steps) then leaves the body
+    where it started. Walking needs the body to come along: a stance shifted forward with the body
+    left behind puts the COM on the edge of the last support (margin about 0).
+    """
+    if getattr(scenario, "goal_com", None) is not None:
+        lbx[ix["com"][-1]] = scenario.goal_com
+        ubx[ix["com"][-1]] = scenario.goal_com
