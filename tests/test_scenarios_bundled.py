@@ -166,3 +166,43 @@ def test_a_bounded_surface_is_in_reach_by_its_polygon_not_its_plane():
     assert "wall_03" in reach and "platform_left" in reach       # its own facet, the platform beside it
     assert not reach & {"wall_08", "wall_09", "wall_10", "platform_right"}   # the far side of the tube
     assert sum(len(a) for a in table[1]) < 30
+
+
+@pytest.fixture(scope="module")
+def walk4_selection():
+    """ground-walk-tripod (two cycles, M = 4, 0.30 m) searched from 8 starts, selected as `silvia plan` does."""
+    sc = load_scenario("ground-walk-tripod").with_settings(starts=8)
+    return select_candidates(sc, plan_transition(sc, workers=2))
+
+
+def test_two_cycles_stand_on_alternating_tripods_in_every_round(walk4_selection):
+    """Repeated rounds with switchability: every safe plan found keeps three supports in each of the
+    four rounds, the two tripods taking turns (the tripod gait's support pattern, 3-3-3-3); the legs
+    step once each (0.30 m), which is what the guesses of one move per leg allow."""
+    sel = walk4_selection
+    assert sel.status == "solved" and sel.ranked
+    legs = frozenset(sel.best.plan.robot.leg_names)
+    for r in sel.ranked:
+        plan = r.plan
+        assert verify_plan(plan) == []
+        assert min(r.margins) >= sel.limit
+        loaded = loaded_sets(plan)[1:]
+        assert len(loaded) == 4 and all(s in TRIPODS for s in loaded), loaded
+        assert all(a == legs - b for a, b in zip(loaded, loaded[1:])), loaded     # the tripods alternate
+        assert set().union(*moved_sets(plan)) == legs                              # every leg stepped
+        assert plan.rounds[-1].com[0] == pytest.approx(0.30, abs=1e-6)
+
+
+def test_two_four_gait_is_safe_with_bar_toes_on_the_middle_legs():
+    """With bar toes on LM and RM (silvia-bar-toes), the 2-4 gait's round on the middles alone
+    resists the tip about their line: margin above the robot's limit, so it is recommendable. With
+    point toes the same round has margin 0 (test above)."""
+    sc = load_scenario("ground-walk-bar-toes").with_settings(starts=8)
+    sel = select_candidates(sc, plan_transition(sc, workers=2))
+    assert sel.status == "solved"
+    middles, corners = frozenset({"LM", "RM"}), frozenset({"LF", "LR", "RF", "RR"})
+    two_four = [r for r in sel.ranked if moved_sets(r.plan) == [middles, corners]]
+    assert two_four, [moved_sets(r.plan) for r in sel.ranked]
+    r = two_four[0]
+    assert verify_plan(r.plan) == [] and loaded_sets(r.plan)[2] == middles
+    assert r.margins[2] >= r.plan.robot.toe_contact.min_margin > 0
