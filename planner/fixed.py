@@ -19,6 +19,7 @@ import numpy as np
 from planner.guess import initial_guess
 from planner.problem import ProblemStructure, TransitionProblem, build_problem
 from planner.results import FAMILIES, Diagnosis, PlanResult, StartResult, to_candidate
+from planner.screen import load_pattern
 from silvia.scenario import PlannerSettings, Scenario
 
 __all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "run_stages",
@@ -105,15 +106,15 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
                          relax: frozenset[str] = frozenset()) -> StartResult:
     """Solve with the sequence ``lifted`` (legs moving in each round) imposed through bounds;
     ``retries`` more attempts from perturbed guesses before the sequence is called infeasible."""
-    if settings.switchability and problem.M >= 3:
-        raise ValueError("a fixed-sequence solve does not enforce switchability when M >= 3 (a standing leg may "
-                         "stay loaded in consecutive rounds); turn switchability off (--no-switchability)")
     mr = move_rounds(problem, lifted)
-    res = solve_move_rounds(problem, settings, mr, 1, jitter=False, relax=relax)
+    # with switchability for M >= 3 a standing leg could stay loaded in consecutive rounds: impose the
+    # alternating loads of the screened guesses (a leg loaded only an odd number of rounds from its move)
+    loaded = load_pattern(mr, problem.M, alternate=True) if settings.switchability and problem.M >= 3 else None
+    res = solve_move_rounds(problem, settings, mr, 1, jitter=False, relax=relax, loaded=loaded)
     for k in range(1, 1 + retries):  # IPOPT is local: a failure from one guess proves little
         if res.success:
             break
-        res = solve_move_rounds(problem, settings, mr, 1 + k, jitter=True, relax=relax)
+        res = solve_move_rounds(problem, settings, mr, 1 + k, jitter=True, relax=relax, loaded=loaded)
     return res
 
 

@@ -288,9 +288,6 @@ def run(args: argparse.Namespace) -> int:
             if args.rounds is not None and args.rounds != len(lifted):
                 raise ValueError(f"--rounds {args.rounds} disagrees with the {len(lifted)} rounds of --sequence; "
                                  "drop --rounds")
-            if scenario.planner.switchability and len(lifted) >= 3:
-                raise ValueError("a fixed-sequence solve does not enforce switchability when M >= 3; "
-                                 "add --no-switchability")
         except ValueError as e:
             raise ConfigError(f"--sequence: {e}") from None
         scenario = scenario.with_settings(rounds=len(lifted))
