@@ -19,7 +19,7 @@ import numpy as np
 from planner.guess import initial_guess
 from planner.problem import ProblemStructure, TransitionProblem, build_problem
 from planner.results import FAMILIES, Diagnosis, PlanResult, StartResult, to_candidate
-from planner.screen import load_pattern
+from planner.screen import load_pattern, step_fraction
 from silvia.scenario import PlannerSettings, Scenario
 
 __all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "run_stages",
@@ -77,7 +77,8 @@ def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> 
 
 
 def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, *,
-                          relax: frozenset[str] = frozenset(), loaded: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+                          relax: frozenset[str] = frozenset(), loaded: np.ndarray | None = None,
+                          steps: int = 1) -> tuple[np.ndarray, ...]:
     """(lbx, ubx, lbg, ubg) that impose the sequence given as move rounds ``mr`` (N,); ``loaded``
     (M+1, N) bool, when given, also fixes to zero the force of a leg in the rounds it marks False
     (a guess consistent with switchability, :func:`planner.screen.load_pattern`)."""
@@ -85,13 +86,16 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
     lbx, ubx, lbg, ubg = problem.bounds(settings, relax=relax)
     ix = problem.var.index
     names = [s.name for s in problem.surfaces]
+    frac, moving = step_fraction(mr, problem.M, steps)  # steps > 1: mr is a base-cycle round, repeated
     for i, leg in enumerate(problem.legs):
         p0, pg = np.array(sc.initial_feet[leg].p), np.array(sc.goal_feet[leg].p)
+        s0, sg = sc.initial_feet[leg].surface, sc.goal_feet[leg].surface
         for j in range(1, problem.M + 1):
-            p = p0 if j < mr[i] else pg
+            f = frac[j, i]
+            p = p0 + f * (pg - p0)
             lbx[ix["p"][j - 1, i]] = p
             ubx[ix["p"][j - 1, i]] = p
-            allowed = None if j == mr[i] else (sc.initial_feet[leg].surface if j < mr[i] else sc.goal_feet[leg].surface)
+            allowed = None if moving[j, i] else (s0 if f == 0 or (f < 1 and s0 == sg) else sg if f == 1 else None)
             if loaded is not None and not loaded[j, i]:
                 allowed = None
             for s, name in enumerate(names):
@@ -120,11 +124,11 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
 
 def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, start: int, *,
                       jitter: bool, relax: frozenset[str] = frozenset(), quick: bool = False,
-                      loaded: np.ndarray | None = None) -> StartResult:
+                      loaded: np.ndarray | None = None, steps: int = 1) -> StartResult:
     """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed
     (``quick``: with the presolve's iteration cap; ``loaded``: see :func:`fixed_sequence_bounds`)."""
-    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax, loaded=loaded)
-    x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter, loaded=loaded), bounds[0], bounds[1])
+    bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax, loaded=loaded, steps=steps)
+    x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter, loaded=loaded, steps=steps), bounds[0], bounds[1])
     return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], kind="quick" if quick else "smooth")
 
 

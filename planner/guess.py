@@ -15,7 +15,7 @@ import itertools
 import numpy as np
 
 from planner.problem import TransitionProblem
-from planner.screen import load_pattern, screen_sequence
+from planner.screen import guess_steps, load_pattern, screen_sequence, step_fraction
 from silvia.scenario import PlannerSettings
 
 __all__ = ["compositions", "initial_guess", "start_load_pattern", "start_move_rounds"]
@@ -75,8 +75,9 @@ def _guess_support_score(problem: TransitionProblem, move_round: np.ndarray, loa
     pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
     c0 = np.array(sc.initial_com)
     worst = np.inf
+    frac = step_fraction(move_round, problem.M, guess_steps(problem))[0]
     for j in range(1, problem.M + 1):
-        p = np.where((j >= move_round)[:, None], pg, p0)
+        p = p0 + frac[j][:, None] * (pg - p0)
         com = c0[:2] + p.mean(axis=0)[:2] - p0.mean(axis=0)[:2]
         worst = min(worst, _support_margin_2d(p[loaded[j]][:, :2], com))
     return worst
@@ -89,13 +90,13 @@ _SCREENED_PER_TYPE = 12  # guessed sequences of one type screened (planner.scree
 
 def _pattern(problem: TransitionProblem, move_round: np.ndarray) -> np.ndarray:
     """Which legs the guess loads in each round (alternating when switchability is on)."""
-    return load_pattern(move_round, problem.M, alternate=problem.structure.switchability)
+    return load_pattern(move_round, problem.M, alternate=problem.structure.switchability, steps=guess_steps(problem))
 
 
 def _ranked_assignments(problem: TransitionProblem, counts: tuple[int, ...], seed: int) -> tuple[list[tuple[int, ...]], float]:
     """Leg assignments of one sequence type, the most plausible first (ties in a seeded order),
     and the best score."""
-    labels = np.repeat(np.arange(1, problem.M + 1), counts)
+    labels = np.repeat(np.arange(1, len(counts) + 1), counts)
     assignments = sorted(set(itertools.permutations(labels)))
     order = np.random.default_rng([seed, *counts]).permutation(len(assignments))
     n_scored = max(1, _MARGIN_BUDGET // problem.M)
@@ -121,7 +122,7 @@ def _stratified_move_rounds(problem: TransitionProblem, settings: PlannerSetting
 
 def _least_loaded(problem: TransitionProblem, counts: tuple[int, ...]) -> int:
     """Fewest legs the pattern of a sequence type loads in any round 1..M (which legs aside)."""
-    mr = np.repeat(np.arange(1, problem.M + 1), counts)
+    mr = np.repeat(np.arange(1, len(counts) + 1), counts)
     return int(_pattern(problem, mr)[1:].sum(axis=1).min())
 
 
@@ -136,7 +137,7 @@ def _compute_move_rounds(problem: TransitionProblem, settings: PlannerSettings, 
     seed = settings.seed
     tkey = ("types", _screen_key(settings), settings.starts)
     if tkey not in memo:
-        comps = compositions(problem.N, problem.M)
+        comps = compositions(problem.N, problem.M // guess_steps(problem))  # of the base cycle
         if len(comps) <= _SORTED_TYPES:
             best = [_ranked(problem, c, seed)[1] for c in comps]
             comps = [comps[i] for i in np.argsort(-np.round(best, 9), kind="stable")]
@@ -168,7 +169,7 @@ def _passing(problem: TransitionProblem, settings: PlannerSettings, counts: tupl
     done, ok = problem.memo.get(key, (0, []))
     while len(ok) < n and done < len(ranked) and done - len(ok) < _SCREENED_PER_TYPE:
         mr = np.array(ranked[done], dtype=int)
-        if screen_sequence(problem, settings, mr, _pattern(problem, mr)).ok:
+        if screen_sequence(problem, settings, mr, _pattern(problem, mr), steps=guess_steps(problem)).ok:
             ok = ok + [ranked[done]]
         done += 1
     problem.memo[key] = (done, ok)
@@ -197,13 +198,15 @@ def start_load_pattern(problem: TransitionProblem, settings: PlannerSettings, st
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
                   move_round: np.ndarray | None = None, *, jitter: bool | None = None,
-                  loaded: np.ndarray | None = None) -> np.ndarray:
+                  loaded: np.ndarray | None = None, steps: int | None = None) -> np.ndarray:
     """A primal starting point for start number ``start`` (0 = deterministic interpolation).
 
     ``move_round`` (N,) forces the round (1..M) in which each leg moves, instead of drawing it.
     ``jitter`` perturbs the body pose and the moving feet (seeded by the start); by default only
     drawn guesses are perturbed. ``loaded`` (M+1, N) bool: legs to load in each round (default:
-    every foot that stands on a surface and does not move).
+    every foot that stands on a surface and does not move). ``steps``: moves per leg
+    (:func:`planner.screen.step_fraction`; default: :func:`planner.screen.guess_steps` for a drawn
+    sequence, 1 for a given one).
     """
     sc = problem.scenario
     M, N = problem.M, problem.N
@@ -218,7 +221,8 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     else:
         if move_round is None:
             move_round = _stratified_move_rounds(problem, settings, start)
-        frac = (np.arange(M + 1)[:, None] >= move_round[None, :]).astype(float)
+            steps = guess_steps(problem) if steps is None else steps
+        frac = step_fraction(move_round, M, steps or 1)[0]
     p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
 
     # body: follow the feet's mean horizontal position, keep the initial height

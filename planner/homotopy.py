@@ -31,7 +31,7 @@ from planner.fixed import run_stages, solve_move_rounds
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
-from planner.screen import screen_sequence
+from planner.screen import guess_steps, screen_sequence
 from silvia.scenario import PlannerSettings
 
 __all__ = ["run_starts", "solve_start"]
@@ -120,10 +120,12 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     # with switchability the guess loads each leg only in alternate rounds (planner.screen.
     # load_pattern), so that its feasible point is complementary for M >= 3 too
     loaded = start_load_pattern(problem, settings, start)
-    if not screen_sequence(problem, settings, mr, loaded, relax=relax).ok:
+    steps = guess_steps(problem)  # > 1 when a leg cannot reach its goal in one step: mr is a base cycle
+    if not screen_sequence(problem, settings, mr, loaded, relax=relax, steps=steps).ok:
         # only when no guess of any type passes the screen: its presolve cannot be feasible
         return initial_guess(problem, settings, start), 0, False
-    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True, loaded=loaded)
+    pre = solve_move_rounds(problem, settings, mr, start, jitter=False, relax=relax, quick=True, loaded=loaded,
+                            steps=steps)
     if pre.success and pre.x is not None:
         return pre.x, pre.iterations, True
     return initial_guess(problem, settings, start), pre.iterations, False

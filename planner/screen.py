@@ -36,7 +36,7 @@ from planner.problem import TransitionProblem
 from silvia.kinematics import rpy_to_matrix
 from silvia.scenario import PlannerSettings, chain_reach
 
-__all__ = ["ScreenResult", "load_pattern", "screen_sequence"]
+__all__ = ["ScreenResult", "guess_steps", "load_pattern", "screen_sequence", "step_fraction"]
 
 _CONE_FACETS = 8  # the planner's inscribed friction pyramid (planner.problem)
 _BIG_FORCE = 5.0  # the planner's bound on any scaled force component [m·g]
@@ -52,17 +52,41 @@ class ScreenResult:
     force: np.ndarray | None = None  # (M+1, N, S, 3) contact-frame forces [m·g] (round 0 left at zero)
 
 
-def load_pattern(move_round: np.ndarray, rounds: int, *, alternate: bool) -> np.ndarray:
+def guess_steps(problem: TransitionProblem) -> int:
+    """How many times the guesses move each leg: 1, unless some leg's start-to-goal distance exceeds
+    the toe step limit (it cannot get there in one step), then the fewest k that make every leg's
+    1/k of the way fit, when M is a multiple of k (the guess repeats a base cycle of M/k rounds)."""
+    sc = problem.scenario
+    p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
+    pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])
+    need = int(np.ceil(np.linalg.norm(pg - p0, axis=1).max() / sc.planner.step_limits.foot - 1e-9))
+    return need if 1 < need <= problem.M and problem.M % need == 0 else 1
+
+
+def step_fraction(move_round: np.ndarray, rounds: int, steps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """((M+1, N) float, (M+1, N) bool): the fraction of its start-to-goal travel each leg has done
+    by round j, and whether it moves in round j. With ``steps`` k > 1 ``move_round`` is a round of
+    the base cycle (1..M/k): the leg moves then and every M/k rounds after, 1/k of the way each."""
+    j = np.arange(rounds + 1)[:, None]
+    mr = np.asarray(move_round)[None, :]
+    period = rounds // steps if steps > 1 else rounds + 1
+    after = (j >= mr) & (j >= 1)
+    done = np.where(after, np.minimum((j - mr) // period + 1, steps), 0)
+    moving = after & ((j - mr) % period == 0) & ((j - mr) // period < steps)
+    return done / steps, moving
+
+
+def load_pattern(move_round: np.ndarray, rounds: int, *, alternate: bool, steps: int = 1) -> np.ndarray:
     """(M+1, N) bool: which legs a guessed sequence loads in each round.
 
     Round 0 loads every leg. A leg never carries load in the round it moves. Without
     ``alternate`` it is loaded in every other round. With ``alternate`` (switchability: a leg
     loaded in round j-1 carries no load in round j, j >= 2) it is loaded only in the rounds an
     odd number of rounds away from its move round, so that loaded and unloaded rounds alternate;
-    for M = 2 both rules give the same pattern."""
+    for M = 2 both rules give the same pattern. ``steps``: see :func:`step_fraction`."""
     j = np.arange(rounds + 1)[:, None]
     mr = np.asarray(move_round)[None, :]
-    loaded = j != mr
+    loaded = j != mr if steps == 1 else ~step_fraction(move_round, rounds, steps)[1]
     if alternate:
         loaded &= (np.abs(j - mr) % 2) == 1
     loaded[0] = True
@@ -88,7 +112,7 @@ def _constants(problem: TransitionProblem) -> tuple[list[np.ndarray], np.ndarray
 
 
 def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
-                    loaded: np.ndarray, *, relax: frozenset[str] = frozenset()) -> ScreenResult:
+                    loaded: np.ndarray, *, relax: frozenset[str] = frozenset(), steps: int = 1) -> ScreenResult:
     """Can the guessed sequence (move round per leg, loaded (M+1, N)) hold the robot in every round
     1..M, with the toes where the guess puts them? See the module docstring for what is checked."""
     sc = problem.scenario
@@ -105,14 +129,16 @@ def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_
     counts = loaded[1:].sum(axis=1)
     if (counts == 0).any() or (K > 0 and (counts < K).any()):
         return ScreenResult(False)
-    toes = np.where((np.arange(1, M + 1)[:, None] < mr[None, :])[..., None], p0[None], pg[None])  # (M, N, 3)
+    frac = step_fraction(mr, M, steps)[0][1:]  # (M, N)
+    toes = p0[None] + frac[..., None] * (pg - p0)[None]  # (M, N, 3)
 
     # variables: c_j (3 per round 1..M), then F (3, contact frame) per loaded (j, i)
     slots: list[tuple[int, int, int]] = []  # (round, leg, surface)
     for j in range(1, M + 1):
         for i in range(N):
             if loaded[j, i]:
-                s = surf0[i] if j < mr[i] else surfg[i]
+                f = frac[j - 1, i]
+                s = surf0[i] if f == 0 or (f < 1 and surf0[i] == surfg[i]) else surfg[i] if f == 1 else None
                 if s is None:
                     return ScreenResult(False)
                 slots.append((j, i, s))
