@@ -175,22 +175,31 @@ def walk4_selection():
     return select_candidates(sc, plan_transition(sc, workers=2))
 
 
-def test_two_cycles_stand_on_alternating_tripods_in_every_round(walk4_selection):
-    """Repeated rounds with switchability: every safe plan found keeps three supports in each of the
-    four rounds, the two tripods taking turns (the tripod gait's support pattern, 3-3-3-3); the legs
-    step once each (0.30 m), which is what the guesses of one move per leg allow."""
+def test_two_cycles_give_the_repeated_tripod_gait(walk4_selection):
+    """Two cycles (M = 4, 0.30 m, toe step limit 0.2 m: every leg steps twice): the recommended plan
+    is the repeated 3-3 tripod, the two tripods taking turns as the moving and the standing set, and
+    every safe plan keeps three supports in each round."""
     sel = walk4_selection
     assert sel.status == "solved" and sel.ranked
-    legs = frozenset(sel.best.plan.robot.leg_names)
+    best = sel.best.plan
+    legs = frozenset(best.robot.leg_names)
+    moved = moved_sets(best)
+    assert len(moved) == 4 and all(m in TRIPODS for m in moved), moved
+    assert all(a == legs - b for a, b in zip(moved, moved[1:])), moved        # 3-3-3-3, alternating
+    assert loaded_sets(best)[1:] == [legs - m for m in moved]                  # the other tripod stands
     for r in sel.ranked:
-        plan = r.plan
-        assert verify_plan(plan) == []
-        assert min(r.margins) >= sel.limit
-        loaded = loaded_sets(plan)[1:]
-        assert len(loaded) == 4 and all(s in TRIPODS for s in loaded), loaded
-        assert all(a == legs - b for a, b in zip(loaded, loaded[1:])), loaded     # the tripods alternate
-        assert set().union(*moved_sets(plan)) == legs                              # every leg stepped
-        assert plan.rounds[-1].com[0] == pytest.approx(0.30, abs=1e-6)
+        assert verify_plan(r.plan) == [] and min(r.margins) >= sel.limit
+        assert all(len(s) == 3 for s in loaded_sets(r.plan)[1:])
+    assert best.rounds[-1].com[0] == pytest.approx(0.30, abs=1e-6)
+
+
+def test_two_cycles_find_the_repeated_2_4_gait_and_flag_it(walk4_selection):
+    """From other starts, the repeated 2-4 (the middles, then the corners, twice): margin 0 in the
+    rounds on the middles alone, so it is listed below the limit, not recommended."""
+    middles, corners = frozenset({"LM", "RM"}), frozenset({"LF", "LR", "RF", "RR"})
+    two_four = [r for r in walk4_selection.below if moved_sets(r.plan) == [middles, corners] * 2]
+    assert two_four, [moved_sets(r.plan) for r in walk4_selection.below]
+    assert two_four[0].margins[2] == pytest.approx(0.0, abs=1e-6) and two_four[0].margins[4] == pytest.approx(0.0, abs=1e-6)
 
 
 def test_two_four_gait_is_safe_with_bar_toes_on_the_middle_legs():

@@ -1,6 +1,6 @@
 # Walking on the ground with REPEATED rounds (the paper, Section III-D): two gait cycles in one plan.
 # The start is ground-walk.yaml's nominal stance; the goal is the same stance 0.30 m forward, in
-# M = 4 rounds, with ground-walk.yaml's step limits. The planner is not
+# M = 4 rounds, with a toe step limit of 0.2 m so that each leg has to step twice. The planner is not
 # told a gait: with switchability (a leg loaded in one round carries no load in the next) the
 # supporting sets of consecutive rounds are disjoint, and the search chooses which.
 # What it finds is in docs/planner.md, "Ground walk, repeated rounds".
@@ -47,8 +47,9 @@ planner:
   step_limits:
     body: [0.25, 0.25, 0.25]     # m per round, per axis
     rotation: [0.35, 0.35, 0.35] # rad per round, per axis
-    foot: 0.6                    # m per round (toe travel): as ground-walk.yaml. With 0.2 (every leg
-                                 # stepping twice) 0 of 8 starts converge: the guesses move each leg once
+    foot: 0.2                    # m per round (toe travel): no leg covers the 0.30 m in one step, so
+                                 # every leg steps twice (the guesses then repeat a 2-round cycle). With
+                                 # ground-walk's 0.6 each leg steps once, 0.30 m (docs/planner.md)
   goal_constraint: true          # true: the last round's toes are exactly the goal; false: the
                                  # paper's terminal cost (weights.terminal) pulls them there
   weights:

@@ -95,17 +95,13 @@ def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
     assert run.result.completed
 
 
-@pytest.fixture(scope="module")
-def walk4_plans():
-    """The safe plans of ground-walk-tripod (two cycles, M = 4), best first, as `silvia plan` ranks them."""
-    from planner.select import select_candidates
-    from planner.solve import plan_transition
-    from silvia.scenario import load_scenario
-    sc = load_scenario("ground-walk-tripod").with_settings(starts=8)
-    return [r.plan for r in select_candidates(sc, plan_transition(sc, workers=2)).ranked]
-
-
-def _assert_walked(plan, run):
+@pytest.mark.slow
+def test_ground_walk_two_cycles_execute_without_a_fall(tmp_path):
+    """`silvia plan ground-walk-tripod` (two cycles, M = 4) and its recommended plan run to the end."""
+    path = tmp_path / "walk4.yaml"
+    assert main(["plan", "ground-walk-tripod", "--starts", "8", "-o", str(path), "--quiet"]) == 0
+    plan = load_plan(path)
+    run = run_stack(plan, tmp_path=tmp_path)
     for label, st in run.states.items():
         assert st.fall is None, f"the robot fell during {label}: {st.fall}"
     assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2, 3, 4]
@@ -113,14 +109,3 @@ def _assert_walked(plan, run):
     assert end.com[0] == pytest.approx(plan.rounds[-1].com[0], abs=0.01)
     for leg, lr in plan.rounds[-1].legs.items():
         assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("rank", [
-    pytest.param(0, marks=pytest.mark.xfail(strict=True, reason="known: the recommended 1-1-2-2 lifts LF and LR "
-                 "together last, LR's toe 0.225 m behind its hip: LR_knee tracking error 0.17 rad in the lift, "
-                 "the body sim finds no equilibrium; docs/planner.md 'Ground walk, repeated rounds'")),
-    1, 2])
-def test_ground_walk_two_cycles_execute_without_a_fall(walk4_plans, rank, tmp_path):
-    plan = walk4_plans[rank]
-    _assert_walked(plan, run_stack(plan, tmp_path=tmp_path))
