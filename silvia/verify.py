@@ -14,8 +14,9 @@ import numpy as np
 
 from silvia.bartoe import angular_jacobian_world, bar_axis_world, bar_frame, bar_toe_of, check_bar_contact
 from silvia.errors import KinematicsError
-from silvia.kinematics import RobotKinematics
+from silvia.kinematics import RobotKinematics, toe_world
 from silvia.margin import MarginResult, round_margin
+from silvia.obstacles import leg_link_segments
 from silvia.plan import Plan
 
 __all__ = ["Tolerances", "Violation", "verify_plan", "violations_as_dicts"]
@@ -111,6 +112,7 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                     d = float(s.distance(lr.p))
                     if d < -tol.position_m:
                         bad(j, leg, "penetration", f"toe is {-d * 1000:.2f} mm inside {s.name}", -d)
+            _check_obstacles(plan, kin, r, leg, q, tol, bad)
             if lr.state == "stance":
                 s = plan.surface(lr.surface)  # type: ignore[arg-type]
                 d = float(s.distance(lr.p))
@@ -152,12 +154,16 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                     dr[k] - sl["rotation"][k])
         for leg, lr in r.legs.items():
             dp = float(np.linalg.norm(lr.p - prev.legs[leg].p))
-            if dp > sl["foot"] + tol.step:
-                bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {sl['foot']} m)", dp - sl["foot"])
+            foot = float((sl.get("foot_per_leg") or {}).get(leg, sl["foot"]))
+            if dp > foot + tol.step:
+                bad(j, leg, "step limit", f"toe travels {dp:.4f} m (limit {foot} m)", dp - foot)
             if lr.state == "stance" and dp > tol.position_m:
                 bad(j, leg, "slip", f"loaded toe moved {dp * 1000:.3f} mm since round {j - 1}", dp)
             if prm.switchability and j >= 2 and lr.state == "stance" and prev.legs[leg].state == "stance":
                 bad(j, leg, "switchability", f"loaded in rounds {j - 1} and {j} with switchability on", np.nan)
+
+    if prm.settings.get("land_between_moves"):
+        _check_landing(plan, bad)
 
     # the support margin of every round, recomputed; at least the limit the plan was made with
     for r in plan.rounds:
@@ -223,6 +229,38 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
     return out
 
 
+def _check_landing(plan: Plan, bad: object) -> None:
+    """``land_between_moves``: a leg that moves again has carried load (stood) since its last move."""
+    thr = plan.parameters.move_threshold
+    for leg in plan.robot.leg_names:
+        last, loaded = None, True
+        for prev, r in zip(plan.rounds, plan.rounds[1:]):
+            if float(np.linalg.norm(r.legs[leg].p - prev.legs[leg].p)) > thr:
+                if last is not None and not loaded:
+                    bad(r.index, leg, "landing", f"moves in round {last} and again in round {r.index} without carrying "  # type: ignore[operator]
+                        "load in between (land_between_moves is on: every move ends on a surface)", np.nan)
+                last, loaded = r.index, False
+            elif r.legs[leg].state == "stance":
+                loaded = True
+
+
+def _check_obstacles(plan: Plan, kin: RobotKinematics, r: object, leg: str, q: np.ndarray | None,
+                     tol: Tolerances, bad: object) -> None:
+    """The toe, and with joint angles the femur and tibia, stay out of every obstacle volume."""
+    lr = r.legs[leg]  # type: ignore[attr-defined]
+    j = r.index  # type: ignore[attr-defined]
+    for o in plan.obstacles:
+        d = float(o.depth(lr.p))
+        if d > tol.position_m:
+            bad(j, leg, "obstacle", f"{leg} toe is {d * 1000:.2f} mm inside obstacle {o.name!r}", d)  # type: ignore[operator]
+            continue
+        if q is None:
+            continue
+        world = toe_world(r.com, r.rpy, plan.robot.com, kin[leg].chain_points(q))  # type: ignore[attr-defined]
+        for link, a, b in leg_link_segments(world, plan.robot.leg(leg).joint_names):
+            d = o.segment_depth(a, b)
+            if d > tol.position_m:
+                bad(j, leg, "obstacle", f"{leg} {link} passes {d * 1000:.2f} mm deep through obstacle {o.name!r}", d)  # type: ignore[operator]
 def _contact_torques(plan: Plan, kin: RobotKinematics, tol: Tolerances, bad) -> None:  # type: ignore[no-untyped-def]
     """Contact torques (silvia.bartoe): none on point toes or swing feet; a loaded bar toe lies flat
     (within max_tilt: centred on its surface, a tilted bar would have one end inside it) and (f, tau)
