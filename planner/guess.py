@@ -3,7 +3,9 @@
 Start 0 interpolates every foot linearly from its initial to its goal position (no sequence is
 assumed). The other starts are stratified over sequence types: start k takes the k-th composition
 of the N legs into M rounds (how many legs move in each round: for M = 2 that is 1-5, 2-4, 3-3,
-4-2, 5-1, cycling), and a seeded generator picks which legs. So the starts spread over every kind
+4-2, 5-1, cycling), and a seeded generator picks which legs. When a leg cannot reach its goal
+in one toe step, the sequence is a base cycle of M/k rounds repeated k times, each leg moving 1/k
+of the way each time (planner.screen.guess_steps). So the starts spread over every kind
 of sequence instead of favouring one; starts of the same type take distinct legs. Joint angles come from inverse kinematics; forces start at
 an even share of the weight on the surface each foot touches.
 """

@@ -7,7 +7,8 @@
 # the planner chooses which, and by the support margin only the alternating tripods (repeated 3-3,
 # the tripod gait) keep three supports in every round. The 2-4 gait (repeated 2-4: the middles,
 # then the corners) is the paper's other local minimum; it stands on two legs every other round
-# (margin 0), see ground-walk-2-4.yaml.
+# (margin 0); with bar toes on LM and RM it is safe, see ground-walk-bar-toes.yaml. Two cycles
+# (M = 4, each leg stepping twice): ground-walk-tripod.yaml.
 #
 # To describe your own site: copy this file, edit the surfaces, stances and settings, and pass the
 # path to `silvia plan`. Units: m, rad. World frame: z up, x forward, y left.
