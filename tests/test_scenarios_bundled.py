@@ -166,3 +166,52 @@ def test_a_bounded_surface_is_in_reach_by_its_polygon_not_its_plane():
     assert "wall_03" in reach and "platform_left" in reach       # its own facet, the platform beside it
     assert not reach & {"wall_08", "wall_09", "wall_10", "platform_right"}   # the far side of the tube
     assert sum(len(a) for a in table[1]) < 30
+
+
+@pytest.fixture(scope="module")
+def walk4_selection():
+    """ground-walk-tripod (two cycles, M = 4, 0.30 m) searched from 8 starts, selected as `silvia plan` does."""
+    sc = load_scenario("ground-walk-tripod").with_settings(starts=8)
+    return select_candidates(sc, plan_transition(sc, workers=2))
+
+
+def test_two_cycles_give_the_repeated_tripod_gait(walk4_selection):
+    """Two cycles (M = 4, 0.30 m, toe step limit 0.2 m: every leg steps twice): the recommended plan
+    is the repeated 3-3 tripod, the two tripods taking turns as the moving and the standing set, and
+    every safe plan keeps three supports in each round."""
+    sel = walk4_selection
+    assert sel.status == "solved" and sel.ranked
+    best = sel.best.plan
+    legs = frozenset(best.robot.leg_names)
+    moved = moved_sets(best)
+    assert len(moved) == 4 and all(m in TRIPODS for m in moved), moved
+    assert all(a == legs - b for a, b in zip(moved, moved[1:])), moved        # 3-3-3-3, alternating
+    assert loaded_sets(best)[1:] == [legs - m for m in moved]                  # the other tripod stands
+    for r in sel.ranked:
+        assert verify_plan(r.plan) == [] and min(r.margins) >= sel.limit
+        assert all(len(s) == 3 for s in loaded_sets(r.plan)[1:])
+    assert best.rounds[-1].com[0] == pytest.approx(0.30, abs=1e-6)
+
+
+def test_two_cycles_find_the_repeated_2_4_gait_and_flag_it(walk4_selection):
+    """From other starts, the repeated 2-4 (the middles, then the corners, twice): margin 0 in the
+    rounds on the middles alone, so it is listed below the limit, not recommended."""
+    middles, corners = frozenset({"LM", "RM"}), frozenset({"LF", "LR", "RF", "RR"})
+    two_four = [r for r in walk4_selection.below if moved_sets(r.plan) == [middles, corners] * 2]
+    assert two_four, [moved_sets(r.plan) for r in walk4_selection.below]
+    assert two_four[0].margins[2] == pytest.approx(0.0, abs=1e-6) and two_four[0].margins[4] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_two_four_gait_is_safe_with_bar_toes_on_the_middle_legs():
+    """With bar toes on LM and RM (silvia-bar-toes), the 2-4 gait's round on the middles alone
+    resists the tip about their line: margin above the robot's limit, so it is recommendable. With
+    point toes the same round has margin 0 (test above)."""
+    sc = load_scenario("ground-walk-bar-toes").with_settings(starts=8)
+    sel = select_candidates(sc, plan_transition(sc, workers=2))
+    assert sel.status == "solved"
+    middles, corners = frozenset({"LM", "RM"}), frozenset({"LF", "LR", "RF", "RR"})
+    two_four = [r for r in sel.ranked if moved_sets(r.plan) == [middles, corners]]
+    assert two_four, [moved_sets(r.plan) for r in sel.ranked]
+    r = two_four[0]
+    assert verify_plan(r.plan) == [] and loaded_sets(r.plan)[2] == middles
+    assert r.margins[2] >= r.plan.robot.toe_contact.min_margin > 0

@@ -93,3 +93,19 @@ def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
     for label, st in run.states.items():
         assert st.fall is None, f"the robot fell during {label}: {st.fall}"
     assert run.result.completed
+
+
+@pytest.mark.slow
+def test_ground_walk_two_cycles_execute_without_a_fall(tmp_path):
+    """`silvia plan ground-walk-tripod` (two cycles, M = 4) and its recommended plan run to the end."""
+    path = tmp_path / "walk4.yaml"
+    assert main(["plan", "ground-walk-tripod", "--starts", "8", "-o", str(path), "--quiet"]) == 0
+    plan = load_plan(path)
+    run = run_stack(plan, tmp_path=tmp_path)
+    for label, st in run.states.items():
+        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
+    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2, 3, 4]
+    end = run.states["after hold"]
+    assert end.com[0] == pytest.approx(plan.rounds[-1].com[0], abs=0.01)
+    for leg, lr in plan.rounds[-1].legs.items():
+        assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
