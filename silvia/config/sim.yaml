@@ -24,10 +24,10 @@ contacts:
                                    # that just let go sits exactly on it and must not re-land)
   max_slide_per_iteration_m: 0.005 # m: how far a slipping toe moves per Newton iteration (damping)
   friction_tolerance: 1.0e-6       # relative: |f_t| up to mu·f_n·(1 + this) still sticks
-  slip_regularization_m: 1.0e-5    # m: a sliding toe's friction opposes its slip in this step
-                                   # once it has slid more than this (before: the direction it
-                                   # started with); 10 um, far below the 20 mm fall limit, far above
-                                   # the 1e-6 m finite-difference step of the solver's Jacobian
+  slip_regularization_m: 1.0e-5    # m: a sliding toe's slip direction is checked once it slid this
+                                   # far in the step (10 um: far below the 20 mm fall limit)
+  slip_direction_tolerance: 0.02   # a slide is solved again while its friction's direction differs
+                                   # from minus its slip's by more than this (unit vectors, ~1 deg)
 
 fall:
   slip_distance_m: 0.02            # m: a toe that slides further than this since it landed: fall

@@ -46,6 +46,10 @@ __all__ = ["BodyState", "Contact", "FallReport", "RobotBody", "RobotFell"]
 
 logger = logging.getLogger(__name__)
 
+#: a solve re-aims the slip directions (friction against the slip made) at most this often; past
+#: it the slide found stands (within a few degrees: the next step starts from it)
+_MAX_SLIP_TURNS = 8
+
 FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
 
 
@@ -337,31 +341,21 @@ class RobotBody:
         return f, w
 
     def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
-                  move_body: bool, anchors: np.ndarray | None = None) -> np.ndarray:
+                  move_body: bool) -> np.ndarray:
         """Equations: the body's equilibrium (if it moves) and, per sliding toe, its tangential
-        force on the friction cone, opposing the toe's slip in this step (Coulomb, maximum
-        dissipation): T^T f - mu max(n·f, 0) s(d) = 0 (2 each), d = T^T(a - a_start) the slip so
-        far in this step and s(d) = (eps s0 - d)/|eps s0 - d|: -d/|d| once the toe has moved more
-        than ``slip_regularization_m``, the direction s0 of the friction when it started before.
-        (With s fixed at s0 the toe could end up moving in any direction, even against its own
-        friction: the wall toes of wall-to-ground were dragged up the wall that way.)
-        ``anchors`` (S, 3) or (B, S, 3): the contact points (default: the contacts' now).
+        force on the friction cone along the slip, T^T f - mu max(n·f, 0) s = 0 (2 each).
 
         The max matters for a toe pulled off its surface but not yet let go (normal force between
         0 and -release_force: goal rounding, or a toe unloading at the end of a transfer): it has
         no friction, so it slides to where its leg pulls it no more. Without the max the "friction"
         -mu|n·f| would push it along its slip and the solver walked it off (a false slip fall)."""
         parts = [wrench] if move_body else []
-        eps = self.settings.slip_regularization_m
         for i, leg in enumerate(names):
             if leg in sliding:
                 c = self.contacts[leg]
                 t, n = self._frames[c.surface.name]
                 f = ev_f[..., i, :]
-                a = c.anchor if anchors is None else anchors[..., i, :]
-                v = eps * sliding[leg][0] - (a - sliding[leg][1]) @ t
-                s = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-15)
-                parts.append(f @ t - c.surface.mu * np.maximum(f @ n, 0.0)[..., None] * s)
+                parts.append(f @ t - c.surface.mu * np.maximum(f @ n, 0.0)[..., None] * sliding[leg][0])
         return np.concatenate(parts, axis=-1) if parts else np.zeros(ev_f.shape[:-2] + (0,))
 
     def _jacobian(self, ev: _Eval, idx: np.ndarray, names: list[str], sliding: dict, move_body: bool,
@@ -392,7 +386,7 @@ class RobotBody:
                     anc.append(a)
         f, w = self._perturbed(ev, idx, np.array(coms), np.array(rots), np.array(anc))
         base = self._residual(ev.f, ev.wrench, names, sliding, move_body)
-        pert = self._residual(f, w, names, sliding, move_body, np.array(anc))
+        pert = self._residual(f, w, names, sliding, move_body)
         return ((pert - base) / eps).T
 
     def _solve(self, *, move_body: bool, update_contacts: bool) -> bool:
@@ -401,6 +395,7 @@ class RobotBody:
         slide (their contact points become unknowns), and solve again."""
         s = self.settings
         sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
+        self._turns = 0                   # slip directions re-aimed in this solve
         ev = None
         it = 0
         stalls, best = 0, math.inf
@@ -437,22 +432,12 @@ class RobotBody:
                     # next step refines it; slipping is path-dependent anyway)
                     if force_err <= s.slip_force_tolerance_n and moment_err <= s.slip_moment_tolerance_nm:
                         break
-                    # no slide found from where the toes started: a toe whose force is back
-                    # inside its cone sticks where it is (stick-slip re-evaluated), the others
-                    # restart their slide from here along their tangential force as it is now
                     for i, leg in enumerate(names):
                         if leg in sliding:
-                            c = self.contacts[leg]
-                            t, n = self._frames[c.surface.name]
+                            t, n = self._frames[self.contacts[leg].surface.name]
                             ft2 = ev.f[i] @ t
-                            ftn = float(np.linalg.norm(ft2))
-                            if ftn <= c.surface.mu * max(float(ev.f[i] @ n), 0.0):
-                                c.slip_m += float(np.linalg.norm(c.anchor - sliding[leg][1]))
-                                c.slipping = True
-                                del sliding[leg]
-                            elif ftn > 1e-9:
-                                c.slip_m += float(np.linalg.norm(c.anchor - sliding[leg][1]))
-                                sliding[leg] = (ft2 / ftn, c.anchor.copy())
+                            if np.linalg.norm(ft2) > 1e-9:
+                                sliding[leg] = (ft2 / np.linalg.norm(ft2), sliding[leg][1])
                     stalls = 0
                     jac = None
             else:
@@ -518,15 +503,28 @@ class RobotBody:
             ft2 = ev.f[i] @ t
             ftn = float(np.linalg.norm(ft2))
             if leg in sliding:
-                # solved: its force is on its cone, opposing its slip (by construction). One whose
-                # force went back inside its cone has no such solution near where it started; the
-                # stall branch of _solve makes it stick. Each step starts with every toe sticking.
+                d, start = sliding[leg]
+                moved = (c.anchor - start) @ t
+                dist = float(np.linalg.norm(moved))
+                if moved @ d > 1e-12:      # it would slide against its own friction: it sticks
+                    del sliding[leg]
+                    changed = True
+                elif dist > s.slip_regularization_m and self._turns < _MAX_SLIP_TURNS:
+                    # Coulomb: the friction opposes the toe's slip in this step. Solved with the
+                    # direction it had when it started; if the toe went another way (the body and
+                    # the other toes moved too), solve again with the friction opposing the slip
+                    # it made, from the same start (a fixed point: the maximum-dissipation slide)
+                    opp = -moved / dist
+                    if float(np.linalg.norm(opp - d)) > s.slip_direction_tolerance:
+                        sliding[leg] = (opp, start)
+                        self._turns += 1
+                        changed = True
                 continue
             if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
                 if fn[i] < 0.0:
                     # pulled off its surface (inside the release band) and pushed sideways: nothing
-                    # presses it on, nothing holds it; it leaves the surface (an unloading toe is
-                    # lifted, not dragged along the surface by its leg)
+                    # presses it on and nothing holds it, so it leaves the surface (an unloading
+                    # toe is lifted off, not dragged along the surface by its leg)
                     sliding.pop(leg, None)
                     self._release(leg)
                     return False
