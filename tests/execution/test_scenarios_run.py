@@ -56,7 +56,7 @@ def test_tube_to_platform_executes_without_a_fall(tmp_path):
 def wall_to_ground_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("w2g")
     path = d / "w2g.yaml"
-    assert main(["plan", "wall-to-ground", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
+    assert main(["plan", "wall-to-ground", "--sequence", "LF RM RR / LM LR RF", "-o", str(path), "--quiet"]) == 0
     plan = load_plan(path)
     released = []          # the body state at the first tick after the operator let go
 
@@ -85,11 +85,17 @@ def test_a_braced_start_is_held_until_the_settle_has_set_the_squeeze(wall_to_gro
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known: lifting a toe off a wall in the body sim (round 1 of wall-to-ground): "
-                   "the unloaded wall toes slide up the wall instead of letting go and the slip limit reports a fall; "
-                   "see docs/planner.md, 'Wall to ground'")
 def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
+    """Round 1 lifts three wall toes off the walls: they let go as they unload (before the slide
+    model fixed its friction direction when a slide began, they slid up the wall past the 20 mm
+    slip limit: a reported fall). The robot ends on the ground where the plan put it."""
     plan, run = wall_to_ground_run
     for label, st in run.states.items():
         assert st.fall is None, f"the robot fell during {label}: {st.fall}"
-    assert run.result.completed
+    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2]
+    end = run.states[f"round {len(plan.rounds) - 1}"]
+    for leg, lr in plan.rounds[-1].legs.items():
+        if lr.state != "swing":
+            assert end.surfaces[leg] == "ground", (leg, end.surfaces[leg])
+            assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
+        assert end.slip_m[leg] < 0.005, leg

@@ -182,10 +182,38 @@ def test_friction_slip_is_detected_and_the_toe_ends_on_the_cone(scenario):
         assert moved == pytest.approx(st.slip_m[leg], rel=1e-6)
         f = st.forces[leg]
         assert np.hypot(f[0], f[1]) == pytest.approx(0.5 * f[2], rel=1e-4)   # on the cone
+        moved_t = (st.toes[leg] - np.asarray(scenario.initial_feet[leg].p))[:2]
+        cos = float(f[:2] @ moved_t) / (np.linalg.norm(f[:2]) * np.linalg.norm(moved_t))
+        assert cos < -0.999, (leg, cos)              # Coulomb: its friction opposes the slip it made
     er.advance(0.2)
     st2 = er.body.state()
     assert all(m == "stick" for m in st2.modes.values())                       # it settled
     assert all(st2.slip_m[leg] - st.slip_m[leg] < 1e-5 for leg in st.slip_m)      # m: at most a refinement
+
+
+def test_a_toe_unloaded_while_pulled_sideways_lets_go_instead_of_being_dragged(plan, servo_map):
+    """Unloading LM with its goal rising 0.3 mm and moving 1.5 mm sideways per step: a pressed toe
+    may slip a little, but once its leg pulls it off the surface it leaves it; it is not dragged
+    along behind the goal (that dragged the wall toes of wall-to-ground past the slip limit)."""
+    r0 = plan.rounds[0]
+    er = emulated_robot_for_plan(plan, realtime=False)
+    torque_on(er.emulator)
+    er.advance(0.1)
+    kin = RobotKinematics(plan.robot)
+    p0 = np.asarray(r0.legs["LM"].p)
+    slid = 0.0
+    for k in range(1, 41):
+        st = er.body.state()
+        q = kin.ik_world("LM", st.com, st.rpy, p0 + [0.0015 * k, 0.0, 0.0003 * k], seeds=[r0.legs["LM"].q])
+        set_goals(er.emulator, servo_map, leg_goals(plan.robot, "LM", q))
+        er.advance(0.02)
+        er.body.assert_standing()
+        st = er.body.state()
+        if st.modes["LM"] == "swing":
+            break
+        slid = st.slip_m["LM"]
+    assert st.modes["LM"] == "swing", st
+    assert slid < 0.005                            # m: it let go, it was not dragged behind the goal
 
 
 def test_swing_toe_reaching_the_ground_becomes_a_contact(scenario, servo_map):
