@@ -48,7 +48,7 @@ logger = logging.getLogger(__name__)
 
 #: a solve re-aims the slip directions (friction against the slip made) at most this often; past
 #: it the slide found stands (within a few degrees: the next step starts from it)
-_MAX_SLIP_TURNS = 8
+_MAX_SLIP_TURNS = 12
 
 FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
 
@@ -516,7 +516,10 @@ class RobotBody:
                     # it made, from the same start (a fixed point: the maximum-dissipation slide)
                     opp = -moved / dist
                     if float(np.linalg.norm(opp - d)) > s.slip_direction_tolerance:
-                        sliding[leg] = (opp, start)
+                        # half way (the plain fixed point overshoots and oscillates when the
+                        # leg's stiffness is anisotropic): converges to the consistent direction
+                        mid = d + opp
+                        sliding[leg] = (mid / max(float(np.linalg.norm(mid)), 1e-12), start)
                         self._turns += 1
                         changed = True
                 continue

@@ -191,6 +191,38 @@ def test_friction_slip_is_detected_and_the_toe_ends_on_the_cone(scenario):
     assert all(st2.slip_m[leg] - st.slip_m[leg] < 1e-5 for leg in st.slip_m)      # m: at most a refinement
 
 
+def test_a_dragged_toe_slides_against_its_friction_and_a_long_slip_is_a_fall(scenario, servo_map):
+    """LF's goal moves 4.5 mm per step along the ground (x, y and a little down) on ground of
+    mu = 0.8: the loaded toe slides after its goal, and in every step its friction is antiparallel
+    to the slip it made in that step (the leg's stiffness is anisotropic: with the friction held at
+    the direction the slide began with, the slip turned up to 13 degrees away from it). Past the
+    20 mm slip limit the body reports a slip fall of LF: a real slip of a loaded toe is a fall."""
+    ground = _with_mu(scenario.surfaces, {"ground"}, 0.8)
+    er = emulated_robot(scenario.robot, ground, Stance.from_scenario(scenario), realtime=False)
+    torque_on(er.emulator)
+    er.advance(0.1)
+    kin = RobotKinematics(scenario.robot)
+    st = er.body.state()
+    p0 = np.asarray(st.toes["LF"])
+    q0 = [st.q[j.name] for j in scenario.robot.leg("LF").joints]
+    slides = 0
+    for k in range(1, 10):
+        before = np.asarray(st.toes["LF"])
+        q = kin.ik_world("LF", st.com, st.rpy, p0 + k * np.array([0.004, 0.002, -0.0005]), seeds=[q0])
+        set_goals(er.emulator, servo_map, leg_goals(scenario.robot, "LF", q))
+        er.advance(0.02)
+        st = er.body.state()
+        if st.fall is not None:
+            break
+        d, f = (np.asarray(st.toes["LF"]) - before)[:2], st.forces["LF"][:2]
+        if np.linalg.norm(d) > 1e-4:
+            slides += 1
+            assert st.modes["LF"] == "slip"
+            assert float(f @ d) / (np.linalg.norm(f) * np.linalg.norm(d)) < -0.995, k
+    assert slides >= 2
+    assert st.fall is not None and st.fall.reason == "slip" and st.fall.legs == ("LF",), st.fall
+
+
 def test_a_toe_unloaded_while_pulled_sideways_lets_go_instead_of_being_dragged(plan, servo_map):
     """Unloading LM with its goal rising 0.3 mm and moving 1.5 mm sideways per step: a pressed toe
     may slip a little, but once its leg pulls it off the surface it leaves it; it is not dragged
