@@ -48,7 +48,7 @@ logger = logging.getLogger(__name__)
 
 #: a solve re-aims the slip directions (friction against the slip made) at most this often; past
 #: it the slide found stands (within a few degrees: the next step starts from it)
-_MAX_SLIP_TURNS = 12
+_MAX_SLIP_TURNS = 8
 
 FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
 
@@ -422,6 +422,7 @@ class RobotBody:
                 if not update_contacts or self._update_active_set(ev, names, sliding):
                     break
                 jac = None
+                stalls, best = 0, math.inf        # new equations: their progress counts afresh
                 continue
             merit = float(np.linalg.norm(res / self._scale(len(res), move_body)))
             if sliding and merit > 0.9 * best:
@@ -431,6 +432,9 @@ class RobotBody:
                     # the tangential forces as they are now, or accept a near-equilibrium (the
                     # next step refines it; slipping is path-dependent anyway)
                     if force_err <= s.slip_force_tolerance_n and moment_err <= s.slip_moment_tolerance_nm:
+                        if update_contacts and self._release_pulled(ev, names, sliding):
+                            jac, stalls, best = None, 0, math.inf
+                            continue
                         break
                     for i, leg in enumerate(names):
                         if leg in sliding:
@@ -486,6 +490,19 @@ class RobotBody:
             self._accept(ev)
         return True
 
+    def _release_pulled(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """Let go of the toe pulled hardest off its surface, if beyond ``release_force_n``: also
+        where a slide is accepted near its equilibrium (a surface never holds a toe by pulling;
+        before, a toe stuck at -2 N on a wall while the others slid)."""
+        normals = np.array([self._frames[self.contacts[n].surface.name][1] for n in names])
+        fn = np.einsum("ij,ij->i", ev.f, normals)
+        worst = int(np.argmin(fn))
+        if fn[worst] < -self.settings.release_force_n:
+            sliding.pop(names[worst], None)
+            self._release(names[worst])
+            return True
+        return False
+
     def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
         """At an equilibrium: True if every contact is consistent, else change one thing."""
         s = self.settings
@@ -516,9 +533,9 @@ class RobotBody:
                     # it made, from the same start (a fixed point: the maximum-dissipation slide)
                     opp = -moved / dist
                     if float(np.linalg.norm(opp - d)) > s.slip_direction_tolerance:
-                        # half way (the plain fixed point overshoots and oscillates when the
-                        # leg's stiffness is anisotropic): converges to the consistent direction
-                        mid = d + opp
+                        # the plain fixed point first; then half way (it can overshoot and
+                        # oscillate when the leg's stiffness is anisotropic)
+                        mid = opp if self._turns < _MAX_SLIP_TURNS // 2 else d + opp
                         sliding[leg] = (mid / max(float(np.linalg.norm(mid)), 1e-12), start)
                         self._turns += 1
                         changed = True
