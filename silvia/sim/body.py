@@ -14,8 +14,9 @@ residual is minus its gradient). It is found by damped Newton warm-started from 
 with the Gauss-Newton stiffness H = Σ A_iᵀ K_i A_i, K_i = J_w^-T diag(k) J_w^-1, A_i = [I, -[r_i]×].
 
 Contacts: a toe whose normal force would go below -release_force lets go (its leg swings); a toe
-whose force leaves the friction cone slides along its surface, in the direction the leg pushes it,
-until the force is back on the cone (Δa = T (TᵀKT)^-1 Tᵀ(f_t* - f_t)); a swing toe that reaches a
+whose force leaves the friction cone slides along its surface until the force is back on the cone,
+its friction opposing the slip it made in the step (Coulomb, re-aimed as a fixed point); a toe
+pulled off its surface and pushed sideways lets go rather than being dragged; a swing toe that reaches a
 surface becomes a sticking contact there. A fall (no equilibrium, tipping, a toe sliding too far,
 a stance toe out of reach, no support left) is reported as a :class:`FallReport` in
 :attr:`RobotBody.fall` and the body stops moving.
@@ -47,7 +48,8 @@ __all__ = ["BodyState", "Contact", "FallReport", "RobotBody", "RobotFell"]
 logger = logging.getLogger(__name__)
 
 #: a solve re-aims the slip directions (friction against the slip made) at most this often; past
-#: it the slide found stands (within a few degrees: the next step starts from it)
+#: it the slide found stands (up to ~10 degrees off in the step a slide begins; the next step
+#: starts from it). More re-aims can exhaust the step's Newton budget (a false "keep sliding")
 _MAX_SLIP_TURNS = 8
 
 FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
