@@ -14,8 +14,9 @@ residual is minus its gradient). It is found by damped Newton warm-started from 
 with the Gauss-Newton stiffness H = Σ A_iᵀ K_i A_i, K_i = J_w^-T diag(k) J_w^-1, A_i = [I, -[r_i]×].
 
 Contacts: a toe whose normal force would go below -release_force lets go (its leg swings); a toe
-whose force leaves the friction cone slides along its surface, in the direction the leg pushes it,
-until the force is back on the cone (Δa = T (TᵀKT)^-1 Tᵀ(f_t* - f_t)); a swing toe that reaches a
+whose force leaves the friction cone slides along its surface until the force is back on the cone,
+its friction opposing the slip it made in the step (Coulomb, re-aimed as a fixed point); a toe
+pulled off its surface and pushed sideways lets go rather than being dragged; a swing toe that reaches a
 surface becomes a sticking contact there. A fall (no equilibrium, tipping, a toe sliding too far,
 a stance toe out of reach, no support left) is reported as a :class:`FallReport` in
 :attr:`RobotBody.fall` and the body stops moving.
@@ -45,6 +46,11 @@ from silvia.sim.springs import JointSprings
 __all__ = ["BodyState", "Contact", "FallReport", "RobotBody", "RobotFell"]
 
 logger = logging.getLogger(__name__)
+
+#: a solve re-aims the slip directions (friction against the slip made) at most this often; past
+#: it the slide found stands (up to ~10 degrees off in the step a slide begins; the next step
+#: starts from it). More re-aims can exhaust the step's Newton budget (a false "keep sliding")
+_MAX_SLIP_TURNS = 8
 
 FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
 
@@ -391,6 +397,7 @@ class RobotBody:
         slide (their contact points become unknowns), and solve again."""
         s = self.settings
         sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
+        self._turns = 0                   # slip directions re-aimed in this solve
         ev = None
         it = 0
         stalls, best = 0, math.inf
@@ -417,6 +424,7 @@ class RobotBody:
                 if not update_contacts or self._update_active_set(ev, names, sliding):
                     break
                 jac = None
+                stalls, best = 0, math.inf        # new equations: their progress counts afresh
                 continue
             merit = float(np.linalg.norm(res / self._scale(len(res), move_body)))
             if sliding and merit > 0.9 * best:
@@ -426,6 +434,9 @@ class RobotBody:
                     # the tangential forces as they are now, or accept a near-equilibrium (the
                     # next step refines it; slipping is path-dependent anyway)
                     if force_err <= s.slip_force_tolerance_n and moment_err <= s.slip_moment_tolerance_nm:
+                        if update_contacts and self._release_pulled(ev, names, sliding):
+                            jac, stalls, best = None, 0, math.inf
+                            continue
                         break
                     for i, leg in enumerate(names):
                         if leg in sliding:
@@ -481,6 +492,19 @@ class RobotBody:
             self._accept(ev)
         return True
 
+    def _release_pulled(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """Let go of the toe pulled hardest off its surface, if beyond ``release_force_n``: also
+        where a slide is accepted near its equilibrium (a surface never holds a toe by pulling;
+        before, a toe stuck at -2 N on a wall while the others slid)."""
+        normals = np.array([self._frames[self.contacts[n].surface.name][1] for n in names])
+        fn = np.einsum("ij,ij->i", ev.f, normals)
+        worst = int(np.argmin(fn))
+        if fn[worst] < -self.settings.release_force_n:
+            sliding.pop(names[worst], None)
+            self._release(names[worst])
+            return True
+        return False
+
     def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
         """At an equilibrium: True if every contact is consistent, else change one thing."""
         s = self.settings
@@ -500,11 +524,32 @@ class RobotBody:
             if leg in sliding:
                 d, start = sliding[leg]
                 moved = (c.anchor - start) @ t
+                dist = float(np.linalg.norm(moved))
                 if moved @ d > 1e-12:      # it would slide against its own friction: it sticks
                     del sliding[leg]
                     changed = True
+                elif dist > s.slip_regularization_m and self._turns < _MAX_SLIP_TURNS:
+                    # Coulomb: the friction opposes the toe's slip in this step. Solved with the
+                    # direction it had when it started; if the toe went another way (the body and
+                    # the other toes moved too), solve again with the friction opposing the slip
+                    # it made, from the same start (a fixed point: the maximum-dissipation slide)
+                    opp = -moved / dist
+                    if float(np.linalg.norm(opp - d)) > s.slip_direction_tolerance:
+                        # the plain fixed point first; then half way (it can overshoot and
+                        # oscillate when the leg's stiffness is anisotropic)
+                        mid = opp if self._turns < _MAX_SLIP_TURNS // 2 else d + opp
+                        sliding[leg] = (mid / max(float(np.linalg.norm(mid)), 1e-12), start)
+                        self._turns += 1
+                        changed = True
                 continue
             if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
+                if fn[i] < 0.0:
+                    # pulled off its surface (inside the release band) and pushed sideways: nothing
+                    # presses it on and nothing holds it, so it leaves the surface (an unloading
+                    # toe is lifted off, not dragged along the surface by its leg)
+                    sliding.pop(leg, None)
+                    self._release(leg)
+                    return False
                 sliding[leg] = (ft2 / ftn, c.anchor.copy())
                 changed = True
         return not changed
