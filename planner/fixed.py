@@ -84,8 +84,6 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
     (a guess consistent with switchability, :func:`planner.screen.load_pattern`)."""
     sc = problem.scenario
     lbx, ubx, lbg, ubg = problem.bounds(settings, relax=relax)
-    ix = problem.var.index
-    names = [s.name for s in problem.surfaces]
     frac, moving = step_fraction(mr, problem.M, steps)  # steps > 1: mr is a base-cycle round, repeated
     for i, leg in enumerate(problem.legs):
         p0, pg = np.array(sc.initial_feet[leg].p), np.array(sc.goal_feet[leg].p)
@@ -93,16 +91,24 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
         for j in range(1, problem.M + 1):
             f = frac[j, i]
             p = p0 + f * (pg - p0)
-            lbx[ix["p"][j - 1, i]] = p
-            ubx[ix["p"][j - 1, i]] = p
             allowed = None if moving[j, i] else (s0 if f == 0 or (f < 1 and s0 == sg) else sg if f == 1 else None)
             if loaded is not None and not loaded[j, i]:
                 allowed = None
-            for s, name in enumerate(names):
-                if name != allowed:
-                    lbx[ix["F"][j, i, s]] = 0.0
-                    ubx[ix["F"][j, i, s]] = 0.0
+            pin_toe(problem, lbx, ubx, j, i, p, allowed)
     return lbx, ubx, lbg, ubg
+
+
+def pin_toe(problem: TransitionProblem, lbx: np.ndarray, ubx: np.ndarray, j: int, i: int, p: np.ndarray,
+            allowed: str | None) -> None:
+    """Pin leg ``i``'s toe of round ``j`` at ``p`` and let it load only the surface ``allowed``
+    (None: no surface, the leg swings). Every imposed-sequence solve builds its bounds from this."""
+    ix = problem.var.index
+    lbx[ix["p"][j - 1, i]] = p
+    ubx[ix["p"][j - 1, i]] = p
+    for s, surface in enumerate(problem.surfaces):
+        if surface.name != allowed:
+            lbx[ix["F"][j, i, s]] = 0.0
+            ubx[ix["F"][j, i, s]] = 0.0
 
 
 def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,

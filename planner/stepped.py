@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from planner.guess import initial_guess
-from planner.fixed import run_stages
+from planner.fixed import pin_toe, run_stages
 from planner.stepping import stepping_stone
 
 __all__ = ["solve_stepping_sequence", "stepping_sequence_bounds"]
@@ -28,8 +28,6 @@ def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[
     waits at its goal). The NLP chooses the body poses, joint angles and forces."""
     sc = problem.scenario
     lbx, ubx, lbg, ubg = problem.bounds(settings)
-    ix = problem.var.index
-    names = [s.name for s in problem.surfaces]
     for i, leg in enumerate(problem.legs):
         mv = sorted(moves[leg])
         stone = stepping_stone(sc, leg)
@@ -37,22 +35,13 @@ def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[
         if stone is not None:
             via = next(s.name for s in problem.surfaces if abs(float(s.distance(stone))) < 1e-6 and s.contains(stone, 1e-6))
         for j in range(1, problem.M + 1):
-            allowed: str | None
             if j < mv[0]:
-                lbx[ix["p"][j - 1, i]] = ubx[ix["p"][j - 1, i]] = sc.initial_feet[leg].p
-                allowed = sc.initial_feet[leg].surface
+                p, allowed = sc.initial_feet[leg].p, sc.initial_feet[leg].surface
             elif j >= mv[-1]:
-                lbx[ix["p"][j - 1, i]] = ubx[ix["p"][j - 1, i]] = sc.goal_feet[leg].p
-                allowed = sc.goal_feet[leg].surface
+                p, allowed = sc.goal_feet[leg].p, sc.goal_feet[leg].surface
             else:
-                lbx[ix["p"][j - 1, i]] = ubx[ix["p"][j - 1, i]] = stone if stone is not None else sc.goal_feet[leg].p
-                allowed = via
-            if j in mv:
-                allowed = None
-            for s, name in enumerate(names):
-                if name != allowed:
-                    lbx[ix["F"][j, i, s]] = 0.0
-                    ubx[ix["F"][j, i, s]] = 0.0
+                p, allowed = (stone if stone is not None else sc.goal_feet[leg].p), via
+            pin_toe(problem, lbx, ubx, j, i, np.asarray(p), None if j in mv else allowed)
     return lbx, ubx, lbg, ubg
 
 
