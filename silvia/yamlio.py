@@ -36,6 +36,7 @@ __all__ = [
     "parse_yaml_text",
     "atomic_write_bytes",
     "atomic_write_text",
+    "cannot_write_into",
     "dump_yaml",
     "file_sha256",
     "load_yaml_file",
@@ -281,6 +282,17 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
             pass
         raise
     return p
+
+
+def cannot_write_into(folder: Path) -> OSError | None:
+    """Why a file could not be created in the existing ``folder`` (None: it can). The commands ask
+    before a long solve, so an unwritable ``-o`` fails in a second, not after the result is lost."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".silvia-write-test-"):
+            pass
+    except OSError as e:
+        return e
+    return None
 
 
 def dump_yaml(data: Any) -> str:

@@ -7,7 +7,6 @@ import json
 import os
 import shlex
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from silvia.errors import ConfigError
 from silvia.commands.args import count, nonnegative_float, positive_float
 from silvia.exit_codes import EXIT_OK
 from silvia.exit_codes import EXIT_NEGATIVE as EXIT_INFEASIBLE
+from silvia.yamlio import cannot_write_into
 
 
 def add_command(sub: Any) -> None:
@@ -99,11 +99,8 @@ def _check_output(out: Path, args: argparse.Namespace, scenario: Any) -> None:
         raise ConfigError(f"-o {out} is a folder; give a file name such as {out / 'plan.yaml'}")
     if not folder.is_dir():
         raise ConfigError(f"output folder {folder} does not exist; create it or choose another -o path")
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".silvia-write-test-"):
-            pass
-    except OSError as e:
-        raise ConfigError(f"cannot write into output folder {folder} ({e.strerror}); choose another -o path") from None
+    if (e := cannot_write_into(folder)) is not None:
+        raise ConfigError(f"cannot write into output folder {folder} ({e.strerror}); choose another -o path")
     for what, src in (("the input scenario", scenario.source), ("the robot description", scenario.robot.source)):
         if src and Path(src).is_file() and out.exists() and os.path.samefile(out, src):
             raise ConfigError(f"-o {out} is {what}; a plan never overwrites it (choose another file name)")

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 from silvia.commands.args import count, nonnegative_float
 from silvia.errors import ConfigError
 from silvia.exit_codes import EXIT_NEGATIVE, EXIT_OK
+from silvia.yamlio import cannot_write_into
 
 __all__ = ["add_command", "run"]
 
@@ -103,11 +103,8 @@ def _check_folder(folder: Path, force: bool) -> tuple[Path, Path]:
                           "into it)")
     if not folder.is_dir():
         raise ConfigError(f"-o {folder}: folder does not exist; create it (mkdir -p {folder}) or choose another")
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".silvia-write-test-"):
-            pass
-    except OSError as e:
-        raise ConfigError(f"-o {folder}: cannot write into this folder ({e.strerror}); choose another -o") from None
+    if (e := cannot_write_into(folder)) is not None:
+        raise ConfigError(f"-o {folder}: cannot write into this folder ({e.strerror}); choose another -o")
     csv_path, png_path = folder / CSV_NAME, folder / PNG_NAME
     existing = [str(x) for x in (csv_path, png_path) if x.exists()]
     if existing and not force:
