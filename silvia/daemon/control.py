@@ -23,11 +23,14 @@ from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from silvia.daemon.protocol import Request, event_message
+
+if TYPE_CHECKING:
+    from silvia.daemon.planning import PlanResult
 
 __all__ = ["Controller", "DaemonSettings", "RoundOutcome", "RoundSession", "Refused", "TickTiming"]
 
@@ -148,7 +151,7 @@ class Controller:
     def __init__(self, joints: Any, settings: DaemonSettings, *,
                  check_plan: Callable[[str], Any],
                  session_factory: Callable[[Any, Any], RoundSession] | None,
-                 planner: Callable[[str, dict[str, Any]], Path] | None = None,
+                 planner: Callable[[str, dict[str, Any]], "PlanResult"] | None = None,
                  plans_dir: Path | None = None, publish: Callable[[dict[str, Any]], None] | None = None,
                  describe_bus: str = "", clock: Callable[[], float] = time.monotonic,
                  placer: Callable[[Any], Any] | None = None,
