@@ -46,9 +46,9 @@ from silvia.scenario import PlannerSettings, Scenario, Surface
 __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProblem", "build_problem", "contact_table",
            "fits", "same_task"]
 
-# Smoothing constants: large enough to keep the Hessian's curvature moderate (1/eps).
+# Smoothing constants: large enough to keep the Hessian's curvature moderate (2/eps), see _smooth_norm.
 _EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
-_EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move gains about this)
+_EPS_STEP = 1e-4  # smoothing of ||dp|| in the norm step cost, m
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
@@ -422,11 +422,11 @@ class TransitionProblem:
         body_cost = sum(ca.sumsqr(com[j] - com[j - 1]) for j in range(1, M + 1))
         rot_cost = sum(ca.sumsqr(rpy[j] - rpy[j - 1]) for j in range(1, M + 1))
         if structure.foot_step_cost == "norm":
-            foot_cost = sum(ca.sqrt(ca.sumsqr(p[j][i] - p[j - 1][i]) + _EPS_STEP ** 2) - _EPS_STEP
+            foot_cost = sum(_smooth_norm(ca.sumsqr(p[j][i] - p[j - 1][i]), _EPS_STEP)
                             for j in range(1, M + 1) for i in range(N))
         else:
             foot_cost = sum(ca.sumsqr(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
-        force_cost = sum(F[j][i][s][2] + ca.sqrt(F[j][i][s][0] ** 2 + F[j][i][s][1] ** 2 + _EPS_ABS ** 2) - _EPS_ABS
+        force_cost = sum(F[j][i][s][2] + _smooth_norm(F[j][i][s][0] ** 2 + F[j][i][s][1] ** 2, _EPS_ABS)
                          for j in range(M + 1) for i in range(N) for s in range(S))
         force_sq = sum(ca.sumsqr(F[j][i][s]) for j in range(M + 1) for i in range(N) for s in range(S))
         self.cost_terms = dict(terminal=terminal, body_step=body_cost, rotation_step=rot_cost,
@@ -673,6 +673,20 @@ class TransitionProblem:
     def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Variables by name, in their documented shapes."""
         return {name: np.asarray(x)[idx] for name, idx in self.var.index.items()}
+
+
+def _smooth_norm(sq: Any, eps: float) -> Any:
+    """A smooth ||v|| from sq = ||v||^2: s - eps^2/s with s = sqrt(sq + eps^2); 0 at v = 0 and
+    ||v|| - O(eps^2/||v||) away from it.
+
+    Why not the usual s - eps: that one is ||v|| - eps for every ||v|| >> eps, so each loaded toe
+    carrying friction made the force cost eps cheaper (a 4-2 with four wall toes beat a 2-4 with two
+    by 2 w_f eps although their L1 costs are equal), and each extra move of a split foot step made
+    the step cost eps cheaper (the 4-4 sequences). Those offsets (1e-3 of the cost) were as large as
+    every real difference between the parallel wall's sequences (docs/planner.md, "Phase
+    structure"). This form keeps the same curvature scale at 0 (2/eps) and removes the offset."""
+    s = ca.sqrt(sq + eps ** 2)
+    return s - eps ** 2 / s
 
 
 def build_problem(scenario: Scenario, structure: ProblemStructure | None = None) -> TransitionProblem:

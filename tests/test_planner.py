@@ -209,7 +209,8 @@ def test_rounds_on_two_legs_have_zero_margin_and_tripods_do_not(nominal, scenari
         for j in range(1, len(plan.rounds)):
             m = round_margin(plan.robot, plan.surfaces, plan.rounds[j], plan.parameters.s_mu, plan.parameters.s_tau)
             if j in c.sequence.tipping_rounds():
-                assert m.margin == 0.0, (c.sequence.lifted, j)
+                # zero to the LP's tolerance (HiGHS returned 2.7e-9 for one two-support round)
+                assert m.margin < 1e-6, (c.sequence.lifted, j)
             elif is_tripod(c):
                 seen_tripod = True
                 assert m.margin > 0.2, (c.sequence.lifted, j, m)
