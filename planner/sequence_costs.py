@@ -41,6 +41,9 @@ class SequenceCost:
     wall_normal: float = float("nan")  # largest summed wall normal force of a round, units of m·g
     found: str = ""  # the sequence name read off the solution (what actually moved)
     iterations: int = 0
+    force_rounds: tuple[float, ...] = ()  # per round 0..M: sum of F_n + |F_t| over the toes, units of m·g
+    torque_rounds: tuple[float, ...] = ()  # per round 0..M: max |tau| / (tau_max/S_tau) over the legs
+    com_last: tuple[float, float, float] = (float("nan"),) * 3  # m, the body's last position
 
 
 def multi_move_bounds(problem: TransitionProblem, settings: PlannerSettings,
@@ -91,7 +94,28 @@ def sequence_cost(problem: TransitionProblem, settings: PlannerSettings, lifted:
     weight = {"terminal": w.terminal, "body_step": w.body_step, "rotation_step": w.rotation_step,
               "foot_step": w.foot_step, "force_l1": w.force_l1, "force_l2": w.force_l2}
     terms = {k: float(v) * weight[k] for k, v in cand.cost_terms.items()}
+    mg = problem.robot.weight
     walls = [s for s, surf in enumerate(problem.surfaces) if abs(float(surf.normal[2])) < 0.5]
-    wall_normal = float(np.max(cand.f_contact[:, :, walls, 2].sum(axis=(1, 2)))) / problem.robot.weight if walls else 0.0
+    wall_normal = float(np.max(cand.f_contact[:, :, walls, 2].sum(axis=(1, 2)))) / mg if walls else 0.0
+    Fc = cand.f_contact / mg
+    force_rounds = tuple(float(np.sum(Fc[j, ..., 2] + np.hypot(Fc[j, ..., 0], Fc[j, ..., 1])))
+                         for j in range(problem.M + 1))
     return SequenceCost(True, res.status, cand.cost, terms, cand.max_torque_use, cand.max_friction_use,
-                        wall_normal, cand.sequence.name, res.iterations)
+                        wall_normal, cand.sequence.name, res.iterations, force_rounds,
+                        _torque_rounds(problem, settings, cand), tuple(float(v) for v in cand.com[-1]))
+
+
+def _torque_rounds(problem: TransitionProblem, settings: PlannerSettings, cand) -> tuple[float, ...]:  # type: ignore[no-untyped-def]
+    """Per round, the largest joint torque of a loaded leg as a fraction of tau_max/S_tau."""
+    lim = problem.robot.tau_max / settings.s_tau
+    out = []
+    for j in range(problem.M + 1):
+        worst = 0.0
+        for i, leg in enumerate(problem.legs):
+            if cand.sequence.surfaces[j][i] is None:
+                continue
+            q = cand.q[j, i, : problem.nq[i]]
+            jac = problem.kin.jacobian_world(leg, cand.rpy[j], q)
+            worst = max(worst, float(np.max(np.abs(jac.T @ cand.f[j, i]))) / lim)
+        out.append(worst)
+    return tuple(out)

@@ -25,7 +25,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import MISSING, asdict, dataclass, fields, replace
 
 import numpy as np
 
@@ -129,6 +129,9 @@ class SweepRow:
     warm_from: str  # 's_mu/s_tau' of the neighbour whose solutions seeded the starts, '' when cold
     warm_points: int  # starts that had a neighbour's solution to try first
     worker: str  # which worker solved it
+    # cost of the cheapest verified plan of another sequence minus the cheapest's (nan: no other);
+    # near 0 the cost does not pick the sequence, the initial guess does (absent in older tables)
+    runner_up_gap: float = math.nan
 
 
 @dataclass
@@ -179,6 +182,15 @@ def _row_of(r: Ranked | None) -> tuple[str, str, float, float, str]:
             float(r.min_margin), "/".join(f"{m:.3f}" for m in r.margins))
 
 
+def _runner_up_gap(verified: list[Ranked]) -> float:
+    """Cost of the cheapest verified plan whose sequence differs from the cheapest's, minus its cost."""
+    if not verified:
+        return math.nan
+    first = verified[0].candidate
+    other = next((r.candidate for r in verified if r.candidate.sequence.name != first.sequence.name), None)
+    return float(other.cost - first.cost) if other is not None else math.nan
+
+
 def solve_cell(scenario: Scenario, cell: Cell, cache: ProblemCache, parents: Iterable[CellResult] = (),
                *, warm: bool = True, worker: str = "") -> CellResult:
     """Plan one cell as ``silvia plan`` would, warm-started from the best solved neighbour.
@@ -213,7 +225,7 @@ def solve_cell(scenario: Scenario, cell: Cell, cache: ProblemCache, parents: Ite
         solve_time_s=t1 - t0, select_time_s=t2 - t1, cpu_time_s=time.thread_time() - t_cpu, built_problem=built,
         warm_from=f"{parent.cell.s_mu:g}/{parent.cell.s_tau:g}" if parent is not None else "",
         warm_points=sum(1 for r in parent.warm.starts if r.success) if parent is not None and parent.warm else 0,
-        worker=worker or str(os.getpid()))
+        worker=worker or str(os.getpid()), runner_up_gap=_runner_up_gap(verified))
     keep = replace(result, candidates=[], diagnosis=None) if converged else None
     log.info("%s: %s %s (%d/%d converged, %d iterations%s)", cell.label, status, seq, converged,
              len(result.starts), row.iterations, f", warm from {row.warm_from}" if parent else "")
@@ -277,15 +289,18 @@ def changes_along(rows: list[SweepRow], *, s_mu: float | None = None, s_tau: flo
 def read_table(text: str, source: str = "sweep table") -> list[SweepRow]:
     """Rows back from :func:`table_csv`'s text (to redraw a map or compare sweeps without solving)."""
     kinds = {f.name: f.type for f in fields(SweepRow)}
+    optional = {f.name for f in fields(SweepRow) if f.default is not MISSING}  # columns added later
     reader = csv.DictReader(io.StringIO(text))
-    if reader.fieldnames is None or set(reader.fieldnames) != set(kinds):
-        missing = sorted(set(kinds) - set(reader.fieldnames or []))
+    if reader.fieldnames is None or not set(kinds) - optional <= set(reader.fieldnames) <= set(kinds):
+        missing = sorted(set(kinds) - optional - set(reader.fieldnames or []))
         raise ValueError(f"{source}: not a sweep table (columns missing: {missing})")
     rows = []
     for n, d in enumerate(reader, start=2):
         try:
             vals = {}
             for k, kind in kinds.items():
+                if k not in d:
+                    continue  # an optional column an older table lacks: its default
                 v = d[k]
                 if kind == "float":
                     vals[k] = float(v) if v != "" else math.nan

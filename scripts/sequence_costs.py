@@ -50,8 +50,9 @@ def winner(row: dict[str, SequenceCost], tie: float) -> str:
 
 def run_line(problem, scenario, key: str, values, fixed: dict, tie: float, out: list) -> None:
     other = "s_tau" if key == "s_mu" else "s_mu"
-    print(f"\nline {other} = {fixed[other]:g}, {key} varies  (costs weighted; F = L1 force term; "
-          f"tq = torque use, squeeze = summed wall normal force / m g)")
+    print(f"\nline {other} = {fixed[other]:g}, {key} varies  (costs weighted; F: the L1 force term; |f| per round: "
+          f"sum of F_n + |F_t| / m g; torque use: max |tau| / (tau_max/S_tau); wall F_n: the largest summed "
+          f"wall normal force of a round / m g)")
     print(f"  {key:>6} " + " ".join(f"{n:>9}" for n in SEQUENCES) + "   cheapest")
     for v in values:
         settings = scenario.with_settings(**{key: v}, **fixed).planner
@@ -62,23 +63,28 @@ def run_line(problem, scenario, key: str, values, fixed: dict, tie: float, out: 
             if c.feasible:
                 t = c.terms or {}
                 print(f"         {name} body {t['body_step']:.5f} rot {t['rotation_step']:.5f} foot {t['foot_step']:.5f}"
-                      f" F {t['force_l1']:.5f}  tq {c.torque_use:.3f} fr {c.friction_use:.3f}"
-                      f" squeeze {c.wall_normal:.3f}  found {c.found}")
+                      f" F {t['force_l1']:.5f} | |f| per round " + "/".join(f"{v:.3f}" for v in c.force_rounds)
+                      + " | torque use per round " + "/".join(f"{v:.2f}" for v in c.torque_rounds)
+                      + f" | wall F_n {c.wall_normal:.3f} | last com " + ",".join(f"{v:.3f}" for v in c.com_last)
+                      + f" | found {c.found}")
             out.append({"line": f"{other}={fixed[other]:g}", "s_mu": settings.s_mu, "s_tau": settings.s_tau,
                         "sequence": name, "feasible": c.feasible, "cost": c.cost if c.feasible else "",
                         **{k: (c.terms or {}).get(k, "") for k in TERMS},
                         "torque_use": c.torque_use if c.feasible else "",
                         "friction_use": c.friction_use if c.feasible else "",
                         "wall_normal_mg": c.wall_normal if c.feasible else "", "found": c.found,
+                        "force_rounds_mg": "/".join(f"{v:.4f}" for v in c.force_rounds),
+                        "torque_use_rounds": "/".join(f"{v:.3f}" for v in c.torque_rounds),
+                        "com_last": "/".join(f"{v:.4f}" for v in c.com_last),
                         "iterations": c.iterations})
 
 
-def plot(rows: list[dict], path: Path, s_mu0: float, s_tau0: float) -> None:
+def plot(rows: list[dict], path: Path, s_mu0: float, s_tau0: float, tie: float) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {"3-3": "tab:red", "4-2": "tab:blue", "2-4": "tab:green", "4-4": "tab:grey"}
+    colours = {"3-3": "#1f77b4", "4-2": "#ff7f0e", "2-4": "#2ca02c", "4-4": "#d62728"}  # the sweep map's
     fig, axes = plt.subplots(2, 2, figsize=(12, 8), sharex="col")
     for col, (key, line) in enumerate((("s_mu", f"s_tau={s_tau0:g}"), ("s_tau", f"s_mu={s_mu0:g}"))):
         pts = [r for r in rows if r["line"] == line]
@@ -95,10 +101,13 @@ def plot(rows: list[dict], path: Path, s_mu0: float, s_tau0: float) -> None:
             ax.axvline(PAPER[key], color="k", ls=":", lw=1)
             ax.grid(alpha=0.3)
         axes[0, col].text(PAPER[key], axes[0, col].get_ylim()[1], f" paper {PAPER[key]}", va="top", fontsize=8)
-        axes[0, col].set_title(f"imposed sequences along {key.upper().replace('_', ' ')} ({line.replace('_', ' ')})")
+        name = {"s_mu": "S_mu", "s_tau": "S_tau"}
+        axes[0, col].set_title(f"imposed sequences along {name[key]} ({line.replace('s_mu', 'S_mu').replace('s_tau', 'S_tau')})")
         axes[0, col].set_ylabel("best cost (fixed-sequence solve)")
-        axes[1, col].set_ylabel("cost minus the 3-3's (below 0: cheaper than 3-3)")
-        axes[1, col].set_xlabel(key.replace("_", " "))
+        axes[1, col].set_ylabel(f"cost minus the 3-3's (symlog; grey: tie, within {tie:g})")
+        axes[1, col].set_yscale("symlog", linthresh=tie)
+        axes[1, col].axhspan(-tie, tie, color="k", alpha=0.08, lw=0)
+        axes[1, col].set_xlabel(name[key])
         axes[1, col].axhline(0.0, color="k", lw=0.8)
         axes[0, col].legend(fontsize=8)
     fig.suptitle("parallel wall: cost of each imposed sequence (a missing point: no attempt converged)")
@@ -137,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
-        plot(rows, a.out / "sequence-costs.png", s_mu0, s_tau0)
+        plot(rows, a.out / "sequence-costs.png", s_mu0, s_tau0, a.tie)
         print(f"wrote {a.out / 'sequence-costs.csv'} and {a.out / 'sequence-costs.png'}")
     return 0
 

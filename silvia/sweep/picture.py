@@ -5,7 +5,13 @@ Two panels over the same (S_mu, S_tau) axes:
 - left, what ``silvia plan`` does at those factors: a plain cell is the recommended (safe) plan;
   a hatched, paler cell has verified plans but none keeps the margin limit in every round (the
   cheapest of them is shown; silvia plan writes nothing there); grey with a cross: infeasible;
-- right, the cheapest verified plan at any margin: the paper's criterion (cost alone).
+- right, the cheapest verified plan at any margin: the paper's criterion (cost alone). A dotted
+  cell is a tie: another sequence's verified plan costs less than ``tie`` more (the cost does not
+  choose there; the initial guess does).
+
+Where the winner changes along the paper's nominal row (its S_tau) and column (its S_mu), a red
+dashed edge marks the change on each panel and a box lists the measured changes beside the
+paper's reported points.
 
 The paper's reported points are drawn on both as numbered stars; the legend gives each one's
 sequence and factors. The
@@ -25,7 +31,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from planner.sweep import SweepRow
+from planner.sweep import SweepRow, changes_along
 from silvia.sweep.reference import PaperPoint
 from silvia.yamlio import atomic_write_bytes
 
@@ -57,7 +63,7 @@ def _edges(values: list[float]) -> list[float]:
 
 
 def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, points: list[PaperPoint],
-           mus: list[float], taus: list[float], label_cells: bool) -> None:
+           mus: list[float], taus: list[float], label_cells: bool, tie: float) -> None:
     em, et = _edges(mus), _edges(taus)
     for r in rows:
         i, j = mus.index(r.s_mu), taus.index(r.s_tau)
@@ -67,6 +73,8 @@ def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, 
             face, hatch, alpha, text = _INFEASIBLE, "xx", 1.0, "infeasible"
         elif which == "plan" and not r.safe:
             face, hatch, alpha, text = colours[seq], "///", 0.45, seq
+        elif which == "cheapest" and r.runner_up_gap < tie:  # nan (no other sequence) compares False
+            face, hatch, alpha, text = colours[seq], "..", 0.6, f"{seq}\ntie"
         else:
             face, hatch, alpha, text = colours[seq], None, 1.0, seq
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=face, alpha=alpha, hatch=hatch,
@@ -85,13 +93,43 @@ def _panel(ax: Axes, rows: list[SweepRow], colours: dict[str, str], which: str, 
         ax.annotate(str(k), (p.s_mu, p.s_tau), xytext=(7, 5), textcoords="offset points", fontsize=8,
                     fontweight="bold", zorder=6,
                     bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.9, "linewidth": 0.5})
+    _thresholds(ax, rows, which, points, em, et, mus, taus)
     ax.set_xlabel("S_mu, friction safety factor (the planner uses mu / S_mu)")
     if which == "plan":
         ax.set_ylabel("S_tau, torque safety factor (the planner uses tau_max / S_tau)")
 
 
+def _thresholds(ax: Axes, rows: list[SweepRow], which: str, points: list[PaperPoint], em: list[float],
+                et: list[float], mus: list[float], taus: list[float]) -> None:
+    """Mark where the winner changes along the paper's nominal row and column, and list the changes
+    next to the paper's own points (so the measured thresholds read against 1.46 and 0.85)."""
+    nominal = next((p for p in points if p.note == "nominal"), points[0] if points else None)
+    if nominal is None:
+        return
+    cheapest = which == "cheapest"
+    row_tau = min(taus, key=lambda v: abs(v - nominal.s_tau))
+    col_mu = min(mus, key=lambda v: abs(v - nominal.s_mu))
+    lines = []
+    if len(mus) > 1:
+        j = taus.index(row_tau)
+        for a, b, before, after in changes_along(rows, s_tau=nominal.s_tau, cheapest=cheapest):
+            x = em[mus.index(b)]
+            ax.plot([x, x], [et[j], et[j + 1]], color="red", ls="--", lw=2, zorder=4)
+            lines.append(f"S_tau {row_tau:g}: {before} -> {after} between S_mu {a:g} and {b:g}")
+    if len(taus) > 1:
+        i = mus.index(col_mu)
+        for a, b, before, after in changes_along(rows, s_mu=nominal.s_mu, cheapest=cheapest):
+            y = et[taus.index(b)]
+            ax.plot([em[i], em[i + 1]], [y, y], color="red", ls="--", lw=2, zorder=4)
+            lines.append(f"S_mu {col_mu:g}: {before} -> {after} between S_tau {a:g} and {b:g}")
+    paper = [f"paper: {p.sequence} at S_mu {p.s_mu:g}, S_tau {p.s_tau:g}" for p in points if p is not nominal]
+    text = "measured (red dashes):\n" + ("\n".join(lines) if lines else "no change on these lines") + "\n" + "\n".join(paper)
+    ax.text(0.99, 0.99, text, transform=ax.transAxes, ha="right", va="top", fontsize=6.5, zorder=7,
+            bbox={"boxstyle": "round,pad=0.3", "facecolor": "white", "alpha": 0.85, "linewidth": 0.5})
+
+
 def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: float,
-               points: Sequence[PaperPoint] = ()) -> Path:
+               points: Sequence[PaperPoint] = (), tie: float = 1e-4) -> Path:
     """Draw the map of ``rows`` (one per cell of a full grid) and write it to ``path`` as PNG, atomically."""
     mus = sorted({r.s_mu for r in rows})
     taus = sorted({r.s_tau for r in rows})
@@ -100,8 +138,8 @@ def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: fl
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2, sharey=True)
     label_cells = max(len(mus), len(taus)) <= 24
-    _panel(axes[0], rows, colours, "plan", list(points), mus, taus, label_cells)
-    _panel(axes[1], rows, colours, "cheapest", list(points), mus, taus, label_cells)
+    _panel(axes[0], rows, colours, "plan", list(points), mus, taus, label_cells, tie)
+    _panel(axes[1], rows, colours, "cheapest", list(points), mus, taus, label_cells, tie)
     axes[0].set_title(f"silvia plan's choice (margin >= {margin_limit:g} in every round)", fontsize=10)
     axes[1].set_title("cheapest verified plan, any margin (the paper's criterion: cost only)", fontsize=10)
     used = sorted({r.sequence for r in rows if r.sequence} | {r.cheapest_sequence for r in rows if r.cheapest_sequence},
@@ -110,6 +148,8 @@ def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: fl
     handles += [Patch(facecolor="#888888", alpha=0.45, hatch="///",
                       label=f"no plan keeps margin {margin_limit:g}: cheapest fragile plan shown, none written"),
                 Patch(facecolor=_INFEASIBLE, hatch="xx", label="infeasible: no start converged"),
+                Patch(facecolor="#888888", alpha=0.6, hatch="..",
+                      label=f"cost-only tie: another sequence within {tie:g} (the initial guess decides)"),
                 *[Line2D([], [], marker="*", markersize=12, color="gold", markeredgecolor="black", linestyle="none",
                          label=f"paper {k}: {p.sequence} at S_mu {p.s_mu:g}, S_tau {p.s_tau:g} ({p.note})")
                   for k, p in enumerate(points, start=1)]]
