@@ -12,7 +12,7 @@ paper's "feasible local minima"). With -o DIR it writes sequence-costs.csv and s
 Nothing here is tuned: the weights are the scenario's.
 
 Usage: python scripts/sequence_costs.py [SCENARIO] [--torque-model full|bound] [--max-jt M]
-       [--tie 1e-4] [-o DIR]
+       [--tie 1e-4] [--line both|s_mu|s_tau] [-o DIR]
 """
 
 from __future__ import annotations
@@ -122,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-jt", type=float, default=None, help="m, the bound model's max||J^T||_inf")
     ap.add_argument("--tie", type=float, default=1e-4, help="costs closer than this tie (default 1e-4)")
     ap.add_argument("-o", "--out", type=Path, default=None, help="folder for sequence-costs.csv/.png")
+    ap.add_argument("--line", choices=("both", "s_mu", "s_tau"), default="both", help="which line to run (default both)")
     a = ap.parse_args(argv)
     scenario = load_scenario(a.scenario)
     extra = {}
@@ -137,8 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     problem.solver(kind="smooth")
     rows: list[dict] = []
     print(f"{a.scenario}: torque model {scenario.planner.torque_model}, weights {scenario.planner.weights}")
-    run_line(problem, scenario, "s_mu", S_MU_LINE, {"s_tau": s_tau0}, a.tie, rows)
-    run_line(problem, scenario, "s_tau", S_TAU_LINE, {"s_mu": s_mu0}, a.tie, rows)
+    if a.line in ("both", "s_mu"):
+        run_line(problem, scenario, "s_mu", S_MU_LINE, {"s_tau": s_tau0}, a.tie, rows)
+    if a.line in ("both", "s_tau"):
+        run_line(problem, scenario, "s_tau", S_TAU_LINE, {"s_mu": s_mu0}, a.tie, rows)
     print(f"\n{len(rows)} solves in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
     if a.out:
         a.out.mkdir(parents=True, exist_ok=True)
