@@ -7,7 +7,10 @@ the same folder, fsync, rename) so that a crash never leaves a half-written file
 The loader is hardened for every file kind at once: a duplicate key is an error (YAML would
 silently keep the last one), and the file size, the nesting depth and the size of the document
 once aliases are expanded are limited (an "alias bomb" of a few hundred bytes expands to
-gigabytes the moment anything walks or prints it). The :class:`Validator` rejects unknown keys
+gigabytes the moment anything walks or prints it). Files are parsed by libyaml (PyYAML's C
+loader, about 9x faster than the pure-Python one) when PyYAML has it, with the same safe
+constructor and the same checks; text with control characters goes to the Python reader, whose
+message names them. The :class:`Validator` rejects unknown keys
 where asked, and non-finite or implausible numbers: no number in these files is above
 ``MAX_MAGNITUDE`` in SI units, so a mass of 1e308 kg is bad input, not a robot.
 """
@@ -53,8 +56,8 @@ MAX_MAGNITUDE = 1e9
 """Largest absolute value of any number in a data file, in SI units."""
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """yaml.SafeLoader that refuses duplicate mapping keys (YAML keeps the last one silently)."""
+class _RefuseDuplicateKeys:
+    """Constructor mixin that refuses duplicate mapping keys (YAML keeps the last one silently)."""
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         if isinstance(node, yaml.MappingNode):
@@ -72,7 +75,23 @@ class _StrictLoader(yaml.SafeLoader):
                         None, None, f"duplicate key {key!r} (first at line {seen[key].line + 1}); "
                         "YAML would silently keep only the last one: remove one", key_node.start_mark)
                 seen[key] = key_node.start_mark
-        return super().construct_mapping(node, deep=deep)
+        return super().construct_mapping(node, deep=deep)  # type: ignore[misc]
+
+
+class _StrictLoader(_RefuseDuplicateKeys, yaml.SafeLoader):
+    """The pure-Python safe loader with duplicate keys refused (used where libyaml is missing)."""
+
+
+_CSafeLoader = getattr(yaml, "CSafeLoader", None)
+if _CSafeLoader is not None:
+    class _StrictCLoader(_RefuseDuplicateKeys, _CSafeLoader):  # type: ignore[misc, valid-type]
+        """libyaml's safe loader with duplicate keys refused: the same documents, about 9x faster.
+
+        Its composer recurses in C without Python's recursion limit, so
+        :func:`parse_yaml_text` checks the nesting depth on the (iterative) event stream first.
+        """
+else:                                                    # pragma: no cover - PyYAML built without libyaml
+    _StrictCLoader = None  # type: ignore[assignment, misc]
 
 
 def _key_text(node: yaml.Node) -> str:
@@ -174,10 +193,44 @@ def _advance(stack: list[list[Any]]) -> None:
             top[2] = True
 
 
+def _too_deep(text: str) -> bool:
+    """True when the document nests deeper than MAX_DEPTH (libyaml's event stream, no recursion)."""
+    depth = 0
+    try:
+        for ev in yaml.parse(text, Loader=_CSafeLoader):
+            if isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth > MAX_DEPTH + 1:
+                    return True
+            elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+    except yaml.YAMLError as e:            # libyaml stops at its own limit (1000) while reading ahead
+        return "nesting depth" in str(e)   # any other syntax error: the loader reports it with its place
+    return False
+
+
+def _loader_for(text: str) -> yaml.SafeLoader:
+    """libyaml's loader when it is there and the text is printable, else the Python one.
+
+    The Python reader refuses control characters with a precise message, so text that has any
+    goes to it; both loaders give the same documents and, through parse_yaml_text, the same errors.
+    """
+    if _StrictCLoader is not None and _printable(text):
+        return _StrictCLoader(text)
+    return _StrictLoader(text)
+
+
+def _printable(text: str) -> bool:
+    return yaml.reader.Reader.NON_PRINTABLE.search(text) is None
+
+
 def parse_yaml_text(text: str, *, source: str) -> Any:
     """``yaml.safe_load`` with the limits above; every problem is a ConfigError naming ``source``."""
+    if _StrictCLoader is not None and _printable(text) and _too_deep(text):
+        raise ConfigError(f"nested deeper than {MAX_DEPTH} levels; no silvia file nests like this",
+                          source=source, field=_deep_path(text))
     try:
-        loader = _StrictLoader(text)       # the reader refuses control characters here already
+        loader = _loader_for(text)         # the Python reader refuses control characters here already
     except yaml.YAMLError as e:
         raise ConfigError(f"not YAML text: {getattr(e, 'reason', None) or e}", source=source) from e
     try:
