@@ -35,13 +35,18 @@ from planner.select import Ranked, select_candidates
 from planner.solve import plan_transition
 from silvia.scenario import Scenario
 
-__all__ = ["MAX_POINTS", "Cell", "CellResult", "ProblemCache", "SweepRow", "cells_of", "changes_along", "parse_range",
+__all__ = ["COST_TIE", "MAX_POINTS", "Cell", "CellResult", "ProblemCache", "SweepRow", "cells_of", "changes_along", "parse_range",
            "read_table", "run_inline", "solve_cell", "table_csv", "warm_parents", "wave_order"]
 
 log = logging.getLogger(__name__)
 
 MAX_POINTS = 100
 """Most values along one axis of a sweep (a 100 x 100 grid is already hours of solving)."""
+
+COST_TIE = 1e-4
+"""Cost difference below which two sequences tie (the cost does not choose; the initial guess
+does): above what the force-cost smoothing still leaves between the parallel wall's sequences
+(3e-5, docs/planner.md "Cost per sequence")."""
 
 
 def parse_range(text: str, flag: str) -> tuple[float, ...]:

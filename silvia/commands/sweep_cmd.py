@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -119,10 +120,11 @@ def _changes_text(changes: list[tuple[float, float, str, str]], what: str) -> st
     return "; ".join(f"{b} -> {a} between {what} {x:g} and {y:g}" for x, y, b, a in changes)
 
 
-def _summary(rows: list[Any], wall_s: float, workers: str, csv_path: Path, png_path: Path) -> str:
+def _summary(rows: list[Any], wall_s: float, workers: str, csv_path: Path, png_path: Path,
+             points: Sequence[Any] = ()) -> str:
     from collections import Counter
 
-    from planner.sweep import changes_along
+    from planner.sweep import COST_TIE, changes_along
 
     n = len(rows)
     by = Counter(r.status for r in rows)
@@ -138,12 +140,26 @@ def _summary(rows: list[Any], wall_s: float, workers: str, csv_path: Path, png_p
         "  winners: " + ", ".join(f"{s}{'' if safe else ' (fragile)'} x{k}" for (s, safe), k in seqs.most_common()),
     ]
     taus, mus = sorted({r.s_tau for r in rows}), sorted({r.s_mu for r in rows})
-    if len(mus) > 1:
-        at = min(taus, key=lambda v: abs(v - 1.8))
-        lines.append(f"  along S_tau {at:g}: {_changes_text(changes_along(rows, s_tau=1.8), 'S_mu')}")
-    if len(taus) > 1:
-        at = min(mus, key=lambda v: abs(v - 1.1))
-        lines.append(f"  along S_mu {at:g}: {_changes_text(changes_along(rows, s_mu=1.1), 'S_tau')}")
+    # the lines through the paper's nominal point (the scenario's own factors when the paper has none)
+    nominal = next((p for p in points if p.note == "nominal"), None)
+    mu0 = nominal.s_mu if nominal is not None else rows[0].s_mu
+    tau0 = nominal.s_tau if nominal is not None else rows[0].s_tau
+    for cheapest, label in ((False, "silvia plan"), (True, "cost alone")):
+        if len(mus) > 1:
+            at = min(taus, key=lambda v: abs(v - tau0))
+            lines.append(f"  {label}, along S_tau {at:g}: "
+                         f"{_changes_text(changes_along(rows, s_tau=tau0, cheapest=cheapest), 'S_mu')}")
+        if len(taus) > 1:
+            at = min(mus, key=lambda v: abs(v - mu0))
+            lines.append(f"  {label}, along S_mu {at:g}: "
+                         f"{_changes_text(changes_along(rows, s_mu=mu0, cheapest=cheapest), 'S_tau')}")
+    ties = sum(1 for r in rows if r.runner_up_gap < COST_TIE)
+    if ties:
+        lines.append(f"  {ties} cell{'s' if ties != 1 else ''} where another sequence costs within {COST_TIE:g} of the "
+                     "cheapest (a tie: the initial guess decides)")
+    others = [p for p in points if p is not nominal]
+    if others:
+        lines.append("  the paper: " + "; ".join(f"{p.sequence} at S_mu {p.s_mu:g}, S_tau {p.s_tau:g}" for p in others))
     lines.append(f"table written to {csv_path}, picture to {png_path}")
     return "\n".join(lines)
 
@@ -195,5 +211,5 @@ def run(args: argparse.Namespace) -> int:
                title=f"{scenario.name}: contact sequence per (S_mu, S_tau), M = {scenario.planner.rounds} rounds, "
                      f"{args.starts} starts per cell{', cold' if args.cold else ', warm-started from neighbours'}")
     atomic_write_text(csv_path, table_csv(rows))
-    print(_summary(rows, wall, where, csv_path, png_path))
+    print(_summary(rows, wall, where, csv_path, png_path, points))
     return EXIT_OK if any(r.sequence for r in rows) else EXIT_NEGATIVE

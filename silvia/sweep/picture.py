@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from planner.sweep import SweepRow, changes_along
+from planner.sweep import COST_TIE, SweepRow, changes_along
 from silvia.sweep.reference import PaperPoint
 from silvia.yamlio import atomic_write_bytes
 
@@ -129,7 +129,7 @@ def _thresholds(ax: Axes, rows: list[SweepRow], which: str, points: list[PaperPo
 
 
 def render_map(rows: list[SweepRow], path: Path, *, title: str, margin_limit: float,
-               points: Sequence[PaperPoint] = (), tie: float = 1e-4) -> Path:
+               points: Sequence[PaperPoint] = (), tie: float = COST_TIE) -> Path:
     """Draw the map of ``rows`` (one per cell of a full grid) and write it to ``path`` as PNG, atomically."""
     mus = sorted({r.s_mu for r in rows})
     taus = sorted({r.s_tau for r in rows})
