@@ -48,7 +48,7 @@ __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProbl
 
 # Smoothing constants: large enough to keep the Hessian's curvature moderate (2/eps), see _smooth_norm.
 _EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
-_EPS_STEP = 1e-4  # smoothing of ||dp|| in the norm step cost, m
+_EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (1e-4 stalled the 3-round stepping search of tests/test_rounds_auto.py)
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
