@@ -158,7 +158,8 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     check_rate(rate, wire_budget(len(servo_map.servo_ids), servo_map.bus.baud_rate, servo_map.bus.return_delay_time_us,
                                  telemetry_bytes=TELEMETRY_LENGTH, budget_fraction=config.loop.wire_budget_fraction))
     plan = _load_target(target) if isinstance(target, (str, Path)) else target
-    check_plan_for_execution(plan, robot_in_use, servo_map)   # silvia verify's checks included
+    check_plan_for_execution(plan, robot_in_use, servo_map,   # silvia verify's checks included
+                             contact_torque_tol_nm=config.contact_torque.tolerance_nm)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     cal = None
     if calibration_path is not None:

@@ -36,3 +36,11 @@ communication:
 can:                             # CAN safety channel (optional: --can CHANNEL)
   heartbeat_timeout_s: 0.25      # no fresh operator heartbeat for this long -> abort
   abort_on_heartbeat_loss: true
+
+contact_torque:                  # the plan's contact torques tau_c (N·m, per toe; docs/planner.md "Bar toes")
+  tolerance_nm: 0.05             # A bar toe gives its torque passively (the executor commands joint angles;
+                                 # the VJM offsets carry J_w^T tau_c): the gate refuses a tau_c beyond what
+                                 # the bar can give, (L/2)·f_n across it and friction about the normal, by
+                                 # more than this, and any larger torque a toe cannot give at all: about a
+                                 # bar's own axis (it rolls) or on a point toe. Below it a torque is solver
+                                 # noise (plans carry 1e-6 N·m), dropped by the trajectories.

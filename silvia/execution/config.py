@@ -17,6 +17,7 @@ from silvia.yamlio import Validator, load_yaml_file
 __all__ = [
     "EXECUTOR_SCHEMA",
     "CanSettings",
+    "ContactTorqueSettings",
     "ExecutorConfig",
     "LoopSettings",
     "MonitorThresholds",
@@ -27,7 +28,7 @@ __all__ = [
 
 EXECUTOR_SCHEMA = "silvia-executor/1"
 _BUNDLED = Path(__file__).resolve().parents[1] / "config" / "executor.yaml"
-_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can")
+_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can", "contact_torque")
 
 
 @dataclass(frozen=True)
@@ -59,10 +60,18 @@ class CanSettings:
 
 
 @dataclass(frozen=True)
+class ContactTorqueSettings:
+    """What the gate lets through of a plan's contact torques tau_c (bar toes are passive)."""
+
+    tolerance_nm: float            # torque a toe cannot give (a point toe, a bar's own axis) treated as noise
+
+
+@dataclass(frozen=True)
 class ExecutorConfig:
     loop: LoopSettings
     monitors: MonitorThresholds
     can: CanSettings
+    contact_torque: ContactTorqueSettings
     source: str | None = None
 
 
@@ -118,7 +127,10 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
     c.reject_unknown(["heartbeat_timeout_s", "abort_on_heartbeat_loss"])
     can = CanSettings(heartbeat_timeout_s=c.number("heartbeat_timeout_s", positive=True, maximum=10.0),
                       abort_on_heartbeat_loss=c.boolean("abort_on_heartbeat_loss"))
-    return ExecutorConfig(loop=loop, monitors=monitors, can=can, source=source)
+    ct = v.child("contact_torque")
+    ct.reject_unknown(["tolerance_nm"])
+    contact = ContactTorqueSettings(tolerance_nm=ct.number("tolerance_nm", positive=True, maximum=1.0))
+    return ExecutorConfig(loop=loop, monitors=monitors, can=can, contact_torque=contact, source=source)
 
 
 def load_executor_config(path: str | os.PathLike[str] | None = None) -> ExecutorConfig:

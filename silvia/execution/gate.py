@@ -23,10 +23,14 @@ from typing import Any
 import numpy as np
 
 from drivers.servo_map import ServoMap, parse_servo_map
+from silvia.bartoe import bar_axis_world, bar_frame, bar_toe_of, check_bar_contact
 from silvia.errors import ConfigError
+from silvia.kinematics import RobotKinematics
 from silvia.plan import Plan
 from silvia.robot import Robot
 from silvia.verify import verify_plan
+
+from .config import load_executor_config
 
 __all__ = [
     "PlanRejected",
@@ -123,11 +127,6 @@ def _limit_reasons(plan: Plan, robot: Robot) -> list[str]:
     return out
 
 
-# the largest contact torque [N·m] the executor lets through: the VJM offsets (vjm.py) and the
-# trajectory carry forces only, so a planned contact torque would not be commanded (docs/planner.md, "Bar toes")
-_MAX_UNCOMMANDED_CONTACT_TORQUE_NM = 0.05
-
-
 def _toe_text(robot: Robot) -> str:
     legs = robot.toe_contact.bar_legs()
     if not legs:
@@ -136,32 +135,61 @@ def _toe_text(robot: Robot) -> str:
     return f"bar toes on {' '.join(legs)}" + (f" and point toes on {' '.join(rest)}" if rest else "")
 
 
-def _toe_reasons(plan: Plan, robot: Robot) -> list[str]:
+def _toe_reasons(plan: Plan, robot: Robot, tol_nm: float) -> list[str]:
     """Toe models must agree (a bar-toe plan relies on moments point toes cannot give, and a plan for
-    point toes was not checked for a bar's flatness); a planned contact torque is not executed."""
+    point toes was not checked for a bar's flatness); contact torques only where a bar gives them."""
     out = []
     mine, theirs = robot.toe_contact, plan.robot.toe_contact
     if (mine.model, mine.bar) != (theirs.model, theirs.bar):
         out.append(f"made for other toes: the plan's robot has {_toe_text(plan.robot)} (toe_contact model "
                    f"{theirs.model}), the robot in use has {_toe_text(robot)} (model {mine.model}); plan again for this robot")
-    worst = max(((float(np.linalg.norm(lr.tau)), r.index, leg) for r in plan.rounds for leg, lr in r.legs.items()),
-                default=(0.0, 0, ""))
-    if worst[0] > _MAX_UNCOMMANDED_CONTACT_TORQUE_NM:
-        out.append(f"round {worst[1]} {worst[2]}: the plan needs a contact torque of {worst[0]:.2f} N·m, which the executor "
-                   f"cannot command yet (its VJM offsets and trajectories carry forces only; limit "
-                   f"{_MAX_UNCOMMANDED_CONTACT_TORQUE_NM} N·m): use a plan whose bar toes resist moments passively")
+    return out + _contact_torque_reasons(plan, robot, tol_nm)
+
+
+def _contact_torque_reasons(plan: Plan, robot: Robot, tol_nm: float) -> list[str]:
+    """A planned contact torque runs only where a bar gives it passively (the executor commands joint
+    angles; the VJM offsets add J_w^T tau_c, and the bar's two end contacts resist the rest). Refused:
+    a torque above ``tol_nm`` on a point toe or a swing foot, about a bar's own axis, or beyond what the
+    bar can give ((L/2)·f_n across it, friction at its ends about the normal)."""
+    out = []
+    kin = RobotKinematics(robot)
+    prm = plan.parameters
+    for r in plan.rounds:
+        for leg, lr in r.legs.items():
+            tau = np.asarray(lr.tau, dtype=float)
+            size = float(np.linalg.norm(tau))
+            bar = bar_toe_of(robot, leg) if leg in robot.leg_names else None
+            if bar is None or lr.state != "stance":
+                if size > tol_nm:
+                    what = "a swing foot" if lr.state != "stance" else "a point toe"
+                    out.append(f"round {r.index} {leg}: the plan needs a contact torque of {size:.2f} N·m on {what}, "
+                               f"which cannot give one (contact_torque.tolerance_nm {tol_nm:g} N·m): only a bar toe "
+                               "resists a moment, passively")
+                continue
+            if lr.surface is None or not np.all(np.isfinite(lr.q)) or not np.all(np.isfinite(tau)):
+                continue  # reported by the NaN check and silvia verify
+            srf = plan.surface(lr.surface)
+            frame = bar_frame(bar_axis_world(kin, bar, leg, r.rpy, lr.q), srf.normal)
+            for c in check_bar_contact(lr.f, tau, frame, bar, srf.rotation, srf.mu / prm.s_mu,
+                                       torque_tol=tol_nm, force_tol=tol_nm / bar.length):
+                out.append(f"round {r.index} {leg}: the plan needs a contact torque of {size:.2f} N·m that its bar "
+                           f"cannot give passively: {c.detail} (contact_torque.tolerance_nm {tol_nm:g} N·m)")
     return out
 
 
-def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> None:
+def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
+                             contact_torque_tol_nm: float | None = None) -> None:
     """Raise :class:`PlanRejected` listing every reason this plan must not run on ``robot``.
 
     Checks: the plan was made for this robot description and this servo map (fingerprints of
     the canonical data); the servo map's joints are the robot's joints in order; the plan's torque
     limit is not above the robot's; no NaN or infinity anywhere; every joint angle within the
-    robot's limits; and ``silvia verify``
-    (exact physics, :func:`silvia.verify.verify_plan`) finds no violation.
+    robot's limits; contact torques only where a bar toe gives them passively, within
+    ``contact_torque_tol_nm`` (None: the bundled executor config's ``contact_torque.tolerance_nm``);
+    and ``silvia verify`` (exact physics, :func:`silvia.verify.verify_plan`) finds no violation.
     """
+    if contact_torque_tol_nm is None:
+        contact_torque_tol_nm = load_executor_config().contact_torque.tolerance_nm
     reasons: list[str] = []
     where = plan.source or "the plan"
     mine, theirs = robot_fingerprint(robot), robot_fingerprint(plan.robot)
@@ -170,7 +198,7 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap) -> N
             f"made for another robot description: the plan's robot (from {plan.robot_source.get('source')}, "
             f"file sha256 {str(plan.robot_source.get('sha256'))[:12]}…, data {theirs[:12]}…) differs from the robot "
             f"in use ({robot.source}, data {mine[:12]}…); plan again for this robot")
-    reasons += _toe_reasons(plan, robot)
+    reasons += _toe_reasons(plan, robot, contact_torque_tol_nm)
     plan_servos = plan.robot.data.get("servos")
     if plan_servos is None:
         reasons.append("the plan's robot description has no servos: section, so its servo map cannot be compared")

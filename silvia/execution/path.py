@@ -12,7 +12,7 @@ import bisect
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import make_interp_spline
@@ -84,17 +84,21 @@ class TrajectorySample:
     progress: float  # 0..1, fraction of the round trajectory's time
     com: np.ndarray  # (3,) m, expected centre of mass (world)
     rpy: np.ndarray  # (3,) rad, expected body orientation
+    #: leg -> (3,) N·m, world: the contact torque a bar toe gives passively (about its toe point,
+    #: ON the toe); only bar legs that carry one appear. Its J_w^T tau is in goal_rad's VJM offsets
+    expected_contact_torques: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class PhasePath:
     """One phase's geometry over its path parameter u in [0, 1] (time-linear when executed forward).
 
-    ``q`` rows are [expected (n) | goal (n)] at the waypoints u_k; forces, COM and rpy are linear in
-    s = sigma(u) between their two end values.
+    ``q`` rows are [expected (n) | goal (n)] at the waypoints u_k; forces, contact torques (bar toes;
+    None: zero), COM and rpy are linear in s = sigma(u) between their two end values.
     """
 
     def __init__(self, u: np.ndarray, q: np.ndarray, forces: tuple[np.ndarray, np.ndarray],
-                 com: tuple[np.ndarray, np.ndarray], rpy: tuple[np.ndarray, np.ndarray], legs: Sequence[str]):
+                 com: tuple[np.ndarray, np.ndarray], rpy: tuple[np.ndarray, np.ndarray], legs: Sequence[str],
+                 torques: tuple[np.ndarray, np.ndarray] | None = None):
         zero = np.zeros(q.shape[1])
         self.spline = make_interp_spline(u, q, k=DEGREE, bc_type=([(1, zero), (2, zero)], [(1, zero), (2, zero)]))
         knots = np.unique(self.spline.t[DEGREE:-DEGREE])
@@ -106,6 +110,12 @@ class PhasePath:
         self.c = np.stack([self.spline(mids, nu=m) / math.factorial(m) for m in range(DEGREE, -1, -1)])
         self.n = q.shape[1] // 2
         self.f0, self.df = forces[0], forces[1] - forces[0]
+        if torques is None:
+            torques = (np.zeros_like(forces[0]), np.zeros_like(forces[0]))
+        self.t0, self.dt = torques[0], torques[1] - torques[0]
+        #: legs (indices) with a contact torque somewhere on this path (bar toes)
+        self.torque_legs = tuple(int(i) for i in np.nonzero(np.any(torques[0] != 0.0, axis=1)
+                                                           | np.any(torques[1] != 0.0, axis=1))[0])
         self.c0, self.dc = com[0], com[1] - com[0]
         self.r0, self.dr = rpy[0], rpy[1] - rpy[0]
         self.legs = tuple(legs)
@@ -224,7 +234,8 @@ class RoundTrajectory:
             t=t, goal_rad=q[n:], expected_rad=q[:n],
             expected_forces={leg: f[i] for i, leg in enumerate(p.legs)},
             phase=tp.name, phase_progress=tau, progress=min(max(t / self.duration_s, 0.0), 1.0),
-            com=p.c0 + s * p.dc, rpy=p.r0 + s * p.dr)
+            com=p.c0 + s * p.dc, rpy=p.r0 + s * p.dr,
+            expected_contact_torques={p.legs[i]: p.t0[i] + s * p.dt[i] for i in p.torque_legs})
 
     def reverse(self, until_t: float) -> "RoundTrajectory":
         """Retreat from the state at ``until_t`` back to this trajectory's start, along the same states.

@@ -30,13 +30,14 @@ import math
 import numpy as np
 
 from drivers.servo_map import ServoMap
+from silvia.bartoe import bar_toe_of
 from silvia.errors import ConfigError, KinematicsError
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan, Round
 from silvia.robot import Robot
 from silvia.scenario import Surface
 
-from .checks import BuildContext, ToesOfS, check_path, surface_at
+from .checks import BuildContext, ToesOfS, angular_jacobians, check_path, surface_at
 from .gate import PlanRejected
 from .path import Phase, PhasePath, RoundTrajectory, TimedPhase, TrajectoryOptions, TrajectorySample, min_jerk, scale_time
 from .stiffness import JointStiffness
@@ -63,9 +64,11 @@ def _ik_all(ctx: BuildContext, com: np.ndarray, rpy: np.ndarray, toes: dict[str,
     return q
 
 
-def _goal(ctx: BuildContext, rpy: np.ndarray, q: np.ndarray, forces: np.ndarray) -> np.ndarray:
+def _goal(ctx: BuildContext, rpy: np.ndarray, q: np.ndarray, forces: np.ndarray, torques: np.ndarray) -> np.ndarray:
     fd = {leg: forces[i] for i, leg in enumerate(ctx.robot.leg_names)}
-    return q + vjm_offsets(ctx.kin, rpy, q, fd, ctx.k)
+    td = {leg: torques[i] for i, leg in enumerate(ctx.robot.leg_names)}
+    return q + vjm_offsets(ctx.kin, rpy, q, fd, ctx.k, td)
+
 
 
 def _ik_batch(ctx: BuildContext, leg: str, com: np.ndarray, rot: np.ndarray, targets: np.ndarray, q_start: np.ndarray,
@@ -106,7 +109,8 @@ def _ik_batch(ctx: BuildContext, leg: str, com: np.ndarray, rot: np.ndarray, tar
 
 
 def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, np.ndarray], rpy: tuple[np.ndarray, np.ndarray],
-               forces: tuple[np.ndarray, np.ndarray], toes_of_s: ToesOfS, seed: np.ndarray) -> tuple[PhasePath, np.ndarray]:
+               forces: tuple[np.ndarray, np.ndarray], torques: tuple[np.ndarray, np.ndarray], toes_of_s: ToesOfS,
+               seed: np.ndarray) -> tuple[PhasePath, np.ndarray]:
     """Waypoints by IK at s = sigma(u_k), u_k uniform, starting exactly at ``seed``; returns the path
     and the last posture. Refuses a joint step between waypoints larger than max_waypoint_step_rad
     (inverse kinematics changed solution branch)."""
@@ -116,6 +120,7 @@ def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, 
     r = rpy[0] + s[:, None] * (rpy[1] - rpy[0])
     rot = rpy_to_matrix(r)
     f = forces[0] + s[:, None, None] * (forces[1] - forces[0])  # (N, L, 3)
+    tc = torques[0] + s[:, None, None] * (torques[1] - torques[0])  # (N, L, 3), bar toes
     toes = [toes_of_s(float(x)) for x in s]
     q = np.empty((n_wp, seed.size))
     goal = np.empty_like(q)
@@ -123,14 +128,17 @@ def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, 
         sl = ctx.slices[leg]
         q[:, sl] = _ik_batch(ctx, leg, c, rot, np.array([t[leg] for t in toes]), seed[sl], where, s)
         jw = rot @ ctx.kin[leg].jacobian(q[:, sl])
-        goal[:, sl] = q[:, sl] - np.einsum("nji,nj->ni", jw, f[:, li]) / ctx.k[sl]
+        held = np.einsum("nji,nj->ni", jw, f[:, li])
+        if np.any(tc[:, li]):  # a bar toe's passive torque: the springs hold J_w^T tau too (VJM)
+            held += np.einsum("nji,nj->ni", angular_jacobians(ctx.kin[leg], rot, q[:, sl])[1], tc[:, li])
+        goal[:, sl] = q[:, sl] - held / ctx.k[sl]
     step = np.abs(np.diff(q, axis=0))
     if step.size and step.max() > ctx.opt.max_waypoint_step_rad:
         i, k = np.unravel_index(int(np.argmax(step)), step.shape)
         raise PlanRejected([f"{where} at s = {s[i + 1]:.2f}: inverse kinematics jumps {ctx.joint_names[k]} by "
                             f"{math.degrees(step[i, k]):.1f} deg between waypoints (another solution branch)"],
                            source=ctx.plan.source)
-    return PhasePath(u, np.hstack([q, goal]), forces, com, rpy, ctx.robot.leg_names), q[-1]
+    return PhasePath(u, np.hstack([q, goal]), forces, com, rpy, ctx.robot.leg_names, torques), q[-1]
 
 
 def _contacts_at_start(ctx: BuildContext, prev: Round) -> dict[str, Surface]:
@@ -149,11 +157,18 @@ def _forces(plan: Plan, r: Round) -> np.ndarray:
     return np.array([r.legs[leg].f if r.legs[leg].state == "stance" else np.zeros(3) for leg in plan.robot.leg_names])
 
 
+def _torques(plan: Plan, r: Round) -> np.ndarray:
+    """Contact torques (L, 3) of the stance bar toes (zero elsewhere: the gate refused any other)."""
+    return np.array([r.legs[leg].tau if r.legs[leg].state == "stance" and bar_toe_of(plan.robot, leg) is not None
+                     else np.zeros(3) for leg in plan.robot.leg_names])
+
+
 def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[TimedPhase], np.ndarray]:
     plan = ctx.plan
     prev, cur = plan.rounds[j - 1], plan.rounds[j]
     contacts = _contacts_at_start(ctx, prev)
     f_prev, f_cur = _forces(plan, prev), _forces(plan, cur)
+    t_prev, t_cur = _torques(plan, prev), _torques(plan, cur)
     toes0 = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
     out: list[TimedPhase] = []
     t_acc = 0.0
@@ -168,7 +183,7 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         out.append(tp)
 
     path, q = _make_path(ctx, f"round {j} phase 'transfer'", ctx.opt.waypoints_transfer, (prev.com, cur.com),
-                         (prev.rpy, cur.rpy), (f_prev, f_cur), lambda s: toes0, q_start)
+                         (prev.rpy, cur.rpy), (f_prev, f_cur), (t_prev, t_cur), lambda s: toes0, q_start)
     add("transfer", "every contacting toe is fixed while the body pose and the contact forces move linearly in s from "
         "round j-1 to round j: the sum of the forces and their moment about the COM are then linear in s too, so both "
         "rounds' equilibrium gives equilibrium at every s, and a convex combination of forces inside the convex "
@@ -188,7 +203,7 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
             lift_pt[leg] = p0 + h * np.asarray(s0.normal) if s0 is not None else p0
             above_pt[leg] = p1 + h * np.asarray(s1.normal) if s1 is not None else p1
             end_pt[leg] = p1
-        hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur)
+        hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur), (t_cur, t_cur)
 
         def line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]):
             return lambda s: {leg: a[leg] + s * (b[leg] - a[leg]) for leg in a}
@@ -278,7 +293,7 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
         q0 = _round_posture(ctx, 0)
     except KinematicsError as e:
         raise PlanRejected([f"round 0: {e}"], source=plan.source) from e
-    g0 = _goal(ctx, r0.rpy, q0, _forces(plan, r0))
+    g0 = _goal(ctx, r0.rpy, q0, _forces(plan, r0), _torques(plan, r0))
     dev = np.abs(present - q0)
     far = [f"{ctx.joint_names[i]} is {math.degrees(dev[i]):.1f} deg from the plan's initial stance"
            for i in np.nonzero(dev > options.settle_max_deviation_rad)[0]]
@@ -290,7 +305,8 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
     s = min_jerk(u)[:, None]
     rows = np.hstack([present + s * (q0 - present), present + s * (g0 - present)])
     f0 = _forces(plan, r0)
-    path = PhasePath(u, rows, (f0, f0), (r0.com, r0.com), (r0.rpy, r0.rpy), robot.leg_names)
+    t0 = _torques(plan, r0)
+    path = PhasePath(u, rows, (f0, f0), (r0.com, r0.com), (r0.rpy, r0.rpy), robot.leg_names, (t0, t0))
     tp = TimedPhase("settle", "the planned round-0 stance with its planned forces (checked by silvia verify); the goals "
                 "move from the adopted posture to the round-0 VJM goals so the springs take up the planned load",
                 path, 0.0, 1.0, False)
@@ -387,7 +403,8 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     f_spread = _spread_forces(ctx, last, q, contacts)
     toes = {leg: last.legs[leg].p for leg in robot.leg_names}
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
-                         (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread), lambda s: toes, q)
+                         (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
+                         (_torques(plan, last), np.zeros_like(f_end)), lambda s: toes, q)
     tp = TimedPhase("spread", "body and toes fixed, so the posture and J are constant: the torques J^T f are linear in s "
                 "and the forces move linearly between two distributions that both balance gravity inside the "
                 "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from silvia.bartoe import bar_toe_of
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan
 from silvia.robot import Robot
@@ -45,11 +46,13 @@ def _joint_slices(robot: Robot) -> dict[str, slice]:
 
 
 def vjm_offsets(kin: RobotKinematics, rpy: np.ndarray, q: np.ndarray, forces: Mapping[str, np.ndarray],
-                k: np.ndarray) -> np.ndarray:
+                k: np.ndarray, torques: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """Goal minus posture [rad] (n,) that makes ``q`` an equilibrium with ``forces`` (world, on the toes).
 
     ``q`` and ``k`` in the robot's joint order; a leg missing from ``forces`` (or with zero force)
-    gets no offset.
+    gets no offset. ``torques``: the contact torques of bar toes (world, on the toe, about it): the
+    springs then also hold J_w^T tau, theta_goal = theta - k^-1 (J^T f + J_w^T tau), so the bar,
+    passive, meets its planned torque at the planned posture.
     """
     rot = rpy_to_matrix(np.asarray(rpy, dtype=float))
     out = np.zeros_like(np.asarray(q, dtype=float))
@@ -58,7 +61,11 @@ def vjm_offsets(kin: RobotKinematics, rpy: np.ndarray, q: np.ndarray, forces: Ma
         if f is None or not np.any(f):
             continue
         jw = rot @ kin[leg].jacobian(q[sl])
-        out[sl] = -(jw.T @ np.asarray(f, dtype=float)) / k[sl]
+        held = jw.T @ np.asarray(f, dtype=float)
+        t = None if torques is None else torques.get(leg)
+        if t is not None and np.any(t):
+            held = held + (rot @ kin[leg].tip_frame(q[sl])[1]).T @ np.asarray(t, dtype=float)
+        out[sl] = -held / k[sl]
     return out
 
 
@@ -69,7 +76,8 @@ def vjm_goals(plan: Plan, round_index: int, stiffness: JointStiffness,
     r = plan.rounds[round_index]
     q = np.concatenate([r.legs[leg].q for leg in plan.robot.leg_names])
     forces = {leg: lr.f for leg, lr in r.legs.items() if lr.state == "stance"}
-    return q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k)
+    torques = {leg: lr.tau for leg, lr in r.legs.items() if lr.state == "stance" and bar_toe_of(plan.robot, leg)}
+    return q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k, torques)
 
 
 @dataclass(frozen=True)
