@@ -42,3 +42,13 @@ fall:
 
 gearbox:                           # a joint whose servos all have torque off holds by friction
   hold_stiffness_nm_per_rad: 200.0 # N·m/rad: stiffness of the held gear train below its friction
+
+bar_toes:                          # a bar toe (robot description toe_contact: {model: bar}; its length,
+                                   # axis and legs come from there): a rigid bar whose two ends touch
+  end_stiffness_n_per_m: 1.0e+5    # N/m: stiffness of each end contact, along the normal and across the
+                                   # bar (a padded end: 1 mm under 100 N). Two ends at ±L/2 resist the
+                                   # bar tipping across itself and turning about the normal with
+                                   # k·L²/2 (0.5 N·m/mrad for L = 0.1 m), each up to what the ends can
+                                   # give ((L/2)·f_n and (L/2)·(mu·f_n - |f_t|)); rolling about its own
+                                   # axis is free. Stiff against the joints (82 N·m/rad): the bar holds
+                                   # the tip, the servos' springs set the load

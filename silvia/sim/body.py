@@ -32,12 +32,13 @@ import logging
 import math
 import traceback
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from drivers.emulator import BusEmulator
-from silvia.robot import Robot
+from silvia.bartoe import bar_toe_of
+from silvia.robot import BarToe, Robot
 from silvia.scenario import Surface
 from silvia.sim.config import SimSettings, load_sim_settings
 from silvia.sim.legs import LegChains, cross
@@ -82,6 +83,9 @@ class Contact:
     anchor: np.ndarray
     slipping: bool = False
     slip_m: float = 0.0
+    #: a bar toe lying flat: its axis (world, unit) when it touched down, where its two end contacts
+    #: are undeflected (None: a point toe, or a bar that landed on one end)
+    bar_ref: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,8 @@ class BodyState:
     supported: bool                         # held by a stand / the operator (not on its legs)
     iterations: int
     fall: FallReport | None = None
+    #: per bar leg in stance [N·m, world]: the contact torque ON the toe about its contact point
+    contact_torques: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def stance_legs(self) -> tuple[str, ...]:
@@ -147,6 +153,7 @@ class _Eval:
     f: np.ndarray          # (S, 3)
     r: np.ndarray          # (S, 3) anchor - com
     wrench: np.ndarray     # (6,) net force, net moment about the COM
+    tc: np.ndarray         # (S, 3) contact torques of bar toes (zero for point toes)
 
 
 class RobotBody:
@@ -188,6 +195,11 @@ class RobotBody:
                 self.q[li] = np.asarray(q0[leg], dtype=float)
             else:
                 self.q[li] = [self._shafts[li * self.n + k].angle_rad for k in range(self.n)]
+        #: bar toes per leg (robot description toe_contact), and each bar's end-contact stiffness
+        #: across it and about the normal, k_end·L²/2 [N·m/rad]
+        self.bars: dict[str, BarToe] = {leg: b for leg in self.leg_names if (b := bar_toe_of(robot, leg)) is not None}
+        self._bar_k = {leg: 0.5 * self.settings.bar_end_stiffness_n_per_m * b.length ** 2 for leg, b in self.bars.items()}
+        self._last_tc: dict[str, np.ndarray] = {}
         self.contacts: dict[str, Contact] = {}
         for leg, (p, sname) in contacts.items():
             if leg not in self.leg_names:
@@ -196,7 +208,8 @@ class RobotBody:
                 raise ValueError(f"leg {leg}: unknown surface {sname!r}; surfaces are {sorted(self.surfaces)}")
             s = self.surfaces[sname]
             p = np.asarray(p, dtype=float)
-            self.contacts[leg] = Contact(leg, s, p - float(s.distance(p)) * np.asarray(s.normal))
+            self.contacts[leg] = Contact(leg, s, p - float(s.distance(p)) * np.asarray(s.normal),
+                                         bar_ref=self._bar_touchdown(leg, s))
         self.supported = True
         self._released_now: set[str] = set()
         self._jac_cache: dict[tuple, np.ndarray] = {}
@@ -270,7 +283,7 @@ class RobotBody:
                 self.supported = False
                 logger.info("robot body: torque on at every stance joint, the robot stands on its legs")
         saved = (self.com.copy(), self.rot.copy(), self.q.copy(),
-                 {k: Contact(c.leg, c.surface, c.anchor.copy(), c.slipping, c.slip_m) for k, c in self.contacts.items()})
+                 {k: replace(c, anchor=c.anchor.copy()) for k, c in self.contacts.items()})
         for c in self.contacts.values():
             c.slipping = False
         self._released_now: set[str] = set()
@@ -310,17 +323,76 @@ class RobotBody:
         if len(idx) == 0:
             z = np.zeros((0, 3))
             return _Eval(np.zeros((0, self.n)), np.zeros(0), np.zeros((0, 3, self.n)), np.zeros((0, self.n)),
-                         np.zeros((0, self.n)), z, z, np.array([0.0, 0.0, -self.mg, 0.0, 0.0, 0.0]))
+                         np.zeros((0, self.n)), z, z, np.array([0.0, 0.0, -self.mg, 0.0, 0.0, 0.0]), z)
         anchors = np.array([self.contacts[leg].anchor for leg in names])
         target = (anchors - com) @ rot + self.chains.com_b
         q, _, jac, err = self.chains.ik(target, self.q[idx], idx, tol=self.settings.ik_tolerance_m)
         joints = idx[:, None] * self.n + np.arange(self.n)
         tau, k = self.springs.torque(joints, q)
         jw = rot @ jac
-        f = -np.linalg.solve(np.swapaxes(jw, -1, -2), tau[..., None])[..., 0]
+        f, tc = self._contact_wrenches(names, rot, q, idx, jw, tau)
         r = anchors - com
-        wrench = np.concatenate([f.sum(axis=0) + np.array([0.0, 0.0, -self.mg]), cross(r, f).sum(axis=0)])
-        return _Eval(q, err, jw, tau, k, f, r, wrench)
+        wrench = np.concatenate([f.sum(axis=0) + np.array([0.0, 0.0, -self.mg]), (cross(r, f) + tc).sum(axis=0)])
+        return _Eval(q, err, jw, tau, k, f, r, wrench, tc)
+
+    def _bar_touchdown(self, leg: str, surface: Surface) -> np.ndarray | None:
+        """The axis (world) of ``leg``'s bar as it touches ``surface`` now, if it lies flat (within
+        its max_tilt); None for a point toe or a bar that touches with one end."""
+        bar = self.bars.get(leg)
+        if bar is None:
+            return None
+        li = self.leg_names.index(leg)
+        _, _, rtip, _ = self.chains.fk_frames(self.q[li][None], np.array([li]))
+        a = self.rot @ rtip[0] @ np.asarray(bar.axis, dtype=float)
+        if abs(float(a @ np.asarray(surface.normal, dtype=float))) > math.sin(bar.max_tilt) + 1e-9:
+            logger.info("robot body: %s's bar touches %s tilted beyond max_tilt: on one end", leg, surface.name)
+            return None
+        return a / np.linalg.norm(a)
+
+    def _contact_wrenches(self, names: list[str], rot: np.ndarray, q: np.ndarray, idx: np.ndarray,
+                          jw: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Toe forces (..., S, 3) and contact torques (..., S, 3), world, ON the toes, from the
+        joints' torques ``tau`` (..., S, n) at angles ``q`` (body orientation(s) ``rot``).
+
+        A point toe: f = -J_p^-T tau. A flat bar toe (silvia.bartoe: its two end contacts) also
+        resists turning across itself (about b = n × a) and about the surface normal n, by the end
+        contacts' stiffness k_end·L²/2 from its touch-down axis, each capped by what the ends can
+        give: |tau·b| <= (L/2)·f_n (the centre of pressure on the bar) and |tau·n| <= (L/2)·(mu·f_n -
+        |f_t|) (friction at the ends left by the force's own). The joints then hold J_p^T f +
+        J_w^T tau_c, so f = -J_p^-T (tau + J_w^T tau_c); the caps depend on f, so they are iterated
+        (a contraction: the bar's torque moves f by at most ~L/leg length of itself)."""
+        jpt = np.swapaxes(jw, -1, -2)
+        f = -np.linalg.solve(jpt, tau[..., None])[..., 0]
+        tc = np.zeros_like(f)
+        bars = [(i, leg) for i, leg in enumerate(names) if self.contacts[leg].bar_ref is not None]
+        if not bars:
+            return f, tc
+        _, _, rtip, axes = self.chains.fk_frames(q, idx)
+        for i, leg in bars:
+            c, bar, kb = self.contacts[leg], self.bars[leg], self._bar_k[leg]
+            n = np.asarray(c.surface.normal, dtype=float)
+            a = np.einsum("...ij,...j->...i", rot, rtip[..., i, :, :] @ np.asarray(bar.axis, dtype=float))
+            ap = a - (a @ n)[..., None] * n
+            ap = ap / np.linalg.norm(ap, axis=-1, keepdims=True)
+            b = cross(np.broadcast_to(n, ap.shape), ap)
+            w = cross(np.broadcast_to(c.bar_ref, a.shape), a)            # rotation from touch-down
+            tip_el, tor_el = -kb * np.einsum("...i,...i->...", w, b), -kb * (w @ n)
+            jwa = rot @ axes[..., i, :, :]                                # (..., 3, n) world
+            m = -np.linalg.solve(jpt[..., i, :, :], np.swapaxes(jwa, -1, -2))  # d f / d tau_c
+            f0 = f[..., i, :]
+            tip, tor = tip_el, tor_el
+            for _ in range(4):
+                t = tip[..., None] * b + tor[..., None] * n
+                fi = f0 + np.einsum("...ij,...j->...i", m, t)
+                fn = fi @ n
+                ft = np.linalg.norm(fi - fn[..., None] * n, axis=-1)
+                cap_tip = 0.5 * bar.length * np.maximum(fn, 0.0)
+                cap_tor = 0.5 * bar.length * np.maximum(c.surface.mu * fn - ft, 0.0)
+                tip, tor = np.clip(tip_el, -cap_tip, cap_tip), np.clip(tor_el, -cap_tor, cap_tor)
+            t = tip[..., None] * b + tor[..., None] * n
+            tc[..., i, :] = t
+            f[..., i, :] = f0 + np.einsum("...ij,...j->...i", m, t)
+        return f, tc
 
     def _perturbed(self, ev: _Eval, idx: np.ndarray, coms: np.ndarray, rots: np.ndarray,
                    anchors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -337,9 +409,10 @@ class RobotBody:
         _, jac = self.chains.fk_jac(q, idx)
         tau = ev.tau - ev.k * (q - ev.q)
         jw = rots[:, None] @ jac
-        f = -np.linalg.solve(np.swapaxes(jw, -1, -2), tau[..., None])[..., 0]
+        names = [self.leg_names[i] for i in idx]
+        f, tc = self._contact_wrenches(names, rots, q, idx, jw, tau)
         r = anchors - coms[:, None]
-        w = np.concatenate([f.sum(axis=1) + np.array([0.0, 0.0, -self.mg]), cross(r, f).sum(axis=1)], axis=1)
+        w = np.concatenate([f.sum(axis=1) + np.array([0.0, 0.0, -self.mg]), (cross(r, f) + tc).sum(axis=1)], axis=1)
         return f, w
 
     def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
@@ -632,6 +705,7 @@ class RobotBody:
         names = [self.leg_names[i] for i in idx]
         self.q[idx] = ev.q
         self._last_forces = {leg: ev.f[i].copy() for i, leg in enumerate(names)}
+        self._last_tc = {leg: ev.tc[i].copy() for i, leg in enumerate(names) if leg in self.bars}
         self._last_err = {leg: float(ev.err[i]) for i, leg in enumerate(names)}
         self._last_tau[idx] = ev.tau
         joints = idx[:, None] * self.n + np.arange(self.n)
@@ -644,6 +718,7 @@ class RobotBody:
         li = self.leg_names.index(leg)
         self._last_tau[li] = 0.0
         self._last_forces.pop(leg, None)
+        self._last_tc.pop(leg, None)
         for k in range(self.n):
             self._shafts[li * self.n + k].release()
 
@@ -662,7 +737,7 @@ class RobotBody:
                 if d < -self.settings.landing_depth_m:
                     foot = p - d * np.asarray(surf.normal)
                     if surf.contains(foot):
-                        self.contacts[leg] = Contact(leg, surf, foot)
+                        self.contacts[leg] = Contact(leg, surf, foot, bar_ref=self._bar_touchdown(leg, surf))
                         logger.info("robot body: %s lands on %s", leg, surf.name)
                         landed = True
                         break
@@ -778,4 +853,5 @@ class RobotBody:
                 toes[li] = c.anchor
         return BodyState(self.emulator.sim_time_s, self.com.copy(), _rpy_of(self.rot), q, tau,
                          {leg: toes[li].copy() for li, leg in enumerate(self.leg_names)}, forces, modes, surf,
-                         slip, self.supported, self.iterations, self.fall)
+                         slip, self.supported, self.iterations, self.fall,
+                         {leg: t.copy() for leg, t in self._last_tc.items() if leg in self.contacts})

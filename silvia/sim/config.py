@@ -39,6 +39,7 @@ class SimSettings:
     max_step_rotation_rad: float
     max_step_translation_m: float
     gearbox_hold_stiffness_nm_per_rad: float
+    bar_end_stiffness_n_per_m: float
 
 
 def default_sim_settings_path() -> Path:
@@ -49,7 +50,9 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
     """Read and validate a ``silvia-sim/1`` file (default: the bundled one); errors name the field."""
     p = Path(path) if path is not None else default_sim_settings_path()
     v = Validator(load_yaml_file(p, expect_schema=SIM_SCHEMA), source=str(p))
-    v.reject_unknown(["schema", "equilibrium", "contacts", "fall", "gearbox"])
+    v.reject_unknown(["schema", "equilibrium", "contacts", "fall", "gearbox", "bar_toes"])
+    bt = v.child("bar_toes")
+    bt.reject_unknown(["end_stiffness_n_per_m"])
     eq, ct, fa, gb = v.child("equilibrium"), v.child("contacts"), v.child("fall"), v.child("gearbox")
     eq.reject_unknown(["force_tolerance_n", "moment_tolerance_nm", "slip_force_tolerance_n",
                        "slip_moment_tolerance_nm", "max_iterations", "max_step_m",
@@ -82,4 +85,5 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
         max_step_rotation_rad=fa.number("max_step_rotation_rad", positive=True),
         max_step_translation_m=fa.number("max_step_translation_m", positive=True),
         gearbox_hold_stiffness_nm_per_rad=gb.number("hold_stiffness_nm_per_rad", positive=True),
+        bar_end_stiffness_n_per_m=bt.number("end_stiffness_n_per_m", positive=True),
     )

@@ -63,6 +63,13 @@ class LegChains:
     def fk_jac(self, q: np.ndarray, legs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(toe (..., L', 3), Jacobian (..., L', 3, n)) in the body frame for the legs ``legs``
         (indices, default all) at joint angles ``q`` (..., L', n)."""
+        toe, jac, _, _ = self.fk_frames(q, legs)
+        return toe, jac
+
+    def fk_frames(self, q: np.ndarray, legs: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`fk_jac` plus the last link's rotation (..., L', 3, 3) and the joint axes as the
+        columns of its angular Jacobian (..., L', 3, n), body frame (a bar toe turns with them)."""
         idx = slice(None) if legs is None else legs
         q = np.asarray(q, dtype=float)
         sq, cq = np.sin(q)[..., None, None], 1.0 - np.cos(q)[..., None, None]
@@ -81,7 +88,7 @@ class LegChains:
         a = np.stack(axes, axis=-2)                              # (..., L', n, 3)
         d = toe[..., None, :] - np.stack(origins, axis=-2)
         jac = np.swapaxes(cross(a, d), -1, -2)
-        return toe, jac
+        return toe, jac, rot, np.swapaxes(a, -1, -2)
 
     def ik(self, target: np.ndarray, seed: np.ndarray, legs: np.ndarray | None = None, *,
            tol: float = 1e-10, max_iter: int = 20, damping: float = 1e-4

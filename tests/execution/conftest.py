@@ -157,13 +157,13 @@ class StackRun:
 
 def run_stack(plan, *, tmp_path, vjm=True, overrides=None, faults=None, on_tick=None, operator=None,
               rate_hz=None, telemetry_every=None, safety=None, hold_after_s=1.0, log_name="run.jsonl",
-              session_hook=None, payload_kg=0.0, executor_out=None):
+              session_hook=None, payload_kg=0.0, executor_out=None, robot="silvia"):
     """Run the transition on the emulated robot in lockstep; returns a StackRun (session closed)."""
     from silvia.commands.run_cmd import ScriptedOperator, execute_transition, open_emulated_session, prepare
     from silvia.execution.eventlog import EventLog, read_event_log
     from silvia.execution.executor import Executor
 
-    prep = prepare(plan, vjm=vjm, rate_hz=rate_hz, telemetry_every=telemetry_every)
+    prep = prepare(plan, vjm=vjm, rate_hz=rate_hz, telemetry_every=telemetry_every, robot=robot)
     session = open_emulated_session(plan, prep.servo_map, lockstep=True, faults=faults, payload_kg=payload_kg,
                                     emulator_kwargs={"overrides": overrides} if overrides else None)
     log_path = tmp_path / log_name
