@@ -135,7 +135,7 @@ def check_path(ctx: BuildContext, where: str, tp: TimedPhase, contacts: dict[str
             for srf in plan.surfaces:
                 if srf.bounds is None:
                     d = srf.distance(toe)
-                    bad(f"pen {leg} {srf.name}", d < -opt.contact_tol_m,
+                    bad(f"pen {leg} {srf.name}", d < -(opt.contact_tol_m + opt.place_depth_m),
                         lambda i, d=d, srf=srf: f"swing toe {leg} is {-d[i] * 1000:.1f} mm inside {srf.name}")
         jw = rot @ lk.jacobian(q)  # (N, 3, 3)
         smin = np.linalg.svd(jw, compute_uv=False)[:, -1]

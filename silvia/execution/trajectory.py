@@ -169,7 +169,7 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
     contacts = _contacts_at_start(ctx, prev)
     f_prev, f_cur = _forces(plan, prev), _forces(plan, cur)
     t_prev, t_cur = _torques(plan, prev), _torques(plan, cur)
-    toes0 = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
+    toes0 = placed_toes(ctx, j)
     out: list[TimedPhase] = []
     t_acc = 0.0
 
@@ -197,12 +197,12 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         stance_now = {leg: s for leg, s in contacts.items() if leg not in movers}
         start_pt, lift_pt, above_pt, end_pt = dict(toes0), dict(toes0), dict(toes0), dict(toes0)
         for leg in movers:
-            p0, p1 = prev.legs[leg].p, cur.legs[leg].p
+            p0, p1 = toes0[leg], cur.legs[leg].p
             s0 = contacts.get(leg)
             s1 = surface_at(plan, p1, ctx.opt.contact_tol_m)
             lift_pt[leg] = p0 + h * np.asarray(s0.normal) if s0 is not None else p0
             above_pt[leg] = p1 + h * np.asarray(s1.normal) if s1 is not None else p1
-            end_pt[leg] = p1
+            end_pt[leg] = p1 - ctx.opt.place_depth_m * np.asarray(s1.normal) if s1 is not None else p1
         hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur), (t_cur, t_cur)
 
         def line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]):
@@ -242,10 +242,30 @@ def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: Ser
     return ctx
 
 
-def _round_posture(ctx: BuildContext, j: int) -> np.ndarray:
+def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
+    """``leg`` is carried to a new toe position in round j (swing there, and its toe changes)."""
+    a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
+    return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
+
+
+def placed_toes(ctx: BuildContext, j: int) -> dict[str, np.ndarray]:
+    """Where each toe is at the start of round j (j = M + 1: after the last): the planned point, or,
+    for a toe a place phase put down, ``place_depth_m`` into its surface (and kept there)."""
+    plan, tol = ctx.plan, ctx.opt.contact_tol_m
+    toes = {leg: plan.rounds[0].legs[leg].p for leg in plan.robot.leg_names}
+    for i in range(1, min(j, len(plan.rounds))):
+        for leg in plan.robot.leg_names:
+            if _moves(plan, i, leg, tol):
+                p = plan.rounds[i].legs[leg].p
+                srf = surface_at(plan, p, tol)
+                toes[leg] = p - ctx.opt.place_depth_m * np.asarray(srf.normal) if srf is not None else p
+    return toes
+
+
+def _round_posture(ctx: BuildContext, j: int, toes: dict[str, np.ndarray] | None = None) -> np.ndarray:
     r = ctx.plan.rounds[j]
     seed = np.concatenate([r.legs[leg].q for leg in ctx.robot.leg_names])
-    return _ik_all(ctx, r.com, r.rpy, {leg: r.legs[leg].p for leg in ctx.robot.leg_names}, seed)
+    return _ik_all(ctx, r.com, r.rpy, toes or {leg: r.legs[leg].p for leg in ctx.robot.leg_names}, seed)
 
 
 def build_round_trajectories(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
@@ -391,7 +411,8 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     ctx = _context(plan, stiffness, robot, servo_map, options)
     last = plan.rounds[-1]
     try:
-        q = _round_posture(ctx, len(plan.rounds) - 1)
+        toes = placed_toes(ctx, len(plan.rounds))
+        q = _round_posture(ctx, len(plan.rounds) - 1, toes)
     except KinematicsError as e:
         raise PlanRejected([f"round {last.index}: {e}"], source=plan.source) from e
     contacts = {}
@@ -401,7 +422,6 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
             contacts[leg] = srf
     f_end = _forces(plan, last)
     f_spread = _spread_forces(ctx, last, q, contacts)
-    toes = {leg: last.legs[leg].p for leg in robot.leg_names}
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
                          (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
                          (_torques(plan, last), np.zeros_like(f_end)), lambda s: toes, q)
