@@ -169,7 +169,8 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
     contacts = _contacts_at_start(ctx, prev)
     f_prev, f_cur = _forces(plan, prev), _forces(plan, cur)
     t_prev, t_cur = _torques(plan, prev), _torques(plan, cur)
-    toes0 = placed_toes(ctx, j)
+    toes0 = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
+    pressed = placed_toes(ctx, j)      # the toes placed in round j-1 start pressed in, then go back with the load
     out: list[TimedPhase] = []
     t_acc = 0.0
 
@@ -183,12 +184,12 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         out.append(tp)
 
     path, q = _make_path(ctx, f"round {j} phase 'transfer'", ctx.opt.waypoints_transfer, (prev.com, cur.com),
-                         (prev.rpy, cur.rpy), (f_prev, f_cur), (t_prev, t_cur), lambda s: toes0, q_start)
+                         (prev.rpy, cur.rpy), (f_prev, f_cur), (t_prev, t_cur), _unpress(pressed, toes0), q_start)
     add("transfer", "every contacting toe is fixed while the body pose and the contact forces move linearly in s from "
         "round j-1 to round j: the sum of the forces and their moment about the COM are then linear in s too, so both "
         "rounds' equilibrium gives equilibrium at every s, and a convex combination of forces inside the convex "
         "friction cones stays inside them; joint torques, limits and contact drift are checked at samples", path, contacts,
-        lambda s: toes0)
+        _unpress(pressed, toes0))
 
     movers = [leg for leg in plan.robot.leg_names
               if cur.legs[leg].state == "swing" and np.linalg.norm(cur.legs[leg].p - prev.legs[leg].p) > ctx.opt.contact_tol_m]
@@ -249,17 +250,24 @@ def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
 
 
 def placed_toes(ctx: BuildContext, j: int) -> dict[str, np.ndarray]:
-    """Where each toe is at the start of round j (j = M + 1: after the last): the planned point, or,
-    for a toe a place phase put down, ``place_depth_m`` into its surface (and kept there)."""
+    """Where each toe is at the start of round j (j = M + 1: after the last): round j-1's planned
+    point, ``place_depth_m`` into its surface for a toe that round's place phase put down."""
     plan, tol = ctx.plan, ctx.opt.contact_tol_m
-    toes = {leg: plan.rounds[0].legs[leg].p for leg in plan.robot.leg_names}
-    for i in range(1, min(j, len(plan.rounds))):
-        for leg in plan.robot.leg_names:
-            if _moves(plan, i, leg, tol):
-                p = plan.rounds[i].legs[leg].p
-                srf = surface_at(plan, p, tol)
-                toes[leg] = p - ctx.opt.place_depth_m * np.asarray(srf.normal) if srf is not None else p
+    prev = plan.rounds[j - 1]
+    toes = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
+    for leg in plan.robot.leg_names:
+        if j - 1 >= 1 and _moves(plan, j - 1, leg, tol):
+            srf = surface_at(plan, toes[leg], tol)
+            if srf is not None:
+                toes[leg] = toes[leg] - ctx.opt.place_depth_m * np.asarray(srf.normal)
     return toes
+
+
+def _unpress(pressed: dict[str, np.ndarray], planned: dict[str, np.ndarray]) -> ToesOfS:
+    """Toes going from where the last place phase pressed them back to their planned points, linear in
+    s: with the load growing as s, the force on such a toe goes from the press to the planned one
+    and never pulls (a jump back at s = 0 pulled the wall toes off the walls)."""
+    return lambda s: {leg: pressed[leg] + s * (planned[leg] - pressed[leg]) for leg in planned}
 
 
 def _round_posture(ctx: BuildContext, j: int, toes: dict[str, np.ndarray] | None = None) -> np.ndarray:
@@ -411,8 +419,8 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     ctx = _context(plan, stiffness, robot, servo_map, options)
     last = plan.rounds[-1]
     try:
-        toes = placed_toes(ctx, len(plan.rounds))
-        q = _round_posture(ctx, len(plan.rounds) - 1, toes)
+        pressed = placed_toes(ctx, len(plan.rounds))
+        q = _round_posture(ctx, len(plan.rounds) - 1, pressed)
     except KinematicsError as e:
         raise PlanRejected([f"round {last.index}: {e}"], source=plan.source) from e
     contacts = {}
@@ -421,16 +429,17 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
         if srf is not None:
             contacts[leg] = srf
     f_end = _forces(plan, last)
-    f_spread = _spread_forces(ctx, last, q, contacts)
+    toes = {leg: last.legs[leg].p for leg in robot.leg_names}
+    f_spread = _spread_forces(ctx, last, _round_posture(ctx, len(plan.rounds) - 1), contacts)
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
                          (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
-                         (_torques(plan, last), np.zeros_like(f_end)), lambda s: toes, q)
+                         (_torques(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)
     tp = TimedPhase("spread", "body and toes fixed, so the posture and J are constant: the torques J^T f are linear in s "
                 "and the forces move linearly between two distributions that both balance gravity inside the "
                 "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)
     d = scale_time(tp, ctx.limits, options)
     tp.t_end = d
-    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, 0.0, lambda s: toes)
+    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, 0.0, _unpress(pressed, toes))
     if ctx.reasons:
         raise PlanRejected(ctx.reasons, source=plan.source)
     return RoundTrajectory(last.index, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)
