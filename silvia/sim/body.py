@@ -688,8 +688,29 @@ class RobotBody:
             self._move(self._dz, step, names, sliding, move_body)
         raise AssertionError("unreachable")
 
+    def _bars_at_their_tip(self, ev: _Eval | None) -> list[str]:
+        """Stance bar toes whose torque across the bar is at (L/2)·f_n: pivoting on one end."""
+        if ev is None or not len(ev.tc):
+            return []
+        out = []
+        for i, leg in enumerate(self._stance_names()[:len(ev.tc)]):
+            c = self.contacts[leg]
+            if c.bar_ref is None:
+                continue
+            n = np.asarray(c.surface.normal, dtype=float)
+            tip = float(np.linalg.norm(ev.tc[i] - (ev.tc[i] @ n) * n))
+            cap = 0.5 * self.bars[leg].length * max(float(ev.f[i] @ n), 0.0)
+            if cap > 0.0 and tip >= cap * (1.0 - 1e-6):
+                out.append(leg)
+        return out
+
     def _no_equilibrium(self, ev: _Eval | None) -> None:
         names = self._stance_names()
+        tipped = self._bars_at_their_tip(ev)
+        if tipped:
+            self._fall("tipping", f"the bar toes of {', '.join(tipped)} are at the moment they can give, (L/2)·f_n, "
+                       "and the body still needs more: it tips over their ends", tuple(names))
+            return
         lam = self.stability() if names else -math.inf
         if lam < self.settings.stability_margin:
             self._fall("tipping", f"the loaded toes ({', '.join(names)}) cannot hold the body up: it tips "
