@@ -214,10 +214,40 @@ def test_the_gate_refuses_plans_for_other_toes(bar_plan):
     with pytest.raises(PlanRejected) as e:
         check_plan_for_execution(point_plan, bar_robot, servo_map)
     assert any("made for other toes" in r for r in e.value.reasons)
-    check_plan_for_execution(bar_plan, bar_robot, servo_map)  # the passive bars: nothing to command
-    with pytest.raises(PlanRejected) as e:
-        check_plan_for_execution(_with_tau(bar_plan, 1, "LM", [0.0, 1.0, 0.0]), bar_robot, servo_map)
-    assert any("round 1 LM" in r and "cannot command" in r for r in e.value.reasons)
+    check_plan_for_execution(bar_plan, bar_robot, servo_map)
+
+
+def test_the_gate_lets_through_what_a_bar_gives_passively_and_refuses_more(bar_plan):
+    """The bars are passive: a contact torque within (L/2)·f_n runs (its J_w^T tau goes into the VJM
+    goals); beyond it, about the bar's own axis, or on a point toe, the gate refuses it, by more
+    than the executor config's contact_torque.tolerance_nm."""
+    from drivers.servo_map import load_servo_map
+    from silvia.execution import PlanRejected, check_plan_for_execution
+    from silvia.execution.config import load_executor_config
+
+    bar_robot = load_robot("silvia-bar-toes")
+    servo_map = load_servo_map(bundled_robot_path("silvia-bar-toes"))
+    tol = load_executor_config().contact_torque.tolerance_nm
+    assert tol == 0.05
+    fn = float(bar_plan.rounds[1].legs["LM"].f[2])
+    cap = 0.5 * bar_robot.toe_contact.bar.length * fn          # about y, across LM's bar (along x)
+
+    def gate_reasons(plan, **kw):
+        try:
+            check_plan_for_execution(plan, bar_robot, servo_map, **kw)
+        except PlanRejected as e:
+            return [r for r in e.reasons if not r.startswith("silvia verify")]
+        return []
+
+    # within the bar: the gate's own check passes (this plan is then out of moment balance: verify says so)
+    assert gate_reasons(_with_tau(bar_plan, 1, "LM", [0.0, 0.9 * cap, 0.0])) == []
+    over = gate_reasons(_with_tau(bar_plan, 1, "LM", [0.0, cap + 0.03, 0.0]), contact_torque_tol_nm=0.01)
+    assert len(over) == 1 and "round 1 LM" in over[0] and "cannot give passively" in over[0] and "(L/2)·f_n" in over[0]
+    assert gate_reasons(_with_tau(bar_plan, 1, "LM", [0.0, cap + 0.03, 0.0]), contact_torque_tol_nm=tol) == []
+    roll = gate_reasons(_with_tau(bar_plan, 1, "LM", [0.5, 0.0, 0.0]))
+    assert len(roll) == 1 and "own axis" in roll[0]
+    point = gate_reasons(_with_tau(bar_plan, 0, "LF", [0.0, 0.1, 0.0]))
+    assert len(point) == 1 and "round 0 LF" in point[0] and "point toe" in point[0]
 
 
 def test_point_toes_build_the_same_problem_and_files_as_before(tmp_path):
