@@ -142,7 +142,8 @@ def _toe_reasons(plan: Plan, robot: Robot, tol_nm: float) -> list[str]:
     mine, theirs = robot.toe_contact, plan.robot.toe_contact
     if (mine.model, mine.bar) != (theirs.model, theirs.bar):
         out.append(f"made for other toes: the plan's robot has {_toe_text(plan.robot)} (toe_contact model "
-                   f"{theirs.model}), the robot in use has {_toe_text(robot)} (model {mine.model}); plan again for this robot")
+                   f"{theirs.model}), the robot in use has {_toe_text(robot)} (model {mine.model}); plan again for this robot, "
+                   f"or use the robot it was made for (silvia run --robot {plan.robot.name})")
     return out + _contact_torque_reasons(plan, robot, tol_nm)
 
 
