@@ -91,7 +91,7 @@ class LegVjm:
     penetration_m: float  # component of delta_wall into the surface (along -n)
     cartesian_stiffness: np.ndarray | None  # (3, 3) N/m, (J k^-1 J^T)^-1; None when J is singular
     sigma_min_m: float  # smallest singular value of J
-    joint_torque_nm: np.ndarray  # (3,) J^T f: what the springs must hold
+    joint_torque_nm: np.ndarray  # (3,) J^T f (+ J_w^T tau_c on a bar toe): what the springs must hold
 
     @property
     def delta_wall_mm(self) -> float:
@@ -154,7 +154,8 @@ def vjm_report(plan: Plan, stiffness: JointStiffness, kin: RobotKinematics | Non
         rot = rpy_to_matrix(r.rpy)
         q = np.concatenate([r.legs[leg].q for leg in robot.leg_names])
         forces = {leg: lr.f for leg, lr in r.legs.items() if lr.state == "stance"}
-        goal = q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k)
+        torques = {leg: lr.tau for leg, lr in r.legs.items() if lr.state == "stance" and bar_toe_of(robot, leg)}
+        goal = q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k, torques)
         legs, stiff, points = {}, {}, {}
         for leg, f in forces.items():
             qs = q[sl[leg]]
@@ -164,8 +165,10 @@ def vjm_report(plan: Plan, stiffness: JointStiffness, kin: RobotKinematics | Non
             kc = np.linalg.inv(c) if sv[-1] > 1e-9 else None
             dw = kin.fk_world(leg, r.com, r.rpy, goal[sl[leg]]) - kin.fk_world(leg, r.com, r.rpy, qs)
             n = plan.surface(r.legs[leg].surface).normal
-            legs[leg] = LegVjm(leg, np.array(f, dtype=float), dw, -c @ f, float(-np.dot(n, dw)), kc, float(sv[-1]),
-                               jw.T @ f)
+            held = jw.T @ f
+            if leg in torques:  # a bar toe's contact torque: the springs hold J_w^T tau_c too
+                held = held + (rot @ kin[leg].tip_frame(qs)[1]).T @ np.asarray(torques[leg], dtype=float)
+            legs[leg] = LegVjm(leg, np.array(f, dtype=float), dw, -c @ f, float(-np.dot(n, dw)), kc, float(sv[-1]), held)
             if kc is not None:
                 stiff[leg], points[leg] = kc, r.legs[leg].p
         min_eig, sag = 0.0, None
