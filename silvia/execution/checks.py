@@ -16,7 +16,7 @@ import numpy as np
 from silvia.bartoe import bar_toe_of
 from silvia.kinematics import LegKinematics, RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan
-from silvia.robot import MotionLimits, Robot
+from silvia.robot import BarToe, MotionLimits, Robot
 from silvia.scenario import Surface
 
 from .path import TimedPhase, TrajectoryOptions, min_jerk
@@ -206,9 +206,9 @@ def unheld_motion(ctx: BuildContext, com: np.ndarray, toes: dict[str, np.ndarray
     return out
 
 
-def _bar_samples(ctx: BuildContext, leg: str, bar, srf: Surface, rot: np.ndarray, q: np.ndarray,  # type: ignore[no-untyped-def]
+def _bar_samples(ctx: BuildContext, leg: str, bar: BarToe, srf: Surface, rot: np.ndarray, q: np.ndarray,
                  jp: np.ndarray, r: np.ndarray, f: np.ndarray, tc: np.ndarray, loaded: np.ndarray, tau: np.ndarray,
-                 bar_rows: dict[str, np.ndarray], bad) -> None:
+                 bar_rows: dict[str, np.ndarray], bad: Callable[..., None]) -> None:
     """A stance bar toe at every sample: its passive torque in the joints (J_w^T tau, added to
     ``tau``), flat and within what its two ends give (silvia.bartoe's limits, as silvia verify at the
     rounds), and, loaded, the body twists it blocks (``bar_rows``)."""
@@ -251,7 +251,7 @@ def _unheld_with_bars(ctx: BuildContext, com: np.ndarray, toes: dict[str, np.nda
         hs = sc @ (0.5 * (h + h.T)) @ sc
         top = max(float(np.linalg.eigvalsh(hs)[-1]), 1e-300)
         a = np.concatenate([rows[i] for rows in bar_rows.values()]) @ sc      # blocked twists, scaled
-        sv_u, sv, vt = np.linalg.svd(a)
+        _, sv, vt = np.linalg.svd(a)
         rank = int(np.sum(sv > 1e-9 * max(float(sv[0]) if sv.size else 0.0, 1e-300)))
         free = vt[rank:].T                                                     # twists no bar blocks
         if free.shape[1] == 0:

@@ -56,6 +56,23 @@ def test_the_bar_toe_4_2_executes_standing_on_two_bars(nominal_run):
         assert np.linalg.norm(st.com - plan.rounds[1].com) < 0.005
 
 
+def test_the_round_on_two_toes_is_held_only_by_the_bars(nominal_run):
+    """The trajectory's held-body check: on LM and RM's bars the body is held (the run above); the
+    same plan on point toes leaves the tip about their line unsprung and is refused before motion."""
+    import dataclasses
+
+    from drivers.servo_map import load_servo_map
+    from silvia.execution import PlanRejected, build_round_trajectories, joint_stiffness
+    from silvia.robot import load_robot
+
+    plan, _, _ = nominal_run
+    point = load_robot("silvia")
+    servo_map = load_servo_map("silvia")
+    with pytest.raises(PlanRejected) as e:
+        build_round_trajectories(dataclasses.replace(plan, robot=point), joint_stiffness(servo_map), point, servo_map)
+    assert any("round 1" in r and "held by LM RM only" in r for r in e.value.reasons)
+
+
 @pytest.fixture(scope="module")
 def offset_run(tmp_path_factory):
     from planner.export import plan_from_candidate
