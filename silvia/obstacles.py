@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Sequence
 
 import numpy as np
@@ -37,9 +38,10 @@ class Obstacle:
     name: str
     vertices: tuple[tuple[float, float, float], ...]
 
-    @property
+    @cached_property
     def halfspaces(self) -> tuple[np.ndarray, np.ndarray]:
-        """(A, b): A (k, 3) unit outward face normals, b (k,); inside iff A x <= b."""
+        """(A, b): A (k, 3) unit outward face normals, b (k,); inside iff A x <= b (computed once:
+        the executor's checks ask for it at every sampled phase)."""
         return _hull_halfspaces(np.asarray(self.vertices, dtype=float))
 
     def depth(self, p: Any) -> np.ndarray:
@@ -65,6 +67,24 @@ class Obstacle:
                     if 0.0 < t < 1.0:
                         ts.append(float(t))
         return float(max(np.min(c + d * t) for t in ts))
+
+    def segment_depths(self, p0: Any, p1: Any) -> np.ndarray:
+        """:meth:`segment_depth` of many segments at once: p0, p1 (..., 3) -> (...,) [m] (exact).
+
+        For checking sampled motions (a leg link at every sample of a trajectory) without a Python
+        loop per segment: every pairwise breakpoint, clipped to [0, 1], is a candidate.
+        """
+        a, b = self.halfspaces
+        p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
+        c = b - p0 @ a.T  # (..., k)
+        d = -((p1 - p0) @ a.T)
+        i, k = np.triu_indices(c.shape[-1], 1)
+        den = d[..., i] - d[..., k]
+        ok = np.abs(den) > 1e-15
+        t = np.clip(np.where(ok, (c[..., k] - c[..., i]) / np.where(ok, den, 1.0), 0.0), 0.0, 1.0)
+        ends = np.broadcast_to(np.array([0.0, 1.0]), t.shape[:-1] + (2,))
+        ts = np.concatenate([ends, t], axis=-1)  # (..., m)
+        return np.max(np.min(c[..., None, :] + d[..., None, :] * ts[..., :, None], axis=-1), axis=-1)
 
     def lower_bound_distance(self, p: Any) -> float:
         """A lower bound on the Euclidean distance of point p from the volume (0 inside)."""
@@ -142,15 +162,17 @@ def obstacles_from(v: Validator | None) -> tuple[Obstacle, ...]:
 
 def leg_link_segments(chain_world: np.ndarray, joint_names: Sequence[str]) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """The links checked against obstacles, from a leg's chain points in the world frame
-    (mount, each joint origin, toe: (n + 2, 3)): femur (hip-pitch joint to knee) and tibia (knee
-    to toe) of a yaw-pitch-pitch leg; for other chains every link after the first joint."""
+    (mount, each joint origin, toe: (n + 2, 3), or batched (..., n + 2, 3) for sampled motions):
+    femur (hip-pitch joint to knee) and tibia (knee to toe) of a yaw-pitch-pitch leg; for other
+    chains every link after the first joint."""
     pts = np.asarray(chain_world)
+    n_pts = pts.shape[-2]
     segs = []
-    for k in range(2, len(pts) - 1):
-        a, b = pts[k], pts[k + 1]
-        if np.linalg.norm(b - a) < 1e-9:
+    for k in range(2, n_pts - 1):
+        a, b = pts[..., k, :], pts[..., k + 1, :]
+        if np.all(np.linalg.norm(b - a, axis=-1) < 1e-9):
             continue
         names = list(joint_names) + ["toe"]
-        label = LINK_NAMES[k - 2] if len(pts) == 5 and k - 2 < len(LINK_NAMES) else f"{names[k - 1]}-{names[k]}"
+        label = LINK_NAMES[k - 2] if n_pts == 5 and k - 2 < len(LINK_NAMES) else f"{names[k - 1]}-{names[k]}"
         segs.append((label, a, b))
     return segs

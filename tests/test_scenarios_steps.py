@@ -249,7 +249,34 @@ def test_steps_sequences_change_with_the_brick_friction(tmp_path):
             assert back.obstacles and not verify_plan(back), tag
             on_brick = back.rounds[2].legs["LF"]
             assert on_brick.state == "stance" and on_brick.surface == "brick_front_top"
+            if tag == "real 3122":
+                _assert_swings_clear_the_bricks(back)
     assert out == {"equal 333": True, "real 333": False, "real 3122": True}
+
+
+def _assert_swings_clear_the_bricks(plan) -> None:
+    """The executed swing (executor.yaml's clearance) keeps every moving toe 2 cm from the bricks
+    (the nominal 0.04 m lift passes 10.5 mm from the brick's edge onto its top), less the spline's
+    < 5 mm deviation from its straight line."""
+    from drivers.servo_map import load_servo_map
+    from silvia.execution import build_round_trajectories, joint_stiffness
+    from silvia.execution.config import load_executor_config
+    from silvia.execution.path import TrajectoryOptions
+    from silvia.kinematics import RobotKinematics, toe_world
+
+    robot = plan.robot
+    sm = load_servo_map(resolve_robot_path("silvia"))
+    opt = TrajectoryOptions(obstacle_clearance_m=load_executor_config().swing.obstacle_clearance_m)
+    kin = RobotKinematics(robot)
+    for tr in build_round_trajectories(plan, joint_stiffness(sm), load_robot("silvia"), sm, opt):
+        for t in np.linspace(0.0, tr.duration_s, 300):
+            s = tr.sample(t)
+            if s.phase != "carry":
+                continue
+            for i, leg in enumerate(robot.leg_names):
+                toe = toe_world(s.com, s.rpy, robot.com, kin[leg].fk(s.expected_rad[3 * i:3 * i + 3]))
+                for o in plan.obstacles:
+                    assert o.depth(toe) < -0.015 or np.linalg.norm(s.expected_forces[leg]) > 0, (tr.round, leg, o.name)
 
 
 @pytest.mark.slow

@@ -171,7 +171,8 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
         servo_map = servo_map.with_calibration(cal)          # the pairs' zero offsets and per-servo K_t
         calibration = {"source": cal.source, "sha256": file_sha256(cal.source), "kind": "calibrated",
                        "warnings": list(cal.warnings)}
-    trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm)
+    trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm,
+                                                                      config)
     calibration["stiffness"] = getattr(stiffness, "source", None)
     return Prepared(plan=plan, robot=robot_in_use, servo_map=servo_map, config=config, trajectories=trajectories,
                     stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every,
@@ -179,14 +180,16 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
 
 
 def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
-                        vjm: bool) -> tuple[list[Any], Any, Any, Any]:
+                        vjm: bool, config: Any) -> tuple[list[Any], Any, Any, Any]:
+    from silvia.execution.path import TrajectoryOptions
     from silvia.execution.stiffness import stiffness_from_calibration
     from silvia.execution.trajectory import build_round_trajectories, spread_trajectory
     from silvia.execution.vjm import vjm_report
 
     stiffness = stiffness_from_calibration(servo_map, calibration)
-    trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map))
-    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map)
+    options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m)
+    trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map, options))
+    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map, options)
     if not vjm:
         trajectories = [WithoutOffsets(t) for t in trajectories]
         spread = WithoutOffsets(spread)

@@ -36,3 +36,10 @@ communication:
 can:                             # CAN safety channel (optional: --can CHANNEL)
   heartbeat_timeout_s: 0.25      # no fresh operator heartbeat for this long -> abort
   abort_on_heartbeat_loss: true
+
+swing:                           # swing toes between rounds (the planner plans rounds, not swing paths)
+  obstacle_clearance_m: 0.02     # m: a carry passes at least this far from every obstacle volume of the
+                                 # plan; the lift (motion.swing_clearance_m, 0.04) is raised until it does
+                                 # (chosen: the toe is modelled as a point, and the executed spline may
+                                 # leave the straight line by up to 5 mm; 2 cm covers that with room for
+                                 # the toe's real size and a brick placed a little off its nominal place)

@@ -2,7 +2,7 @@
 
 Batched over the samples of the phase's spline (the per-tick evaluator itself): joint limits of
 the expected and goal postures, contacts held in place, swing toes on their path and outside the
-surfaces, forces in the friction cones, joint torques within tau_max/S_tau and the pairs' stall
+surfaces, toes and leg links (femur, tibia) outside the obstacle volumes, forces in the friction cones, joint torques within tau_max/S_tau and the pairs' stall
 torque, loaded legs away from singular postures, the body held by its contacts, equilibrium.
 """
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
+from silvia.obstacles import Obstacle, leg_link_segments
 from silvia.plan import Plan
 from silvia.robot import MotionLimits, Robot
 from silvia.scenario import Surface
@@ -111,6 +112,10 @@ def check_path(ctx: BuildContext, where: str, tp: TimedPhase, contacts: dict[str
                     d = srf.distance(toe)
                     bad(f"pen {leg} {srf.name}", d < -opt.contact_tol_m,
                         lambda i, d=d, srf=srf: f"swing toe {leg} is {-d[i] * 1000:.1f} mm inside {srf.name}")
+        for link, o, depth in _obstacle_depths(ctx, leg, rot, com, q):
+            bad(f"obstacle {leg} {link} {o.name}", depth > opt.obstacle_tol_m,
+                lambda i, link=link, o=o, depth=depth: f"{leg} {link} is {depth[i] * 1000:.1f} mm inside obstacle "
+                f"{o.name!r} (tolerance {opt.obstacle_tol_m * 1000:.1f} mm)")
         jw = rot @ lk.jacobian(q)  # (N, 3, 3)
         smin = np.linalg.svd(jw, compute_uv=False)[:, -1]
         loaded = np.any(f != 0.0, axis=1)
@@ -146,6 +151,21 @@ def check_path(ctx: BuildContext, where: str, tp: TimedPhase, contacts: dict[str
     bad("equilibrium", (np.linalg.norm(ftot, axis=1) > eq_tol) | (np.linalg.norm(mtot, axis=1) > eq_tol),
         lambda i: f"forces out of equilibrium by {np.linalg.norm(ftot[i]):.3f} N, {np.linalg.norm(mtot[i]):.3f} N·m")
     ctx.reasons.extend(found.values())
+
+
+def _obstacle_depths(ctx: BuildContext, leg: str, rot: np.ndarray, com: np.ndarray,
+                     q: np.ndarray) -> list[tuple[str, Obstacle, np.ndarray]]:
+    """Per obstacle, the depth of the leg's toe and of its links (femur, tibia) at every sample."""
+    if not ctx.plan.obstacles:
+        return []
+    pts = ctx.kin[leg].chain_points(q)  # (N, n + 2, 3), body frame
+    world = np.einsum("nij,nkj->nki", rot, pts - np.asarray(ctx.robot.com)) + com[:, None, :]
+    links = leg_link_segments(world, ctx.robot.leg(leg).joint_names)
+    out = []
+    for o in ctx.plan.obstacles:
+        out.append(("toe", o, o.depth(world[:, -1])))
+        out.extend((link, o, o.segment_depths(a, b)) for link, a, b in links)
+    return out
 
 
 def unheld_motion(ctx: BuildContext, com: np.ndarray, toes: dict[str, np.ndarray], stiff: dict[str, np.ndarray],

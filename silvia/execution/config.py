@@ -20,6 +20,7 @@ __all__ = [
     "ExecutorConfig",
     "LoopSettings",
     "MonitorThresholds",
+    "SwingSettings",
     "bundled_executor_config_path",
     "executor_config_from_dict",
     "load_executor_config",
@@ -27,7 +28,7 @@ __all__ = [
 
 EXECUTOR_SCHEMA = "silvia-executor/1"
 _BUNDLED = Path(__file__).resolve().parents[1] / "config" / "executor.yaml"
-_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can")
+_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can", "swing")
 
 
 @dataclass(frozen=True)
@@ -59,10 +60,16 @@ class CanSettings:
 
 
 @dataclass(frozen=True)
+class SwingSettings:
+    obstacle_clearance_m: float    # a swing toe's carry passes at least this far from every obstacle
+
+
+@dataclass(frozen=True)
 class ExecutorConfig:
     loop: LoopSettings
     monitors: MonitorThresholds
     can: CanSettings
+    swing: SwingSettings
     source: str | None = None
 
 
@@ -118,7 +125,10 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
     c.reject_unknown(["heartbeat_timeout_s", "abort_on_heartbeat_loss"])
     can = CanSettings(heartbeat_timeout_s=c.number("heartbeat_timeout_s", positive=True, maximum=10.0),
                       abort_on_heartbeat_loss=c.boolean("abort_on_heartbeat_loss"))
-    return ExecutorConfig(loop=loop, monitors=monitors, can=can, source=source)
+    sw = v.child("swing")
+    sw.reject_unknown(["obstacle_clearance_m"])
+    swing = SwingSettings(obstacle_clearance_m=sw.number("obstacle_clearance_m", minimum=0.0, maximum=0.2))
+    return ExecutorConfig(loop=loop, monitors=monitors, can=can, source=source, swing=swing)
 
 
 def load_executor_config(path: str | os.PathLike[str] | None = None) -> ExecutorConfig:

@@ -63,6 +63,11 @@ class TrajectoryOptions:
     require_held_body: bool = True  # refuse samples where the contacts leave a body motion unsprung
     held_body_rel_eig: float = 1e-6  # smallest/largest eigenvalue of the scaled body stiffness
     held_body_length_m: float = 0.2  # m, scales rotations against translations in that test
+    obstacle_clearance_m: float = 0.0  # m, a carry passes this far from every obstacle (silvia run and the
+    #                                    daemon pass executor.yaml's swing.obstacle_clearance_m)
+    obstacle_tol_m: float = 1e-3  # m, a sampled toe or link this deep inside an obstacle is refused
+    max_swing_lift_m: float = 0.3  # m, the highest lift tried to carry a toe over an obstacle (search bound)
+    swing_lift_step_m: float = 0.002  # m, the lift is raised in these steps until the carry clears
 
 
 @dataclass(frozen=True)

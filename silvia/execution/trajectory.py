@@ -7,7 +7,8 @@ that keep it in static equilibrium at every instant (docs/execution.md, "Phases"
               round j-1 to round j, every contacting toe fixed; the legs that swing in round j
               are unloaded, the legs that landed at the end of round j-1 (with zero force) take
               their round-j load.
-``lift``      the swing toes rise along their surface normals by ``motion.swing_clearance_m``.
+``lift``      the swing toes rise along their surface normals by ``motion.swing_clearance_m``, or
+              higher where the carry would pass too close to an obstacle (:mod:`.swing`).
 ``carry``     the swing toes move in a straight line to above their targets.
 ``place``     the swing toes come down along the target normals and touch with zero force.
 
@@ -40,6 +41,7 @@ from .checks import BuildContext, ToesOfS, check_path, surface_at
 from .gate import PlanRejected
 from .path import Phase, PhasePath, RoundTrajectory, TimedPhase, TrajectoryOptions, TrajectorySample, min_jerk, scale_time
 from .stiffness import JointStiffness
+from .swing import swing_lift
 from .vjm import vjm_offsets
 
 __all__ = [
@@ -185,8 +187,9 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
             p0, p1 = prev.legs[leg].p, cur.legs[leg].p
             s0 = contacts.get(leg)
             s1 = surface_at(plan, p1, ctx.opt.contact_tol_m)
-            lift_pt[leg] = p0 + h * np.asarray(s0.normal) if s0 is not None else p0
-            above_pt[leg] = p1 + h * np.asarray(s1.normal) if s1 is not None else p1
+            lift_pt[leg], above_pt[leg], _ = swing_lift(
+                f"round {j} phase 'carry'", leg, p0, None if s0 is None else np.asarray(s0.normal), p1,
+                None if s1 is None else np.asarray(s1.normal), h, plan.obstacles, ctx.opt, plan.source)
             end_pt[leg] = p1
         hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur)
 
