@@ -39,6 +39,18 @@ def test_depth_and_segment_depth_are_exact():
     assert o.segment_depth([-0.25, 0.5, 1.0], [0.5, -0.25, 1.0]) == pytest.approx(0.125)  # cuts it: ends outside
 
 
+def test_batched_segment_depths_match_the_exact_one_and_a_dense_sampling():
+    """The executor checks sampled links with segment_depths; it must be the exact depth."""
+    o = obstacles_from(Validator([{"name": "w", "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]]}]))[0]
+    rng = np.random.default_rng(1)
+    p0, p1 = rng.uniform(-0.5, 1.5, size=(2, 300, 3))
+    batched = o.segment_depths(p0, p1)
+    assert np.allclose(batched, [o.segment_depth(a, b) for a, b in zip(p0, p1)], atol=1e-12)
+    t = np.linspace(0.0, 1.0, 2001)[:, None, None]
+    dense = o.depth(p0[None] + t * (p1 - p0)[None]).max(axis=0)
+    assert np.all(batched >= dense - 1e-12) and np.allclose(batched, dense, atol=2e-3)
+
+
 def test_prism_and_vertices_give_the_same_volume():
     base = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
     a = obstacles_from(Validator([{"name": "p", "prism": {"base": base, "height": 0.5}}]))[0]
