@@ -11,7 +11,14 @@ equilibrium:
   max_iterations: 60               # Newton iterations per physics step before "no equilibrium"
   max_step_m: 0.01                 # m: largest body translation per Newton iteration (damping)
   max_step_rad: 0.05               # rad: largest body rotation per Newton iteration
-  ik_tolerance_m: 1.0e-9           # m: a stance toe is on its contact point within this
+  ik_tolerance_m: 1.0e-11          # m: a stance toe is on its contact point within this. It sets a
+                                   # floor under the net force Newton can reach: ~ this x the body's
+                                   # stiffness, which a nearly stretched stance leg makes large (k/sigma^2:
+                                   # 1.1e5 N/m at sigma_min 25 mm, 2e5 at the gate's 20 mm). At 1e-9 that
+                                   # floor (1e-4 N) sat at force_tolerance_n and the solver stalled at
+                                   # 7e-5 N / 1.1e-5 N·m: a false "no equilibrium" fall (ground-walk-tripod
+                                   # 1-1-2-2, round 4). 1e-11 keeps it 50x below; Newton converges
+                                   # quadratically, so it costs about one more IK iteration
   stability_every_steps: 10        # the body's stiffness is recomputed from scratch at least this
                                    # often (and whenever the contacts change); in between, the
                                    # solver's own Jacobian of the step stands in for it

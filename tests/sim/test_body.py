@@ -381,3 +381,29 @@ def test_joint_offsets_for_the_planned_forces_reproduce_every_planned_round(plan
         for leg, lr in rnd.legs.items():
             np.testing.assert_allclose(st.forces[leg], lr.f, atol=1.0, err_msg=f"round {rnd.index} {leg}")  # N
         assert er.body.stability() > 0
+
+
+def test_a_nearly_stretched_stance_leg_still_finds_its_equilibrium():
+    """LR's toe 0.6 m behind the body (knee at -14 deg, sigma_min(J) 25 mm, what ground-walk-tripod
+    1-1-2-2's round-4 transfer does to it): the leg is stiff along its axis (k/sigma^2 ~ 1e5 N/m),
+    so the IK tolerance times that stiffness bounds how close Newton gets to equilibrium. With the
+    old 1e-9 m tolerance that floor sat at the force tolerance and a small goal step was reported as
+    a "no equilibrium" fall; the body must simply stand on its springs."""
+    from drivers.servo_map import parse_servo_map
+    from silvia.scenario import load_scenario
+
+    sc = load_scenario("ground-walk-tripod")
+    sm = parse_servo_map(sc.robot.data["servos"])
+    feet = {"LF": ((0.3, 0.46, 0.0), "ground"), "LM": ((0.3, 0.49, 0.0), "ground"), "LR": ((-0.3, 0.46, 0.0), "ground"),
+            "RF": ((0.6, -0.46, 0.0), "ground"), "RM": ((0.3, -0.49, 0.0), "ground"), "RR": ((0.0, -0.46, 0.0), "ground")}
+    for amp in (0.01, 0.02):   # rad: a goal step on every joint (both fell at 1e-9 m)
+        er = emulated_robot(sc.robot, sc.surfaces, Stance((0.3, 0.0, 0.21), (0.0, 0.0, 0.0), feet), realtime=False)
+        q_lr = np.array([er.emulator.shaft(j.name).angle_rad for j in sc.robot.leg("LR").joints])
+        assert np.degrees(q_lr[2]) > -20.0                                  # nearly stretched
+        torque_on(er.emulator)
+        q0 = {n: er.emulator.shaft(n).angle_rad for n in sm.joint_names}
+        set_goals(er.emulator, sm, {n: q + amp * np.sin(i) for i, (n, q) in enumerate(q0.items())})
+        er.advance(0.3)
+        er.body.assert_standing()
+        st = er.body.state()
+        np.testing.assert_allclose(st.total_force, [0.0, 0.0, sc.robot.mass * sc.robot.gravity], atol=1e-3)
