@@ -39,6 +39,7 @@ from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan, Round
 from silvia.robot import Robot
 from silvia.scenario import Surface
+from silvia.yamlio import cannot_write_into
 
 __all__ = [
     "PLAN_ENTITIES",
@@ -92,6 +93,8 @@ def check_recording_path(path: str | os.PathLike[str], flag: str = "-o") -> Path
         raise RecordingError(f"{flag} {out}: a recording file must end in .rrd (rerun opens it with: rerun {out.name})")
     if not out.parent.is_dir():
         raise RecordingError(f"{flag} {out}: folder {out.parent} does not exist; create it or pick another path")
+    if (e := cannot_write_into(out.parent)) is not None:
+        raise RecordingError(f"{flag} {out}: cannot write into folder {out.parent} ({e.strerror}); pick another path")
     return out
 
 

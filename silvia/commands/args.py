@@ -9,8 +9,12 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from pathlib import Path
 
-__all__ = ["count", "nonnegative_float", "positive_float"]
+from silvia.errors import ConfigError
+from silvia.yamlio import cannot_write_into
+
+__all__ = ["check_output_file", "check_output_folder", "count", "nonnegative_float", "positive_float"]
 
 
 def _number(name: str, text: str) -> float:
@@ -53,3 +57,20 @@ def count(name: str, lo: int = 1, hi: int | None = None) -> Callable[[str], int]
             raise argparse.ArgumentTypeError(f"{name} must be {bound}, got {x}")
         return x
     return parse
+
+
+def check_output_folder(folder: Path, flag: str) -> None:
+    """An output folder must exist and take a new file (ConfigError, exit 2, naming the flag): asked
+    before any bring-up or motion, so a run's log or recording is never lost at its end."""
+    if not folder.is_dir():
+        raise ConfigError(f"folder {folder} does not exist; create it first", field=flag)
+    if (e := cannot_write_into(folder)) is not None:
+        raise ConfigError(f"cannot write into folder {folder} ({e.strerror}); choose another {flag} path or fix "
+                          "its permissions", field=flag)
+
+
+def check_output_file(path: Path, flag: str) -> None:
+    """An output file's folder must exist and be writable, and the path must not be a folder."""
+    if path.is_dir():
+        raise ConfigError(f"{path} is a folder; give a file name inside it", field=flag)
+    check_output_folder(path.parent if str(path.parent) else Path("."), flag)

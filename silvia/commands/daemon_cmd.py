@@ -39,14 +39,15 @@ def add_command(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from silvia.daemon.server import SocketInUse
     from silvia.daemon.service import DaemonOptions, run_daemon
+    from silvia.commands.args import check_output_folder
     from silvia.errors import ConfigError
 
     if args.lockstep and not args.emulate:
         raise ConfigError("--lockstep needs --emulate (it changes the emulator, not the hardware)", field="--lockstep")
     if args.emulate_plan is not None and not args.emulate:
         raise ConfigError("--emulate-plan needs --emulate", field="--emulate-plan")
-    if args.record_dir is not None and not args.record_dir.is_dir():
-        raise ConfigError(f"folder {args.record_dir} does not exist; create it first", field="--record-dir")
+    if args.record_dir is not None:
+        check_output_folder(args.record_dir, "--record-dir")
     try:
         return run_daemon(DaemonOptions(port=args.port, emulate=args.emulate, socket=args.socket, plans=args.plans,
                                         robot=args.robot, config=args.config, record_dir=args.record_dir,

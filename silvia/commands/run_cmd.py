@@ -28,7 +28,7 @@ from typing import Any, Protocol, TextIO
 
 import numpy as np
 
-from silvia.commands.args import count, positive_float
+from silvia.commands.args import check_output_file, count, positive_float
 from silvia.errors import ConfigError
 from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
 
@@ -602,9 +602,7 @@ def _check_flags(args: argparse.Namespace) -> None:
         raise ConfigError(f"faults file {args.faults} not found", field="--faults")
     for flag, path in (("--log", args.log), ("--summary-json", args.summary_json)):
         if path is not None:
-            folder = path.parent if str(path.parent) else Path(".")
-            if not folder.is_dir():
-                raise ConfigError(f"folder {folder} does not exist; create it first", field=flag)
+            check_output_file(path, flag)
 
 
 def _recorder_tap(path: Path | None, prep: Prepared, session: Session) -> Any:

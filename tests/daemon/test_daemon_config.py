@@ -25,3 +25,18 @@ def test_a_wrong_setting_is_refused_naming_the_field(tmp_path, old, new, field):
     with pytest.raises(ConfigError) as e:
         load_daemon_settings(p)
     assert field in str(e.value) and str(p) in str(e.value)
+
+
+def test_a_record_dir_that_cannot_be_written_is_refused_before_bring_up(monkeypatch, capsys):
+    """--record-dir must take new files (not only exist): exit 2 naming the flag, and the daemon
+    (socket, bus, emulator) is never started."""
+    import silvia.daemon.service as service
+    from silvia.cli import main
+
+    def no_daemon(*a, **k):
+        raise AssertionError("the daemon was started")
+
+    monkeypatch.setattr(service, "run_daemon", no_daemon)
+    assert main(["daemon", "--emulate", "--record-dir", "/proc"]) == 2
+    err = capsys.readouterr().err
+    assert "--record-dir" in err and "cannot write into folder /proc" in err

@@ -117,6 +117,23 @@ def test_a_rate_above_the_wire_limit_is_refused_before_anything_is_sent(wall_pla
     _nothing_sent(recording)
 
 
+@pytest.mark.parametrize("flag", ["--log", "--summary-json", "--record"])
+def test_an_output_that_cannot_be_written_is_refused_before_anything_is_sent(wall_plan_file, tmp_path, recording,
+                                                                             capsys, flag):
+    """/proc exists but takes no new file: refused (exit 2) before the plan is even checked, so a
+    run never ends with its log or summary lost. A folder given as the file is refused too."""
+    name = "run.rrd" if flag == "--record" else "run.jsonl"
+    rc = main(["run", str(wall_plan_file), "--emulate", "--lockstep", "--yes", flag, f"/proc/{name}"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert flag in err and "cannot write into folder /proc" in err
+    if flag != "--record":
+        assert main(["run", str(wall_plan_file), "--emulate", "--lockstep", "--yes", flag, str(tmp_path)]) == 2
+        assert "is a folder" in capsys.readouterr().err
+    _nothing_sent(recording)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_flags_that_need_the_emulator_are_refused_on_hardware(wall_plan_file, recording, capsys):
     rc = main(["run", str(wall_plan_file), "--port", "/dev/ttyUSB-nothing", "--lockstep"])
     assert rc == 2 and "--lockstep works only with --emulate" in capsys.readouterr().err
