@@ -7,6 +7,7 @@ to describe their own site; every field is validated and errors name it.
 from __future__ import annotations
 
 import copy
+import logging
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -17,6 +18,10 @@ from silvia.errors import ConfigError
 from silvia.obstacles import Obstacle, obstacles_from
 from silvia.robot import MAX_LENGTH_M, Robot, load_robot, resolve_robot_path
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
+
+log = logging.getLogger(__name__)
+TOE_NOTE_M = 1e-6  # m: a toe projected farther than this onto its surface is reported (the planner's
+#                    complementarity tolerance F/(m g)·d is 1e-6 m: such an offset would have mattered)
 
 __all__ = [
     "DEFAULT_MAX_ROUNDS",
@@ -341,13 +346,31 @@ def _foot_states(v: Validator, robot: Robot, surfaces: dict[str, Surface], *, to
         if sname is not None:
             if sname not in surfaces:
                 raise fv.error(f"unknown surface {sname!r}; surfaces are {list(surfaces)}", "surface")
-            d = float(surfaces[sname].distance(np.asarray(p)))
+            srf = surfaces[sname]
+            d = float(srf.distance(np.asarray(p)))
             if abs(d) > tol:
-                raise fv.error(f"toe is {d * 1000:.2f} mm from surface {sname!r}; a foot on a surface must lie on it", "p")
-            if not surfaces[sname].contains(np.asarray(p), tol=tol):
+                raise fv.error(f"toe is {d * 1000:.2f} mm from surface {sname!r}; a foot on a surface must lie on it "
+                               f"(within {tol * 1000:.1f} mm): move p by {-d * 1000:.2f} mm along the surface's "
+                               f"normal {list(srf.normal)}", "p")
+            if not srf.contains(np.asarray(p), tol=tol):
                 raise fv.error(f"toe lies outside the bounds of surface {sname!r}", "p")
+            p = _onto_surface(fv, p, srf, d)
         feet[leg] = FootState((p[0], p[1], p[2]), sname)
     return feet
+
+
+def _onto_surface(fv: Validator, p: list[float], srf: Surface, d: float) -> list[float]:
+    """The toe projected onto its surface's plane. Why: the planner's contact complementarity
+    F·d = 0 is solved to 1e-6 m (F in m g), so a loaded toe left 0.02 mm off its surface (within the
+    loader's 0.1 mm) keeps F·d above the tolerance in every round it stays loaded; the solve then
+    takes 3x the iterations or avoids loading that leg. The offset is a typing slip, not a site."""
+    if d == 0.0:
+        return p
+    if abs(d) > TOE_NOTE_M:
+        log.warning("%s%s.p: toe is %.3f mm off surface %r; projected onto it (the planner needs it on the surface)",
+                    f"{fv.source}: " if fv.source else "", fv.path, d * 1000, srf.name)
+    q = np.asarray(p, dtype=float) - d * np.asarray(srf.normal, dtype=float)
+    return [float(x) for x in q]
 
 
 def surfaces_from(sv: Validator) -> dict[str, Surface]:
