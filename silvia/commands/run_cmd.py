@@ -130,12 +130,20 @@ def _plan_scenario(target: str) -> Any:
     from silvia.scenario import load_scenario
 
     scenario = load_scenario(target)
+    if scenario.planner.rounds_auto:
+        return _plan_rounds_auto(scenario, target)
+    from planner.select import select_candidates
+
     print(f"planning {scenario.name} ...", flush=True)
     result = plan_transition(scenario)
     if result.status != "solved" or result.best is None:
         why = result.diagnosis.message if result.diagnosis else "no start converged"
         raise ConfigError(f"the planner found no transition: {why}", source=target)
-    return plan_from_candidate(scenario, result, result.best)
+    sel = select_candidates(scenario, result)   # what silvia plan recommends, not merely the cheapest
+    if sel.best is None:
+        raise ConfigError(f"the planner found no safe, verified transition (selection: {sel.status}); silvia plan "
+                          f"{target} lists what it found", source=target)
+    return plan_from_candidate(scenario, result, sel.best.candidate)
 
 
 def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | None = None,
@@ -194,6 +202,21 @@ def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
         trajectories = [WithoutOffsets(t) for t in trajectories]
         spread = WithoutOffsets(spread)
     return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None, spread
+
+
+def _plan_rounds_auto(scenario: Any, target: str) -> Any:
+    """A scenario with ``rounds: auto``: the smallest M with a safe, verified plan (planner.rounds,
+    as ``silvia plan``), not a plan at the limit ``max_rounds``."""
+    from planner.rounds import search_rounds
+
+    print(f"planning {scenario.name} (rounds: auto, M up to {scenario.planner.max_rounds}) ...", flush=True)
+    search = search_rounds(scenario)
+    if search.chosen is None:
+        tried = "; ".join(f"M = {t.rounds}: {t.outcome}" for t in search.tried)
+        raise ConfigError(f"the planner found no safe transition with M from {search.first} to {search.limit} rounds "
+                          f"({tried}); silvia plan {target} --rounds auto says why", source=target)
+    print(f"rounds auto: M = {search.chosen}", flush=True)
+    return search.plan()
 
 
 class WithoutOffsets:

@@ -162,6 +162,12 @@ def run(args: argparse.Namespace) -> int:
     for key in ("rounds", "seed", "min_margin"):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
+    if scenario.planner.rounds_auto:   # one M for every cell; the search would plan at max_rounds
+        if args.rounds is None:
+            raise ConfigError(f"the scenario has planner.rounds: auto, but a sweep maps the sequences of one M over "
+                              f"every cell: pass --rounds M (silvia plan {args.scenario} --rounds auto finds the "
+                              "smallest M at its own S_mu and S_tau)", source=scenario.source, field="planner.rounds")
+        changes["rounds_auto"] = False
     scenario = scenario.with_settings(**changes)
     csv_path, png_path = _check_folder(args.output, args.force)
     cells = cells_of(args.s_mu, args.s_tau)
