@@ -22,7 +22,7 @@ from planner.results import FAMILIES, Diagnosis, PlanResult, StartResult, to_can
 from planner.screen import load_pattern, step_fraction
 from silvia.scenario import PlannerSettings, Scenario
 
-__all__ = ["fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "run_stages",
+__all__ = ["base_cycle", "fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "run_stages",
            "solve_fixed_sequence", "solve_move_rounds"]
 
 log = logging.getLogger(__name__)
@@ -57,6 +57,19 @@ def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int
             return StartResult(start, False, f"goal not reached ({miss * 1000:.1f} mm off)", iters,
                                time.perf_counter() - t0, None)
     return StartResult(start, True, status, iters, time.perf_counter() - t0, x)
+
+
+def base_cycle(lifted: Sequence[Sequence[str]]) -> tuple[list[list[str]], int]:
+    """(base, k): ``lifted`` is its first M/k rounds repeated k times (k = 1: no repeat). A
+    sequence in which a leg moves more than once is imposable when it repeats a cycle that moves
+    every leg once: each move then covers 1/k of the leg's way to its goal (the guesses' walking
+    cycles, :func:`planner.screen.step_fraction`), e.g. ground-walk-tripod's 3-3-3-3."""
+    rounds = [sorted(r) for r in lifted]
+    m = len(rounds)
+    for period in range(1, m + 1):
+        if m % period == 0 and all(rounds[j] == rounds[j % period] for j in range(m)):
+            return [list(r) for r in lifted[:period]], m // period
+    return [list(r) for r in lifted], 1
 
 
 def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> np.ndarray:
@@ -116,16 +129,33 @@ def solve_fixed_sequence(problem: TransitionProblem, settings: PlannerSettings,
                          relax: frozenset[str] = frozenset()) -> StartResult:
     """Solve with the sequence ``lifted`` (legs moving in each round) imposed through bounds;
     ``retries`` more attempts from perturbed guesses before the sequence is called infeasible."""
-    mr = move_rounds(problem, lifted)
+    base, steps = base_cycle(lifted)
+    if len(lifted) != problem.M:
+        raise ValueError(f"{len(lifted)} rounds given, the problem has {problem.M}")
+    # a repeated cycle: move rounds of its first cycle, each leg moving 1/steps of the way per cycle
+    mr = move_rounds(problem, base) if steps == 1 else _cycle_move_rounds(problem, base)
     # with switchability for M >= 3 a standing leg could stay loaded in consecutive rounds: impose the
     # alternating loads of the screened guesses (a leg loaded only an odd number of rounds from its move)
-    loaded = load_pattern(mr, problem.M, alternate=True) if settings.switchability and problem.M >= 3 else None
-    res = solve_move_rounds(problem, settings, mr, 1, jitter=False, relax=relax, loaded=loaded)
+    loaded = (load_pattern(mr, problem.M, alternate=True, steps=steps)
+              if settings.switchability and problem.M >= 3 else None)
+    res = solve_move_rounds(problem, settings, mr, 1, jitter=False, relax=relax, loaded=loaded, steps=steps)
     for k in range(1, 1 + retries):  # IPOPT is local: a failure from one guess proves little
         if res.success:
             break
-        res = solve_move_rounds(problem, settings, mr, 1 + k, jitter=True, relax=relax, loaded=loaded)
+        res = solve_move_rounds(problem, settings, mr, 1 + k, jitter=True, relax=relax, loaded=loaded, steps=steps)
     return res
+
+
+def _cycle_move_rounds(problem: TransitionProblem, base: Sequence[Sequence[str]]) -> np.ndarray:
+    """(N,) round of the base cycle (1..len(base)) in which each leg moves (each exactly once)."""
+    out = np.zeros(problem.N, dtype=int)
+    for j, legs in enumerate(base, start=1):
+        for leg in legs:
+            out[problem.legs.index(leg)] = j
+    missing = [leg for leg, r in zip(problem.legs, out) if r == 0]
+    if missing:
+        raise ValueError(f"legs {missing} never move in the repeated cycle {list(map(list, base))}")
+    return out
 
 
 def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, start: int, *,
@@ -145,13 +175,16 @@ def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:
         unknown = [x for x in r if x not in legs]
         if unknown:
             raise ValueError(f"unknown leg(s) {unknown} in sequence {text!r}; legs are {list(legs)}")
-    seen = [x for r in rounds for x in r]
+    base, k = base_cycle(rounds)  # a cycle repeated k times: each leg moves k times, 1/k of the way
+    seen = [x for r in base for x in r]
     twice = sorted({x for x in seen if seen.count(x) > 1})
     missing = [x for x in legs if x not in seen]
     if twice or missing or any(not r for r in rounds):
         raise ValueError(f"sequence {text!r}: every leg must move in exactly one round and every round must move "
-                         f"a leg (moves twice: {twice or 'none'}, never moves: {missing or 'none'}); "
-                         "write the legs of each round, rounds separated by '/', e.g. 'LF LR RM / LM RF RR'")
+                         f"a leg (moves twice: {twice or 'none'}, never moves: {missing or 'none'}), or the sequence "
+                         "must repeat such a cycle (each leg then moves 1/k of its way per cycle, e.g. "
+                         "'LF LR RM / LM RF RR / LF LR RM / LM RF RR'); write the legs of each round, rounds separated "
+                         "by '/', e.g. 'LF LR RM / LM RF RR'")
     return rounds
 
 

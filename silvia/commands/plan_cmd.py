@@ -151,9 +151,12 @@ def _lifted_text(lifted: Any) -> str:
 
 def _sequence_command(args: argparse.Namespace, lifted: Any, *, min_margin: float | None) -> str:
     """The command that plans and writes exactly this sequence with the user's other settings."""
-    moved = [leg for legs in lifted for leg in legs]
+    from planner.fixed import base_cycle
+
+    moved = [leg for legs in base_cycle(lifted)[0] for leg in legs]
     if len(moved) != len(set(moved)):
-        return "(a leg moves in two rounds: --sequence imposes one move per leg, so this plan is not writable alone)"
+        return ("(a leg moves in two rounds: --sequence imposes one move per leg, or a repeated cycle of such "
+                "moves, so this plan is not writable alone)")
     parts = ["silvia", "plan", args.scenario, "--sequence", _lifted_text(lifted)]
     for key, flag in (("s_mu", "--s-mu"), ("s_tau", "--s-tau"), ("torque_model", "--torque-model"),
                       ("reach_model", "--reach-model"), ("max_jt", "--max-jt")):

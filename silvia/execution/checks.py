@@ -2,8 +2,9 @@
 
 Batched over the samples of the phase's spline (the per-tick evaluator itself): joint limits of
 the expected and goal postures, contacts held in place, swing toes on their path and outside the
-surfaces, toes and leg links (femur, tibia) outside the obstacle volumes, forces in the friction cones, joint torques within tau_max/S_tau and the pairs' stall
-torque, loaded legs away from singular postures, the body held by its contacts, equilibrium.
+surfaces, toes and leg links (femur, tibia) outside the obstacle volumes, forces in the friction
+cones, joint torques within tau_max/S_tau and the pairs' stall torque, loaded legs away from
+singular postures, the body held by its contacts, equilibrium.
 """
 from __future__ import annotations
 
