@@ -162,8 +162,12 @@ def _obstacle_depths(ctx: BuildContext, leg: str, rot: np.ndarray, com: np.ndarr
     pts = ctx.kin[leg].chain_points(q)  # (N, n + 2, 3), body frame
     world = np.einsum("nij,nkj->nki", rot, pts - np.asarray(ctx.robot.com)) + com[:, None, :]
     links = leg_link_segments(world, ctx.robot.leg(leg).joint_names)
+    lo, hi = world.reshape(-1, 3).min(axis=0), world.reshape(-1, 3).max(axis=0)
     out = []
     for o in ctx.plan.obstacles:
+        v = np.asarray(o.vertices)
+        if np.any(lo > v.max(axis=0) + ctx.opt.obstacle_tol_m) or np.any(hi < v.min(axis=0) - ctx.opt.obstacle_tol_m):
+            continue  # the leg's bounding box over the phase misses the obstacle's: nothing can be inside
         out.append(("toe", o, o.depth(world[:, -1])))
         out.extend((link, o, o.segment_depths(a, b)) for link, a, b in links)
     return out

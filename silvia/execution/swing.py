@@ -44,13 +44,10 @@ def swing_lift(where: str, leg: str, p0: np.ndarray, n0: np.ndarray | None, p1: 
     if not obstacles or (n0 is None and n1 is None):
         return p0 + h * z0, p1 + h * z1, h
     heights = np.arange(h, max(h, opt.max_swing_lift_m) + 0.5 * opt.swing_lift_step_m, opt.swing_lift_step_m)
-    a = p0[None, :] + heights[:, None] * z0
-    b = p1[None, :] + heights[:, None] * z1
-    p0s, p1s = np.broadcast_to(p0, a.shape), np.broadcast_to(p1, b.shape)
-    # per obstacle and height: the carry's depth, and the lift's and the place's (straight along the normals)
-    carry = np.array([o.segment_depths(a, b) for o in obstacles])
-    ends = np.array([np.maximum(o.segment_depths(p0s, a), o.segment_depths(b, p1s)) for o in obstacles])
-    ok = np.nonzero(np.all(carry <= -opt.obstacle_clearance_m, axis=0) & np.all(ends <= opt.contact_tol_m, axis=0))[0]
+    if _clears(p0, z0, p1, z1, heights[:1], obstacles, opt)[0]:
+        return p0 + h * z0, p1 + h * z1, h  # the nominal swing clears: no search
+    good, carry, ends = _clears(p0, z0, p1, z1, heights, obstacles, opt)
+    ok = np.nonzero(good)[0]
     if ok.size == 0:
         k = int(np.argmax(np.maximum(carry[:, 0] + opt.obstacle_clearance_m, ends[:, 0])))
         o, dc, de = obstacles[k], float(carry[k, 0]), float(ends[k, 0])
@@ -67,3 +64,14 @@ def swing_lift(where: str, leg: str, p0: np.ndarray, n0: np.ndarray | None, p1: 
         log.info("%s: %s lifts %.0f mm (not %.0f mm) so that its carry clears the obstacles by %.0f mm",
                  where, leg, hk * 1000, h * 1000, opt.obstacle_clearance_m * 1000)
     return p0 + hk * z0, p1 + hk * z1, hk
+
+
+def _clears(p0: np.ndarray, z0: np.ndarray, p1: np.ndarray, z1: np.ndarray, heights: np.ndarray,
+            obstacles: tuple[Obstacle, ...], opt: TrajectoryOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per height: (clears?, carry depth per obstacle, lift/place depth per obstacle)."""
+    a = p0[None, :] + heights[:, None] * z0
+    b = p1[None, :] + heights[:, None] * z1
+    p0s, p1s = np.broadcast_to(p0, a.shape), np.broadcast_to(p1, b.shape)
+    carry = np.array([o.segment_depths(a, b) for o in obstacles])
+    ends = np.array([np.maximum(o.segment_depths(p0s, a), o.segment_depths(b, p1s)) for o in obstacles])
+    return np.all(carry <= -opt.obstacle_clearance_m, axis=0) & np.all(ends <= opt.contact_tol_m, axis=0), carry, ends
