@@ -39,6 +39,18 @@ def test_depth_and_segment_depth_are_exact():
     assert o.segment_depth([-0.25, 0.5, 1.0], [0.5, -0.25, 1.0]) == pytest.approx(0.125)  # cuts it: ends outside
 
 
+def test_batched_segment_depths_match_the_exact_one_and_a_dense_sampling():
+    """The executor checks sampled links with segment_depths; it must be the exact depth."""
+    o = obstacles_from(Validator([{"name": "w", "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]]}]))[0]
+    rng = np.random.default_rng(1)
+    p0, p1 = rng.uniform(-0.5, 1.5, size=(2, 300, 3))
+    batched = o.segment_depths(p0, p1)
+    assert np.allclose(batched, [o.segment_depth(a, b) for a, b in zip(p0, p1)], atol=1e-12)
+    t = np.linspace(0.0, 1.0, 2001)[:, None, None]
+    dense = o.depth(p0[None] + t * (p1 - p0)[None]).max(axis=0)
+    assert np.all(batched >= dense - 1e-12) and np.allclose(batched, dense, atol=2e-3)
+
+
 def test_prism_and_vertices_give_the_same_volume():
     base = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
     a = obstacles_from(Validator([{"name": "p", "prism": {"base": base, "height": 0.5}}]))[0]
@@ -249,7 +261,34 @@ def test_steps_sequences_change_with_the_brick_friction(tmp_path):
             assert back.obstacles and not verify_plan(back), tag
             on_brick = back.rounds[2].legs["LF"]
             assert on_brick.state == "stance" and on_brick.surface == "brick_front_top"
+            if tag == "real 3122":
+                _assert_swings_clear_the_bricks(back)
     assert out == {"equal 333": True, "real 333": False, "real 3122": True}
+
+
+def _assert_swings_clear_the_bricks(plan) -> None:
+    """The executed swing (executor.yaml's clearance) keeps every moving toe 2 cm from the bricks
+    (the nominal 0.04 m lift passes 10.5 mm from the brick's edge onto its top), less the spline's
+    < 5 mm deviation from its straight line."""
+    from drivers.servo_map import load_servo_map
+    from silvia.execution import build_round_trajectories, joint_stiffness
+    from silvia.execution.config import load_executor_config
+    from silvia.execution.path import TrajectoryOptions
+    from silvia.kinematics import RobotKinematics, toe_world
+
+    robot = plan.robot
+    sm = load_servo_map(resolve_robot_path("silvia"))
+    opt = TrajectoryOptions(obstacle_clearance_m=load_executor_config().swing.obstacle_clearance_m)
+    kin = RobotKinematics(robot)
+    for tr in build_round_trajectories(plan, joint_stiffness(sm), load_robot("silvia"), sm, opt):
+        for t in np.linspace(0.0, tr.duration_s, 300):
+            s = tr.sample(t)
+            if s.phase != "carry":
+                continue
+            for i, leg in enumerate(robot.leg_names):
+                toe = toe_world(s.com, s.rpy, robot.com, kin[leg].fk(s.expected_rad[3 * i:3 * i + 3]))
+                for o in plan.obstacles:
+                    assert o.depth(toe) < -0.015 or np.linalg.norm(s.expected_forces[leg]) > 0, (tr.round, leg, o.name)
 
 
 @pytest.mark.slow

@@ -21,6 +21,7 @@ __all__ = [
     "ExecutorConfig",
     "LoopSettings",
     "MonitorThresholds",
+    "SwingSettings",
     "bundled_executor_config_path",
     "executor_config_from_dict",
     "load_executor_config",
@@ -28,7 +29,8 @@ __all__ = [
 
 EXECUTOR_SCHEMA = "silvia-executor/1"
 _BUNDLED = Path(__file__).resolve().parents[1] / "config" / "executor.yaml"
-_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can", "contact_torque")
+_SECTIONS = ("schema", "loop", "temperature", "torque", "tracking", "pair", "communication", "can", "contact_torque",
+             "swing")
 
 
 @dataclass(frozen=True)
@@ -67,11 +69,17 @@ class ContactTorqueSettings:
 
 
 @dataclass(frozen=True)
+class SwingSettings:
+    obstacle_clearance_m: float    # a swing toe's carry passes at least this far from every obstacle
+
+
+@dataclass(frozen=True)
 class ExecutorConfig:
     loop: LoopSettings
     monitors: MonitorThresholds
     can: CanSettings
     contact_torque: ContactTorqueSettings
+    swing: SwingSettings
     source: str | None = None
 
 
@@ -130,7 +138,10 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
     ct = v.child("contact_torque")
     ct.reject_unknown(["tolerance_nm"])
     contact = ContactTorqueSettings(tolerance_nm=ct.number("tolerance_nm", positive=True, maximum=1.0))
-    return ExecutorConfig(loop=loop, monitors=monitors, can=can, contact_torque=contact, source=source)
+    sw = v.child("swing")
+    sw.reject_unknown(["obstacle_clearance_m"])
+    swing = SwingSettings(obstacle_clearance_m=sw.number("obstacle_clearance_m", minimum=0.0, maximum=0.2))
+    return ExecutorConfig(loop=loop, monitors=monitors, can=can, contact_torque=contact, swing=swing, source=source)
 
 
 def load_executor_config(path: str | os.PathLike[str] | None = None) -> ExecutorConfig:
