@@ -29,16 +29,17 @@ import numpy as np
 
 from planner.fixed import run_stages, solve_move_rounds
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds
-from planner.problem import TransitionProblem
+from planner.problem import SETTLE_ROUNDS, TransitionProblem
 from planner.results import StartResult
 from planner.screen import guess_steps, screen_sequence
 from silvia.scenario import PlannerSettings
 
-__all__ = ["run_starts", "solve_start"]
+__all__ = ["post_presolve_kind", "run_starts", "solve_start"]
 
 log = logging.getLogger(__name__)
 
 PRESOLVED_PENALTY = 1000.0  # after a feasible presolve the homotopy starts at this x the first penalty
+POST_PRESOLVE_BY_ROUNDS = True  # False: the capped "presolved" stage at every M (the session-2 path, for comparison)
 
 
 def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
@@ -67,9 +68,14 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
         x0, n, informed = _sequence_informed_guess(problem, settings, start, relax)
         pre_iters += n
         if informed and stages is None:
-            stages, kind, presolved = _after_presolve(settings), "presolved", x0
+            stages, kind, presolved = _after_presolve(settings), post_presolve_kind(problem.M), x0
+            if kind is None and _complementary(problem, settings, x0):
+                res = _keep_presolved(problem, settings, start, x0, pre_iters, relax, polish)
+                res.time_s = time.perf_counter() - t0
+                return res
+            kind = kind or "presolved"
     res = run_stages(problem, settings, start, x0, bounds,
-                     stages if stages is not None else settings.complementarity.stages(), check_goal=not polish,
+                     stages if stages is not None else _from_guess(settings, problem.M), check_goal=not polish,
                      kind=kind)
     res.iterations += pre_iters
     fallback = presolved is not None and _complementary(problem, settings, presolved)
@@ -79,7 +85,7 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
         log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
         res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
     elif res.success and polish:
-        res = _polished(problem, settings, start, res.x, res.iterations, relax)
+        res = _polished(problem, settings, start, res.x, res.iterations, relax, _polish_kind(problem))
         if not res.success and fallback:
             # IPOPT is local: the polish of the stage's point can fail (it declared one such polish
             # infeasible); the presolved mode is still a feasible, complementary answer
@@ -89,10 +95,27 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
     return res
 
 
+def post_presolve_kind(rounds: int) -> str | None:
+    """The solver kind of the penalty stage run from a presolved point, or None: no stage, the
+    presolved mode is kept (docs/planner.md, Speed, session 3).
+
+    M = 2: "presolved", IPOPT's default initial point and a 30-iteration cap (it settles within it
+    and finds the nominal plan's modes). M = 3 and 4 (``SETTLE_ROUNDS``): "settle", which starts
+    from the presolved point itself (bound_push 1e-6, mu_init 1e-4) and settled in 8 of 8 (M = 3)
+    and 15 of 15 starts (M = 4), 7 to 51 iterations, at or below the presolved cost, in a better
+    mode in 7 of them; the default initial point settled in 2 of 8 and 0 of 15 within the cap.
+    M > 4: none. At M = 8 the default stage never settled (so its result was always dropped) and
+    "settle" took 14 to 130 iterations at 20 to 50 ms each, 1 to 2 s CPU per start, for a cost
+    0.2 to 0.4 % lower than the presolved mode's."""
+    if not POST_PRESOLVE_BY_ROUNDS or rounds < SETTLE_ROUNDS[0]:
+        return "presolved"
+    return "settle" if rounds <= SETTLE_ROUNDS[1] else None
+
+
 def _polished(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,
-              relax: frozenset[str]) -> StartResult:
+              relax: frozenset[str], kind: str = "smooth") -> StartResult:
     """The polish of a complementary point, checked against the goal."""
-    xp, n, status = _polish(problem, settings, x, relax)
+    xp, n, status = _polish(problem, settings, x, relax, kind)
     iters += n
     if xp is None:
         return StartResult(start, False, f"polish failed: {status}", iters, 0.0, None)
@@ -107,7 +130,12 @@ def _keep_presolved(problem: TransitionProblem, settings: PlannerSettings, start
     """A start's answer from its presolved point: the point itself when it is its own polish."""
     if not polish or _already_polished(problem, settings, x):
         return StartResult(start, True, "presolved mode kept", iters, 0.0, x)
-    return _polished(problem, settings, start, x, iters, relax)
+    return _polished(problem, settings, start, x, iters, relax, _polish_kind(problem))
+
+
+def _polish_kind(problem: TransitionProblem) -> str:
+    """M >= 3: the polish starts from the complementary point itself ("polish_settled")."""
+    return "polish_settled" if POST_PRESOLVE_BY_ROUNDS and problem.M >= SETTLE_ROUNDS[0] else "smooth"
 
 
 def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
@@ -132,13 +160,13 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
 
 
 def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray,
-            relax: frozenset[str]) -> tuple[np.ndarray | None, int, str]:
+            relax: frozenset[str], kind: str = "smooth") -> tuple[np.ndarray | None, int, str]:
     """Fix the contact mode the homotopy found and solve once more without complementarity, so that
     unloaded feet carry exactly no force and loaded feet sit exactly on their surface, unmoved."""
     v = problem.unpack(x)
     loaded = v["F"][..., 2] > settings.force_threshold  # (M+1, N, S)
     lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
-    out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind="smooth")
+    out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind=kind)
     return (out.x if out.ok else None), out.iterations, out.status
 
 
@@ -156,6 +184,22 @@ def _already_polished(problem: TransitionProblem, settings: PlannerSettings, x: 
 def _complementary(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray) -> bool:
     P = problem.parameters(settings, 1.0, 1.0)
     return problem.max_complementarity(x, P) <= settings.complementarity.tolerance
+
+
+RAW_GUESS_PENALTY = 10.0  # M >= 3: the homotopy from a raw guess starts at this x the first penalty
+
+
+def _from_guess(settings: PlannerSettings, rounds: int) -> list[tuple[float, float]]:
+    """The stages run from a raw guess (start 0's interpolation, a failed presolve).
+
+    M >= 3 (penalty): from ``RAW_GUESS_PENALTY`` x the first penalty. Start 0, measured: M = 3
+    351 -> 212 iterations (cost 1.9396 -> 1.9406), M = 4 261 -> 238 (2.0372 -> 2.0361), M = 8 776
+    -> 305 (its first stage, rho = 1, had run 490 iterations); M = 2 keeps the whole schedule."""
+    stages = settings.complementarity.stages()
+    if not POST_PRESOLVE_BY_ROUNDS or rounds < SETTLE_ROUNDS[0] or settings.complementarity.method != "penalty":
+        return stages
+    kept = [st for st in stages if st[1] >= RAW_GUESS_PENALTY * settings.complementarity.start]
+    return kept or stages[-1:]
 
 
 def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:

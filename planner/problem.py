@@ -59,7 +59,17 @@ _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER},
     "smooth": {"ipopt.mu_oracle": "loqo"},
     "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
+    # the post-presolve stage for 3 <= M <= planner.homotopy.SETTLE_MAX_ROUNDS: from the presolved
+    # point itself (IPOPT's default pushes every variable 1e-2 off its bounds, which spoils the
+    # complementarity of that point; then it never settled within the cap at M >= 4)
+    "settle": {"ipopt.max_iter": PRESOLVED_MAX_ITER, "ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
+               "ipopt.bound_frac": 1e-6},
+    # the polish of a settled or presolved point for M >= 3 (complementary, nearly its own polish):
+    # from that point too; M = 4: 4 iterations instead of 23 to 40 with "smooth", M = 8: 4 to 30
+    # instead of 26 to 132
+    "polish_settled": {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
 }
+SETTLE_ROUNDS = (3, 4)  # M for which the post-presolve stage is "settle" (planner.homotopy.post_presolve_kind)
 
 
 @dataclass(frozen=True)
@@ -589,7 +599,10 @@ class TransitionProblem:
     def prepare(self) -> None:
         """Build every solver a multi-start plan uses (before forking the start processes)."""
         for kind in _SOLVER_KINDS:
-            self.solver(kind=kind)
+            if kind == "settle" and not SETTLE_ROUNDS[0] <= self.M <= SETTLE_ROUNDS[1]:
+                continue
+            if kind != "polish_settled" or self.M >= SETTLE_ROUNDS[0]:
+                self.solver(kind=kind)
         self._row_structure()
 
     def _build_solver(self, extra: dict[str, Any]) -> Any:
