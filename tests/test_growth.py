@@ -1,0 +1,104 @@
+"""Starts with more rounds (issue 7, growth in M): what planner.homotopy does after a presolve at
+M = 3..4 (a stage from the presolved point itself) and M > 4 (none), and from a raw guess."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner.homotopy as homotopy
+from planner.export import plan_from_candidate
+from planner.homotopy import post_presolve_kind, solve_start
+from planner.problem import build_problem
+from planner.results import PlanResult, to_candidate
+from silvia.scenario import load_scenario
+from silvia.verify import verify_plan
+
+
+def _problem(rounds: int):
+    sc = load_scenario("parallel-wall").with_settings(rounds=rounds)
+    return sc, build_problem(sc)  # solvers are built as the starts need them
+
+
+@pytest.fixture(scope="module")
+def m4():
+    return _problem(4)
+
+
+@pytest.fixture(scope="module")
+def m8():
+    return _problem(8)
+
+
+def _verified(sc, pr, res, *, fragile_ok: bool = False) -> float:
+    """The start's plan verifies (silvia verify; ``fragile_ok``: except for support margins below
+    the limit, which the selection then refuses); returns its cost."""
+    cand = to_candidate(pr, sc.planner, res)
+    result = PlanResult("solved", [cand], [res], sc.planner, pr.structure, 0.0, 0.0)
+    bad = verify_plan(plan_from_candidate(sc, result, cand))
+    assert [v for v in bad if not (fragile_ok and v.check == "margin")] == []
+    return cand.cost
+
+
+def _switchable(pr, x, threshold: float) -> bool:
+    """No leg carries load in two consecutive rounds j-1, j >= 1 (switchability)."""
+    loaded = pr.unpack(x)["F"][..., 2].sum(axis=-1) > threshold  # (M+1, N)
+    return not bool(np.any(loaded[1:-1] & loaded[2:]))
+
+
+def test_post_presolve_stage_by_rounds(monkeypatch):
+    assert post_presolve_kind(2) == "presolved"  # the nominal plan's path is unchanged
+    assert post_presolve_kind(3) == post_presolve_kind(4) == "settle"
+    assert post_presolve_kind(5) is None and post_presolve_kind(8) is None
+    monkeypatch.setattr(homotopy, "POST_PRESOLVE_BY_ROUNDS", False)  # the old path, for comparison
+    assert post_presolve_kind(8) == "presolved"
+
+
+def test_raw_guess_schedule_keeps_m2_and_skips_the_first_penalty_beyond():
+    st = load_scenario("parallel-wall").planner
+    full = st.complementarity.stages()
+    assert homotopy._from_guess(st, 2) == full
+    later = homotopy._from_guess(st, 4)
+    assert later == [s for s in full if s[1] >= homotopy.RAW_GUESS_PENALTY * st.complementarity.start]
+    assert later and later[-1] == full[-1]
+
+
+def test_m4_presolved_start_settles_at_or_below_the_presolved_cost_and_verifies(m4, monkeypatch):
+    sc, pr = m4
+    res = solve_start(pr, sc.planner, 1)
+    assert res.success and res.status == "Solve_Succeeded"  # the stage settled: not the kept presolved mode
+    cost = _verified(sc, pr, res)
+    assert _switchable(pr, res.x, sc.planner.force_threshold)
+    monkeypatch.setattr(homotopy, "POST_PRESOLVE_BY_ROUNDS", False)
+    old = solve_start(pr, sc.planner, 1)  # the capped stage from IPOPT's default point never settled here
+    assert old.success and old.status == "presolved mode kept"
+    assert cost <= _verified(sc, pr, old) + 1e-9
+
+
+def test_m4_start0_from_its_interpolation_converges_to_a_valid_plan(m4):
+    sc, pr = m4
+    res = solve_start(pr, sc.planner, 0)
+    assert res.success
+    _verified(sc, pr, res, fragile_ok=True)  # its 2-2-4-2 has two-support rounds (margin 0)
+    assert _switchable(pr, res.x, sc.planner.force_threshold)
+
+
+def test_m8_presolved_start_keeps_its_switchable_mode_without_a_penalty_stage(m8):
+    sc, pr = m8
+    calls = []
+    solve = pr.solve_nlp
+
+    def counted(*a, **k):
+        calls.append(k.get("kind"))
+        return solve(*a, **k)
+
+    pr.solve_nlp = counted
+    try:
+        res = solve_start(pr, sc.planner, 1)
+    finally:
+        del pr.solve_nlp
+    assert res.success
+    assert "homotopy" not in calls and "presolved" not in calls and "settle" not in calls
+    assert calls[0] == "quick"  # its presolve: the guessed sequence with alternating loads
+    _verified(sc, pr, res)
+    assert _switchable(pr, res.x, sc.planner.force_threshold)
