@@ -6,8 +6,10 @@ each leg is loaded only in alternate rounds) is first solved with its contacts f
 (:mod:`planner.fixed`); if that is feasible, its solution is the starting point and the homotopy
 begins at a penalty that keeps it complementary, each stage capped at ``PRESOLVED_MAX_ITER``
 iterations: a stage that wanders off and does not settle within the cap leaves the start with its
-presolved mode (feasible and complementary by construction), which is then polished. Otherwise the complementarity schedule of the
-settings runs from the guess (by default a penalty rho·sum(F·d) with rho growing tenfold per stage;
+presolved mode (feasible and complementary by construction), which is then polished. Which stage
+runs there depends on M (:func:`post_presolve_kind`: from IPOPT's default point at M = 2, from the
+presolved point itself at M = 3 and 4, none beyond). Otherwise the complementarity schedule of the
+settings runs from the guess (for M >= 3 from ``RAW_GUESS_PENALTY`` x its first penalty) (by default a penalty rho·sum(F·d) with rho growing tenfold per stage;
 optionally the Scholtes relaxation F·d <= sigma), each stage warm-started from the previous primal
 solution. The solver is built once; rho and sigma are parameters. A start counts as converged only
 if its largest complementarity product is below the schedule's tolerance; its contact mode is then
