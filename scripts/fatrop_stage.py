@@ -21,7 +21,8 @@ and its step, force and terminal terms). Only what the nominal parallel wall bui
 Usage: python scripts/fatrop_stage.py [--rounds 8] [--start 0] [--stage raw|presolve]
   raw: start k's first homotopy stage from its raw guess (start 0: rho = 10 from the
   interpolation, what planner.homotopy runs at M >= 3); presolve: start k's presolve (contacts of
-  its guessed sequence imposed, smooth). Prints iterations, CPU seconds and the cost of both.
+  its guessed sequence imposed, smooth); settle: the penalty stage (rho = 1000) from start k's
+  presolved point, both solvers starting at that point (bound push 1e-6, mu_init 1e-4). Prints iterations, CPU seconds and the cost of both.
 """
 
 from __future__ import annotations
@@ -321,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=8)
     ap.add_argument("--start", type=int, default=0)
-    ap.add_argument("--stage", choices=("raw", "presolve"), default="raw")
+    ap.add_argument("--stage", choices=("raw", "presolve", "settle"), default="raw")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     sc = load_scenario("parallel-wall").with_settings(rounds=args.rounds)
@@ -333,6 +334,14 @@ def main(argv: list[str] | None = None) -> int:
         x0 = initial_guess(pr, st, args.start)
         P = pr.parameters(st, 1.0, 10.0 * st.complementarity.start)
         kind = "homotopy"
+    elif args.stage == "settle":  # the penalty stage from start k's presolved point (M = 3, 4 in the planner)
+        from planner.homotopy import _sequence_informed_guess
+
+        bounds = pr.bounds(st)
+        x0, _, informed = _sequence_informed_guess(pr, st, args.start, frozenset())
+        assert informed, "this start has no presolved point"
+        P = pr.parameters(st, 1.0, 1000.0 * st.complementarity.start)
+        kind = "settle"
     else:
         mr = start_move_rounds(pr, st, args.start)
         loaded = start_load_pattern(pr, st, args.start)
@@ -352,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     nlp = {"x": ocp.z, "p": pr.P, "f": ocp.f, "g": ocp.g}
     opts = {"expand": True, "structure_detection": "auto", "equality": ocp.equality, "print_time": False,
             "fatrop": {"print_level": 0, "mu_init": 0.1, "tol": 1e-8, "max_iter": 500}}
+    if args.stage == "settle":  # from the point itself, as IPOPT's settle kind
+        opts["fatrop"].update({"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6})
     t0 = time.process_time()
     fat = ca.nlpsol("fat", "fatrop", nlp, opts)
     print(f"FATROP built in {time.process_time() - t0:.2f} s")
