@@ -601,6 +601,8 @@ class TransitionProblem:
         for kind in _SOLVER_KINDS:
             if kind == "settle" and not SETTLE_ROUNDS[0] <= self.M <= SETTLE_ROUNDS[1]:
                 continue
+            if kind == "presolved" and self.M >= SETTLE_ROUNDS[0]:
+                continue  # replaced by "settle" or no stage (built on demand by the old path)
             if kind != "polish_settled" or self.M >= SETTLE_ROUNDS[0]:
                 self.solver(kind=kind)
         self._row_structure()
