@@ -48,7 +48,7 @@ __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProbl
 
 # Smoothing constants: large enough to keep the Hessian's curvature moderate (2/eps), see _smooth_norm.
 _EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
-_EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (1e-4 stalled the 3-round stepping search of tests/test_rounds_auto.py)
+_EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move gains about this; see docs/planner.md "Step cost")
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
@@ -432,7 +432,7 @@ class TransitionProblem:
         body_cost = sum(ca.sumsqr(com[j] - com[j - 1]) for j in range(1, M + 1))
         rot_cost = sum(ca.sumsqr(rpy[j] - rpy[j - 1]) for j in range(1, M + 1))
         if structure.foot_step_cost == "norm":
-            foot_cost = sum(_smooth_norm(ca.sumsqr(p[j][i] - p[j - 1][i]), _EPS_STEP)
+            foot_cost = sum(ca.sqrt(ca.sumsqr(p[j][i] - p[j - 1][i]) + _EPS_STEP ** 2) - _EPS_STEP
                             for j in range(1, M + 1) for i in range(N))
         else:
             foot_cost = sum(ca.sumsqr(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
@@ -696,10 +696,10 @@ def _smooth_norm(sq: Any, eps: float) -> Any:
 
     Why not the usual s - eps: that one is ||v|| - eps for every ||v|| >> eps, so each loaded toe
     carrying friction made the force cost eps cheaper (a 4-2 with four wall toes beat a 2-4 with two
-    by 2 w_f eps although their L1 costs are equal), and each extra move of a split foot step made
-    the step cost eps cheaper (the 4-4 sequences). Those offsets (1e-3 of the cost) were as large as
+    by 2 w_f eps although their L1 costs are equal). That offset (1e-3 of the cost) was as large as
     every real difference between the parallel wall's sequences (docs/planner.md, "Phase
-    structure"). This form keeps the same curvature scale at 0 (2/eps) and removes the offset."""
+    structure"). This form keeps the same curvature scale at 0 (2/eps) and removes the offset.
+    (The step cost keeps sqrt(x^2+eps^2) - eps: this form there stalled a 3-round stepping search.)"""
     s = ca.sqrt(sq + eps ** 2)
     return s - eps ** 2 / s
 

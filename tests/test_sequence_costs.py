@@ -38,14 +38,14 @@ def _costs(wall, **factors):  # type: ignore[no-untyped-def]
 def test_with_strong_motors_every_sequence_costs_the_same(wall) -> None:  # type: ignore[no-untyped-def]
     """At S_tau 0.85 no torque limit binds: each toe travels its one straight line and the L1 force
     of a support carrying the weight does not depend on how many toes share it, so the cost cannot
-    choose between 3-3, 4-2 and 2-4. (The old smoothing, sqrt(x^2+eps^2) - eps, made 4-2 1e-3
-    cheaper than 3-3 and 2e-3 cheaper than 2-4 on its offsets alone, and the 4-4, which is the 2-4
-    with two moves split, 2e-3 cheaper than the 2-4; now a split gains at most 0.3 eps_step each.)"""
+    choose between 3-3, 4-2 and 2-4. (The old force smoothing, sqrt(x^2+eps^2) - eps, made 4-2 1e-3
+    cheaper than 3-3 and 2e-3 cheaper than 2-4 on its offset alone.)"""
     costs = _costs(wall, s_mu=1.1, s_tau=0.85)
     assert all(c.feasible for c in costs.values()), {k: c.status for k, c in costs.items()}
     values = [costs[k].cost for k in ("3-3", "4-2", "2-4")]
     assert max(values) - min(values) < 1e-4, {k: c.cost for k, c in costs.items()}
-    assert costs["4-4"].cost > costs["2-4"].cost - 1e-3, {k: c.cost for k, c in costs.items()}
+    # the 4-4 is the 2-4 with LF's and RR's moves split: the step smoothing pays eps_step (1 mm) per split
+    assert costs["2-4"].cost - costs["4-4"].cost < 2 * 1e-3 + 1e-4, {k: c.cost for k, c in costs.items()}
     for c in costs.values():
         assert c.torque_use < 0.9 and c.terms is not None and c.terms["body_step"] < 1e-6  # nothing binds, body still
 
