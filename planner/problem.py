@@ -40,6 +40,7 @@ import numpy as np
 
 import planner.bar_toes as bar_toes
 from planner.obstacles import ObstacleTerms, landing_rows, pin_still_legs
+from planner.pinned import pinned_toe_rows
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario, Surface
 
@@ -611,6 +612,7 @@ class TransitionProblem:
         x0 = np.clip(x0, lbx, ubx)
         if DROP_CONSTANT_ROWS:
             lbg, ubg = self._without_constant_rows(x0, P, bounds)
+        lbg, ubg = pinned_toe_rows(self, lbx, ubx, lbg, ubg)  # toes pinned on a slope (planner.pinned)
         sol = solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         return NlpOutcome(np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)),
