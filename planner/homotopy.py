@@ -32,6 +32,7 @@ from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
 from planner.screen import guess_steps, screen_sequence
+from planner.stepped import solve_stone_routed
 from silvia.scenario import PlannerSettings
 
 __all__ = ["run_starts", "solve_start"]
@@ -117,6 +118,10 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
     mr = start_move_rounds(problem, settings, start)
     if mr is None:
         return initial_guess(problem, settings, start), 0, False
+    routed = solve_stone_routed(problem, settings, mr, start, relax=relax)  # a leg lands on the way
+    if routed is not None:
+        ok = routed.success and routed.x is not None
+        return (routed.x if ok else initial_guess(problem, settings, start)), routed.iterations, ok
     # with switchability the guess loads each leg only in alternate rounds (planner.screen.
     # load_pattern), so that its feasible point is complementary for M >= 3 too
     loaded = start_load_pattern(problem, settings, start)

@@ -16,7 +16,7 @@ from planner.guess import initial_guess
 from planner.fixed import pin_toe, run_stages
 from planner.stepping import stepping_stone
 
-__all__ = ["solve_stepping_sequence", "stepping_sequence_bounds"]
+__all__ = ["solve_stepping_sequence", "solve_stone_routed", "stepping_sequence_bounds", "stone_routed_moves"]
 
 
 def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[int]]) -> tuple[np.ndarray, ...]:
@@ -71,3 +71,47 @@ def solve_stepping_sequence(problem: Any, settings: Any, lifted: list[list[str]]
         if res.success:
             break
     return res
+
+
+def stone_routed_moves(problem: Any, settings: Any, mr: np.ndarray) -> dict[str, list[int]] | None:
+    """A start's guessed sequence (move round per leg, ``mr``) with every leg that needs a
+    stepping stone moving twice, as :func:`planner.stepping.route_through_stones` routes the
+    start's raw guess: onto its stone in round 1 and on to its goal in its own round (at least
+    round 3, so that it stands on the stone in between). None when no leg needs a stone, or there
+    are too few rounds, or switchability is on (an imposed sequence does not enforce it)."""
+    if problem.M < 3 or settings.switchability:
+        return None
+    stones = {leg: stepping_stone(problem.scenario, leg) for leg in problem.legs}
+    if all(w is None for w in stones.values()):
+        return None
+    return {leg: ([1, max(int(r), 3)] if stones[leg] is not None else [int(r)])
+            for leg, r in zip(problem.legs, mr)}
+
+
+def solve_stone_routed(problem: Any, settings: Any, mr: np.ndarray, start: int, *,
+                       relax: frozenset[str] = frozenset()) -> Any:
+    """The presolve of a start whose guessed sequence moves a leg farther than its step limit
+    allows (every such presolve with straight moves is infeasible by construction): the sequence
+    routed through the stepping stones (:func:`stone_routed_moves`), solved like
+    :func:`solve_stepping_sequence` with the iteration cap of a presolve, each stone leg carrying
+    at least ``min_support.force`` on its stone in the round after it lands (so that the plan
+    keeps ``land_between_moves``). Returns the StartResult, or None when no routing applies."""
+    moves = stone_routed_moves(problem, settings, mr)
+    if moves is None:
+        return None
+    lbx, ubx, lbg, ubg = stepping_sequence_bounds(problem, settings, moves)
+    if relax:
+        lo, hi, lbg, ubg = problem.bounds(settings, relax=relax)
+        keep = lbx == ubx  # the imposed toes and forces stay imposed
+        lbx, ubx = np.where(keep, lbx, lo), np.where(keep, ubx, hi)
+    F = problem.var.index["F"]
+    for i, leg in enumerate(problem.legs):
+        mv = moves[leg]
+        if len(mv) > 1:  # stands on its stone (the one surface the bounds leave it) after landing
+            j = mv[0] + 1
+            free = np.nonzero(ubx[F[j, i, :, 2]] > 0)[0]
+            if free.size == 1:
+                lbx[F[j, i, int(free[0]), 2]] = settings.min_support_force
+    last = np.array([mv[-1] for mv in (moves[leg] for leg in problem.legs)])
+    x0 = np.clip(initial_guess(problem, settings, start, last, jitter=False), lbx, ubx)
+    return run_stages(problem, settings, start, x0, (lbx, ubx, lbg, ubg), [(1.0, 0.0)], kind="quick")
