@@ -38,14 +38,15 @@ TOUCH_TOL = 1e-6  # m: how far a pinned toe's separating plane may pass inside t
 _ON_PLANE = 1e-9  # m: a pinned toe this far below a patch's plane still counts as on it (round-off)
 
 
-def _row_table(problem: Any) -> tuple[list[tuple[int, int, int, int]], list[tuple[int, int, int]]]:
-    """(side rows: row, round, leg, surface), (obstacle toe rows: row, round, leg), once per problem."""
+def _row_table(problem: Any) -> tuple[list[tuple[int, int, int, int]], list[tuple[int, int, int, int]]]:
+    """(side rows: row, round, leg, surface), (obstacle toe rows: row, round, leg, obstacle), once
+    per problem."""
     key = "pinned_toe_rows"
     if key not in problem.memo:
         side: list[tuple[int, int, int, int]] = []
-        toe: list[tuple[int, int, int]] = []
+        toe: list[tuple[int, int, int, int]] = []
         names = {f"{s.name} side": k for k, s in enumerate(problem.surfaces)}
-        obstacles = {f"{o.name}: toe outside" for o in problem.scenario.obstacles}
+        obstacles = {f"{o.name}: toe outside": k for k, o in enumerate(problem.scenario.obstacles)}
         for grp in problem.groups:
             if grp.name not in ("contact_region", "obstacle"):
                 continue
@@ -55,7 +56,7 @@ def _row_table(problem: Any) -> tuple[list[tuple[int, int, int, int]], list[tupl
                 if grp.name == "contact_region" and detail in names:
                     side.append((grp.start + r, j, problem.legs.index(leg), names[detail]))
                 elif grp.name == "obstacle" and detail in obstacles:
-                    toe.append((grp.start + r, j, problem.legs.index(leg)))
+                    toe.append((grp.start + r, j, problem.legs.index(leg), obstacles[detail]))
         problem.memo[key] = (side, toe)
     return problem.memo[key]
 
@@ -79,8 +80,8 @@ def pinned_toe_rows(problem: Any, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndar
         if p is not None and float(problem.surfaces[s].distance(p)) >= -_ON_PLANE:
             lbg[row], ubg[row] = -np.inf, np.inf
     obstacles = list(problem.scenario.obstacles)
-    for row, j, i in toe:
+    for row, j, i, o in toe:
         p = pinned(j, i)
-        if p is not None and max(float(o.depth(p)) for o in obstacles) <= TOUCH_TOL:
+        if p is not None and abs(float(obstacles[o].depth(p))) <= TOUCH_TOL:  # touching, not apart
             lbg[row] = min(lbg[row], -TOUCH_TOL)
     return lbg, ubg
