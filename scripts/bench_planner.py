@@ -32,7 +32,7 @@ Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baselin
        (--baseline fb66722: main after the safety half of issue 7, before the screened guesses)
        [--cases nominal,fixed,start-2,...]
 Steps cases (issue 10, not in the default set; run with --no-baseline, older trees lack the
-scenarios): steps-3122, steps-equal-333 (one imposed stepping-sequence solve), steps-plan and
+scenarios): steps-3122, steps-equal-333, incline-333 (one imposed stepping-sequence solve), steps-plan and
 incline-plan (the free multi-start plan of parallel-wall-steps, M = 4, and parallel-wall-incline).
 """
 
@@ -143,6 +143,7 @@ STEPS_CASES = {  # case: (scenario, rounds, imposed sequence or None for the fre
     "steps-equal-333": ("parallel-wall-steps-equal-friction", 3, [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]),
     "steps-plan": ("parallel-wall-steps", 4, None),
     "incline-plan": ("parallel-wall-incline", 3, None),
+    "incline-333": ("parallel-wall-incline", 3, [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]),
 }
 
 
