@@ -28,7 +28,7 @@ from typing import Any, Protocol, TextIO
 
 import numpy as np
 
-from silvia.commands.args import count, positive_float
+from silvia.commands.args import check_output_file, count, positive_float
 from silvia.errors import ConfigError
 from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
 
@@ -130,12 +130,20 @@ def _plan_scenario(target: str) -> Any:
     from silvia.scenario import load_scenario
 
     scenario = load_scenario(target)
+    if scenario.planner.rounds_auto:
+        return _plan_rounds_auto(scenario, target)
+    from planner.select import select_candidates
+
     print(f"planning {scenario.name} ...", flush=True)
     result = plan_transition(scenario)
     if result.status != "solved" or result.best is None:
         why = result.diagnosis.message if result.diagnosis else "no start converged"
         raise ConfigError(f"the planner found no transition: {why}", source=target)
-    return plan_from_candidate(scenario, result, result.best)
+    sel = select_candidates(scenario, result)   # what silvia plan recommends, not merely the cheapest
+    if sel.best is None:
+        raise ConfigError(f"the planner found no safe, verified transition (selection: {sel.status}); silvia plan "
+                          f"{target} lists what it found", source=target)
+    return plan_from_candidate(scenario, result, sel.best.candidate)
 
 
 def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | None = None,
@@ -158,7 +166,8 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     check_rate(rate, wire_budget(len(servo_map.servo_ids), servo_map.bus.baud_rate, servo_map.bus.return_delay_time_us,
                                  telemetry_bytes=TELEMETRY_LENGTH, budget_fraction=config.loop.wire_budget_fraction))
     plan = _load_target(target) if isinstance(target, (str, Path)) else target
-    check_plan_for_execution(plan, robot_in_use, servo_map)   # silvia verify's checks included
+    check_plan_for_execution(plan, robot_in_use, servo_map,   # silvia verify's checks included
+                             contact_torque_tol_nm=config.contact_torque.tolerance_nm)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     cal = None
     if calibration_path is not None:
@@ -171,7 +180,8 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
         servo_map = servo_map.with_calibration(cal)          # the pairs' zero offsets and per-servo K_t
         calibration = {"source": cal.source, "sha256": file_sha256(cal.source), "kind": "calibrated",
                        "warnings": list(cal.warnings)}
-    trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm)
+    trajectories, stiffness, vjm_report, spread = _build_trajectories(plan, robot_in_use, servo_map, cal, vjm,
+                                                                      config)
     calibration["stiffness"] = getattr(stiffness, "source", None)
     return Prepared(plan=plan, robot=robot_in_use, servo_map=servo_map, config=config, trajectories=trajectories,
                     stiffness=stiffness, calibration=calibration, vjm=vjm_report, rate_hz=rate, telemetry_every=every,
@@ -179,18 +189,35 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
 
 
 def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
-                        vjm: bool) -> tuple[list[Any], Any, Any, Any]:
+                        vjm: bool, config: Any) -> tuple[list[Any], Any, Any, Any]:
+    from silvia.execution.path import TrajectoryOptions
     from silvia.execution.stiffness import stiffness_from_calibration
     from silvia.execution.trajectory import build_round_trajectories, spread_trajectory
     from silvia.execution.vjm import vjm_report
 
     stiffness = stiffness_from_calibration(servo_map, calibration)
-    trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map))
-    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map)
+    options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m)
+    trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map, options))
+    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map, options)
     if not vjm:
         trajectories = [WithoutOffsets(t) for t in trajectories]
         spread = WithoutOffsets(spread)
     return trajectories, stiffness, vjm_report(plan, stiffness) if vjm else None, spread
+
+
+def _plan_rounds_auto(scenario: Any, target: str) -> Any:
+    """A scenario with ``rounds: auto``: the smallest M with a safe, verified plan (planner.rounds,
+    as ``silvia plan``), not a plan at the limit ``max_rounds``."""
+    from planner.rounds import search_rounds
+
+    print(f"planning {scenario.name} (rounds: auto, M up to {scenario.planner.max_rounds}) ...", flush=True)
+    search = search_rounds(scenario)
+    if search.chosen is None:
+        tried = "; ".join(f"M = {t.rounds}: {t.outcome}" for t in search.tried)
+        raise ConfigError(f"the planner found no safe transition with M from {search.first} to {search.limit} rounds "
+                          f"({tried}); silvia plan {target} --rounds auto says why", source=target)
+    print(f"rounds auto: M = {search.chosen}", flush=True)
+    return search.plan()
 
 
 class WithoutOffsets:
@@ -599,9 +626,7 @@ def _check_flags(args: argparse.Namespace) -> None:
         raise ConfigError(f"faults file {args.faults} not found", field="--faults")
     for flag, path in (("--log", args.log), ("--summary-json", args.summary_json)):
         if path is not None:
-            folder = path.parent if str(path.parent) else Path(".")
-            if not folder.is_dir():
-                raise ConfigError(f"folder {folder} does not exist; create it first", field=flag)
+            check_output_file(path, flag)
 
 
 def _recorder_tap(path: Path | None, prep: Prepared, session: Session) -> Any:

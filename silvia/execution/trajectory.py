@@ -7,7 +7,8 @@ that keep it in static equilibrium at every instant (docs/execution.md, "Phases"
               round j-1 to round j, every contacting toe fixed; the legs that swing in round j
               are unloaded, the legs that landed at the end of round j-1 (with zero force) take
               their round-j load.
-``lift``      the swing toes rise along their surface normals by ``motion.swing_clearance_m``.
+``lift``      the swing toes rise along their surface normals by ``motion.swing_clearance_m``, or
+              higher where the carry would pass too close to an obstacle (:mod:`.swing`).
 ``carry``     the swing toes move in a straight line to above their targets.
 ``place``     the swing toes come down along the target normals and touch with zero force.
 
@@ -30,16 +31,18 @@ import math
 import numpy as np
 
 from drivers.servo_map import ServoMap
+from silvia.bartoe import bar_toe_of
 from silvia.errors import ConfigError, KinematicsError
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan, Round
 from silvia.robot import Robot
 from silvia.scenario import Surface
 
-from .checks import BuildContext, ToesOfS, check_path, surface_at
+from .checks import BuildContext, ToesOfS, angular_jacobians, check_path, surface_at
 from .gate import PlanRejected
 from .path import Phase, PhasePath, RoundTrajectory, TimedPhase, TrajectoryOptions, TrajectorySample, min_jerk, scale_time
 from .stiffness import JointStiffness
+from .swing import swing_lift
 from .vjm import vjm_offsets
 
 __all__ = [
@@ -63,9 +66,11 @@ def _ik_all(ctx: BuildContext, com: np.ndarray, rpy: np.ndarray, toes: dict[str,
     return q
 
 
-def _goal(ctx: BuildContext, rpy: np.ndarray, q: np.ndarray, forces: np.ndarray) -> np.ndarray:
+def _goal(ctx: BuildContext, rpy: np.ndarray, q: np.ndarray, forces: np.ndarray, torques: np.ndarray) -> np.ndarray:
     fd = {leg: forces[i] for i, leg in enumerate(ctx.robot.leg_names)}
-    return q + vjm_offsets(ctx.kin, rpy, q, fd, ctx.k)
+    td = {leg: torques[i] for i, leg in enumerate(ctx.robot.leg_names)}
+    return q + vjm_offsets(ctx.kin, rpy, q, fd, ctx.k, td)
+
 
 
 def _ik_batch(ctx: BuildContext, leg: str, com: np.ndarray, rot: np.ndarray, targets: np.ndarray, q_start: np.ndarray,
@@ -106,7 +111,8 @@ def _ik_batch(ctx: BuildContext, leg: str, com: np.ndarray, rot: np.ndarray, tar
 
 
 def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, np.ndarray], rpy: tuple[np.ndarray, np.ndarray],
-               forces: tuple[np.ndarray, np.ndarray], toes_of_s: ToesOfS, seed: np.ndarray) -> tuple[PhasePath, np.ndarray]:
+               forces: tuple[np.ndarray, np.ndarray], torques: tuple[np.ndarray, np.ndarray], toes_of_s: ToesOfS,
+               seed: np.ndarray) -> tuple[PhasePath, np.ndarray]:
     """Waypoints by IK at s = sigma(u_k), u_k uniform, starting exactly at ``seed``; returns the path
     and the last posture. Refuses a joint step between waypoints larger than max_waypoint_step_rad
     (inverse kinematics changed solution branch)."""
@@ -116,6 +122,7 @@ def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, 
     r = rpy[0] + s[:, None] * (rpy[1] - rpy[0])
     rot = rpy_to_matrix(r)
     f = forces[0] + s[:, None, None] * (forces[1] - forces[0])  # (N, L, 3)
+    tc = torques[0] + s[:, None, None] * (torques[1] - torques[0])  # (N, L, 3), bar toes
     toes = [toes_of_s(float(x)) for x in s]
     q = np.empty((n_wp, seed.size))
     goal = np.empty_like(q)
@@ -123,14 +130,17 @@ def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, 
         sl = ctx.slices[leg]
         q[:, sl] = _ik_batch(ctx, leg, c, rot, np.array([t[leg] for t in toes]), seed[sl], where, s)
         jw = rot @ ctx.kin[leg].jacobian(q[:, sl])
-        goal[:, sl] = q[:, sl] - np.einsum("nji,nj->ni", jw, f[:, li]) / ctx.k[sl]
+        held = np.einsum("nji,nj->ni", jw, f[:, li])
+        if np.any(tc[:, li]):  # a bar toe's passive torque: the springs hold J_w^T tau too (VJM)
+            held += np.einsum("nji,nj->ni", angular_jacobians(ctx.kin[leg], rot, q[:, sl])[1], tc[:, li])
+        goal[:, sl] = q[:, sl] - held / ctx.k[sl]
     step = np.abs(np.diff(q, axis=0))
     if step.size and step.max() > ctx.opt.max_waypoint_step_rad:
         i, k = np.unravel_index(int(np.argmax(step)), step.shape)
         raise PlanRejected([f"{where} at s = {s[i + 1]:.2f}: inverse kinematics jumps {ctx.joint_names[k]} by "
                             f"{math.degrees(step[i, k]):.1f} deg between waypoints (another solution branch)"],
                            source=ctx.plan.source)
-    return PhasePath(u, np.hstack([q, goal]), forces, com, rpy, ctx.robot.leg_names), q[-1]
+    return PhasePath(u, np.hstack([q, goal]), forces, com, rpy, ctx.robot.leg_names, torques), q[-1]
 
 
 def _contacts_at_start(ctx: BuildContext, prev: Round) -> dict[str, Surface]:
@@ -149,12 +159,20 @@ def _forces(plan: Plan, r: Round) -> np.ndarray:
     return np.array([r.legs[leg].f if r.legs[leg].state == "stance" else np.zeros(3) for leg in plan.robot.leg_names])
 
 
+def _torques(plan: Plan, r: Round) -> np.ndarray:
+    """Contact torques (L, 3) of the stance bar toes (zero elsewhere: the gate refused any other)."""
+    return np.array([r.legs[leg].tau if r.legs[leg].state == "stance" and bar_toe_of(plan.robot, leg) is not None
+                     else np.zeros(3) for leg in plan.robot.leg_names])
+
+
 def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[TimedPhase], np.ndarray]:
     plan = ctx.plan
     prev, cur = plan.rounds[j - 1], plan.rounds[j]
     contacts = _contacts_at_start(ctx, prev)
     f_prev, f_cur = _forces(plan, prev), _forces(plan, cur)
+    t_prev, t_cur = _torques(plan, prev), _torques(plan, cur)
     toes0 = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
+    pressed = placed_toes(ctx, j)      # the toes placed in round j-1 start pressed in, then go back with the load
     out: list[TimedPhase] = []
     t_acc = 0.0
 
@@ -168,12 +186,12 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         out.append(tp)
 
     path, q = _make_path(ctx, f"round {j} phase 'transfer'", ctx.opt.waypoints_transfer, (prev.com, cur.com),
-                         (prev.rpy, cur.rpy), (f_prev, f_cur), lambda s: toes0, q_start)
+                         (prev.rpy, cur.rpy), (f_prev, f_cur), (t_prev, t_cur), _unpress(pressed, toes0), q_start)
     add("transfer", "every contacting toe is fixed while the body pose and the contact forces move linearly in s from "
         "round j-1 to round j: the sum of the forces and their moment about the COM are then linear in s too, so both "
         "rounds' equilibrium gives equilibrium at every s, and a convex combination of forces inside the convex "
         "friction cones stays inside them; joint torques, limits and contact drift are checked at samples", path, contacts,
-        lambda s: toes0)
+        _unpress(pressed, toes0))
 
     movers = [leg for leg in plan.robot.leg_names
               if cur.legs[leg].state == "swing" and np.linalg.norm(cur.legs[leg].p - prev.legs[leg].p) > ctx.opt.contact_tol_m]
@@ -182,13 +200,14 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         stance_now = {leg: s for leg, s in contacts.items() if leg not in movers}
         start_pt, lift_pt, above_pt, end_pt = dict(toes0), dict(toes0), dict(toes0), dict(toes0)
         for leg in movers:
-            p0, p1 = prev.legs[leg].p, cur.legs[leg].p
+            p0, p1 = toes0[leg], cur.legs[leg].p
             s0 = contacts.get(leg)
             s1 = surface_at(plan, p1, ctx.opt.contact_tol_m)
-            lift_pt[leg] = p0 + h * np.asarray(s0.normal) if s0 is not None else p0
-            above_pt[leg] = p1 + h * np.asarray(s1.normal) if s1 is not None else p1
-            end_pt[leg] = p1
-        hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur)
+            lift_pt[leg], above_pt[leg], _ = swing_lift(
+                f"round {j} phase 'carry'", leg, p0, None if s0 is None else np.asarray(s0.normal), p1,
+                None if s1 is None else np.asarray(s1.normal), h, plan.obstacles, ctx.opt, plan.source)
+            end_pt[leg] = p1 - ctx.opt.place_depth_m * np.asarray(s1.normal) if s1 is not None else p1
+        hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur), (t_cur, t_cur)
 
         def line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]):
             return lambda s: {leg: a[leg] + s * (b[leg] - a[leg]) for leg in a}
@@ -227,10 +246,37 @@ def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: Ser
     return ctx
 
 
-def _round_posture(ctx: BuildContext, j: int) -> np.ndarray:
+def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
+    """``leg`` is carried to a new toe position in round j (swing there, and its toe changes)."""
+    a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
+    return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
+
+
+def placed_toes(ctx: BuildContext, j: int) -> dict[str, np.ndarray]:
+    """Where each toe is at the start of round j (j = M + 1: after the last): round j-1's planned
+    point, ``place_depth_m`` into its surface for a toe that round's place phase put down."""
+    plan, tol = ctx.plan, ctx.opt.contact_tol_m
+    prev = plan.rounds[j - 1]
+    toes = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
+    for leg in plan.robot.leg_names:
+        if j - 1 >= 1 and _moves(plan, j - 1, leg, tol):
+            srf = surface_at(plan, toes[leg], tol)
+            if srf is not None:
+                toes[leg] = toes[leg] - ctx.opt.place_depth_m * np.asarray(srf.normal)
+    return toes
+
+
+def _unpress(pressed: dict[str, np.ndarray], planned: dict[str, np.ndarray]) -> ToesOfS:
+    """Toes going from where the last place phase pressed them back to their planned points, linear in
+    s: with the load growing as s, the force on such a toe goes from the press to the planned one
+    and never pulls (a jump back at s = 0 pulled the wall toes off the walls)."""
+    return lambda s: {leg: pressed[leg] + s * (planned[leg] - pressed[leg]) for leg in planned}
+
+
+def _round_posture(ctx: BuildContext, j: int, toes: dict[str, np.ndarray] | None = None) -> np.ndarray:
     r = ctx.plan.rounds[j]
     seed = np.concatenate([r.legs[leg].q for leg in ctx.robot.leg_names])
-    return _ik_all(ctx, r.com, r.rpy, {leg: r.legs[leg].p for leg in ctx.robot.leg_names}, seed)
+    return _ik_all(ctx, r.com, r.rpy, toes or {leg: r.legs[leg].p for leg in ctx.robot.leg_names}, seed)
 
 
 def build_round_trajectories(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
@@ -278,7 +324,7 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
         q0 = _round_posture(ctx, 0)
     except KinematicsError as e:
         raise PlanRejected([f"round 0: {e}"], source=plan.source) from e
-    g0 = _goal(ctx, r0.rpy, q0, _forces(plan, r0))
+    g0 = _goal(ctx, r0.rpy, q0, _forces(plan, r0), _torques(plan, r0))
     dev = np.abs(present - q0)
     far = [f"{ctx.joint_names[i]} is {math.degrees(dev[i]):.1f} deg from the plan's initial stance"
            for i in np.nonzero(dev > options.settle_max_deviation_rad)[0]]
@@ -290,7 +336,8 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
     s = min_jerk(u)[:, None]
     rows = np.hstack([present + s * (q0 - present), present + s * (g0 - present)])
     f0 = _forces(plan, r0)
-    path = PhasePath(u, rows, (f0, f0), (r0.com, r0.com), (r0.rpy, r0.rpy), robot.leg_names)
+    t0 = _torques(plan, r0)
+    path = PhasePath(u, rows, (f0, f0), (r0.com, r0.com), (r0.rpy, r0.rpy), robot.leg_names, (t0, t0))
     tp = TimedPhase("settle", "the planned round-0 stance with its planned forces (checked by silvia verify); the goals "
                 "move from the adopted posture to the round-0 VJM goals so the springs take up the planned load",
                 path, 0.0, 1.0, False)
@@ -375,7 +422,8 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     ctx = _context(plan, stiffness, robot, servo_map, options)
     last = plan.rounds[-1]
     try:
-        q = _round_posture(ctx, len(plan.rounds) - 1)
+        pressed = placed_toes(ctx, len(plan.rounds))
+        q = _round_posture(ctx, len(plan.rounds) - 1, pressed)
     except KinematicsError as e:
         raise PlanRejected([f"round {last.index}: {e}"], source=plan.source) from e
     contacts = {}
@@ -384,16 +432,17 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
         if srf is not None:
             contacts[leg] = srf
     f_end = _forces(plan, last)
-    f_spread = _spread_forces(ctx, last, q, contacts)
     toes = {leg: last.legs[leg].p for leg in robot.leg_names}
+    f_spread = _spread_forces(ctx, last, _round_posture(ctx, len(plan.rounds) - 1), contacts)
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
-                         (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread), lambda s: toes, q)
+                         (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
+                         (_torques(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)
     tp = TimedPhase("spread", "body and toes fixed, so the posture and J are constant: the torques J^T f are linear in s "
                 "and the forces move linearly between two distributions that both balance gravity inside the "
                 "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)
     d = scale_time(tp, ctx.limits, options)
     tp.t_end = d
-    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, 0.0, lambda s: toes)
+    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, 0.0, _unpress(pressed, toes))
     if ctx.reasons:
         raise PlanRejected(ctx.reasons, source=plan.source)
     return RoundTrajectory(last.index, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)
