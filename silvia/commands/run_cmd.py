@@ -198,7 +198,8 @@ def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
     stiffness = stiffness_from_calibration(servo_map, calibration)
     options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m)
     trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map, options))
-    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map, options)
+    end = trajectories[-1].sample(trajectories[-1].duration_s).expected_rad if trajectories else None
+    spread: Any = spread_trajectory(plan, stiffness, robot, servo_map, options, start_rad=end)
     if not vjm:
         trajectories = [WithoutOffsets(t) for t in trajectories]
         spread = WithoutOffsets(spread)

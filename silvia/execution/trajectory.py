@@ -410,7 +410,8 @@ def _spread_forces(ctx: BuildContext, r: Round, q: np.ndarray, contacts: dict[st
 
 
 def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
-                      options: TrajectoryOptions = TrajectoryOptions()) -> RoundTrajectory:
+                      options: TrajectoryOptions = TrajectoryOptions(),
+                      start_rad: np.ndarray | None = None) -> RoundTrajectory:
     """After the last round: shift the load onto every contacting leg (the legs placed in the last
     round touch with zero force), with the least peak torque use (:func:`_spread_forces`).
 
@@ -418,12 +419,22 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     stay fixed, so the joint posture is constant and only the VJM goals move: with the posture
     fixed, J is constant and the torques J^T f(s) are linear in s, so the two end distributions
     (each in equilibrium, inside the cones and the torque limits) bound every instant.
+
+    ``start_rad``: the posture the last round trajectory ends in (its final ``expected_rad``). Pass
+    it: the round trajectories follow each leg's inverse kinematics continuously from round 0, so
+    a leg whose planned last-round joint angles are on another IK branch (the planner may flip a
+    knee) ends on the branch it started on, and a spread seeded from the plan's angles would begin
+    with a jump of the whole knee (1.03 rad on the incline plan). Without it the plan's angles seed
+    the posture (the same whenever the plan keeps its branches).
     """
     ctx = _context(plan, stiffness, robot, servo_map, options)
     last = plan.rounds[-1]
     try:
         pressed = placed_toes(ctx, len(plan.rounds))
-        q = _round_posture(ctx, len(plan.rounds) - 1, pressed)
+        if start_rad is None:
+            q = _round_posture(ctx, len(plan.rounds) - 1, pressed)
+        else:
+            q = _ik_all(ctx, last.com, last.rpy, pressed, np.asarray(start_rad, dtype=float))
     except KinematicsError as e:
         raise PlanRejected([f"round {last.index}: {e}"], source=plan.source) from e
     contacts = {}
@@ -433,7 +444,9 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
             contacts[leg] = srf
     f_end = _forces(plan, last)
     toes = {leg: last.legs[leg].p for leg in robot.leg_names}
-    f_spread = _spread_forces(ctx, last, _round_posture(ctx, len(plan.rounds) - 1), contacts)
+    end_posture = (_round_posture(ctx, len(plan.rounds) - 1) if start_rad is None
+                   else _ik_all(ctx, last.com, last.rpy, toes, q))      # at the planned toes, on q's branches
+    f_spread = _spread_forces(ctx, last, end_posture, contacts)
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
                          (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
                          (_torques(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)

@@ -299,3 +299,32 @@ def test_any_abort_time_gives_continuous_bounded_retreat_and_resume(wall_traject
             assert 0.0 <= s.progress <= 1.0 and 0.0 <= s.phase_progress <= 1.0
 
     check()
+
+
+def test_the_spread_starts_where_the_last_round_ends_when_the_plan_flips_a_knee(wall_plan, stiffness, robot,
+                                                                                 servo_map):
+    """The round trajectories keep each leg on its IK branch from round 0; a plan whose last round has a
+    leg's knee on the other branch (the planner may flip one: the incline plan's LR did) must not make
+    the spread start with a jump of the whole knee (it tipped the emulated robot)."""
+    from silvia.execution import spread_trajectory
+
+    leg = "LM"    # its braced knee (-1.40 rad) gets a mirror branch once the knee may bend both ways
+    robot = dataclasses.replace(robot, legs=tuple(
+        dataclasses.replace(lg, joints=(*lg.joints[:2], dataclasses.replace(lg.joints[2], limits=(-2.6, 2.6))))
+        if lg.name == leg else lg for lg in robot.legs))
+    last = wall_plan.rounds[-1]
+    lr = last.legs[leg]
+    flipped = RobotKinematics(robot).ik_world(leg, last.com, last.rpy, lr.p, seeds=[np.asarray(lr.q) * [1.0, 1.0, -1.0]])
+    assert abs(flipped[2] - lr.q[2]) > 0.3                        # really the other branch, same toe
+    legs = {**last.legs, leg: dataclasses.replace(lr, q=flipped)}
+    rounds = [*wall_plan.rounds[:-1], dataclasses.replace(last, legs=legs)]
+    plan = dataclasses.replace(wall_plan, rounds=rounds)
+    trajectories = build_round_trajectories(plan, stiffness, robot, servo_map)
+    end = trajectories[-1].sample(trajectories[-1].duration_s).expected_rad
+    sp = spread_trajectory(plan, stiffness, robot, servo_map, start_rad=end)
+    assert np.abs(sp.sample(0.0).expected_rad - end).max() < 1e-6
+    try:                                                          # seeded from the plan's angles: the jump
+        seeded_from_plan = spread_trajectory(plan, stiffness, robot, servo_map).sample(0.0).expected_rad
+    except PlanRejected:
+        return
+    assert np.abs(seeded_from_plan - end).max() > 0.3
