@@ -44,7 +44,7 @@ def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int
         if not out.ok:
             log.debug("start %d: stage sigma=%g rho=%g ended with %s", start, sigma, rho, status)
             return StartResult(start, False, status, iters, time.perf_counter() - t0, None, (sigma, rho))
-        x = out.x
+        x = problem.landing_terms.canonical(problem, settings, out.x)  # its least products (planner.landing)
         if rho > 0 and problem.max_complementarity(x, P) <= settings.complementarity.tolerance:
             break  # complementary already: larger penalties would only cost iterations
     worst = problem.max_complementarity(x, P)
@@ -95,6 +95,7 @@ def fixed_sequence_bounds(problem: TransitionProblem, settings: PlannerSettings,
             if loaded is not None and not loaded[j, i]:
                 allowed = None
             pin_toe(problem, lbx, ubx, j, i, p, allowed)
+    problem.landing_terms.freeze(lbx, ubx)  # each leg moves once: the landing memory has nothing to do
     return lbx, ubx, lbg, ubg
 
 

@@ -201,7 +201,8 @@ def start_load_pattern(problem: TransitionProblem, settings: PlannerSettings, st
 
 def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: int,
                   move_round: np.ndarray | None = None, *, jitter: bool | None = None,
-                  loaded: np.ndarray | None = None, steps: int | None = None) -> np.ndarray:
+                  loaded: np.ndarray | None = None, steps: int | None = None,
+                  toes: np.ndarray | None = None) -> np.ndarray:
     """A primal starting point for start number ``start`` (0 = deterministic interpolation).
 
     ``move_round`` (N,) forces the round (1..M) in which each leg moves, instead of drawing it.
@@ -209,7 +210,8 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     drawn guesses are perturbed. ``loaded`` (M+1, N) bool: legs to load in each round (default:
     every foot that stands on a surface and does not move). ``steps``: moves per leg
     (:func:`planner.screen.step_fraction`; default: :func:`planner.screen.guess_steps` for a drawn
-    sequence, 1 for a given one).
+    sequence, 1 for a given one). ``toes`` (M+1, N, 3): the toe path itself (a sequence in which a
+    leg moves more than once, :mod:`planner.stepping_starts`); the moving feet are then not jittered.
     """
     sc = problem.scenario
     M, N = problem.M, problem.N
@@ -219,15 +221,18 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     c0 = np.array(sc.initial_com)
     r0 = np.array(sc.initial_rpy)
 
-    if start == 0 and move_round is None:
+    if toes is not None:
+        p, frac = np.array(toes, dtype=float), np.zeros((M + 1, N))
+    elif start == 0 and move_round is None:
         frac = np.tile((np.arange(M + 1) / M)[:, None], (1, N))  # (M+1, N)
     else:
         if move_round is None:
             move_round = _stratified_move_rounds(problem, settings, start)
             steps = guess_steps(problem) if steps is None else steps
         frac = step_fraction(move_round, M, steps or 1)[0]
-    p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
-    p = route_through_stones(problem, p, frac)  # a leg whose goal is beyond its step limit lands on the way
+    if toes is None:
+        p = p0[None] + frac[..., None] * (pg - p0)[None]  # (M+1, N, 3)
+        p = route_through_stones(problem, p, frac)  # a leg whose goal is beyond its step limit lands on the way
 
     # body: follow the feet's mean horizontal position, keep the initial height
     shift = p.mean(axis=1) - p0.mean(axis=0)
@@ -273,4 +278,5 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
     if "support" in ix:
         x[ix["support"]] = (F[1:, :, :, 2].sum(axis=2) > 0).astype(float)
     problem.obstacle_terms.guess(problem, x)
+    problem.landing_terms.canonical(problem, settings, x)
     return x

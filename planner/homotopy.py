@@ -32,6 +32,7 @@ from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
 from planner.screen import guess_steps, screen_sequence
+from planner.stepping_starts import stone_presolve, stone_sequences
 from silvia.scenario import PlannerSettings
 
 __all__ = ["run_starts", "solve_start"]
@@ -114,6 +115,9 @@ def _sequence_informed_guess(problem: TransitionProblem, settings: PlannerSettin
                              relax: frozenset[str]) -> tuple[np.ndarray, int, bool]:
     """Start k's guess; when its guessed sequence is feasible with the contacts fixed (a smooth NLP,
     about 20 iterations), that feasible point instead. Returns (x0, iterations, informed)."""
+    stone = stone_presolve(problem, settings, start, relax)  # a leg must land on the way (planner.stepping_starts)
+    if stone is not None:
+        return stone
     mr = start_move_rounds(problem, settings, start)
     if mr is None:
         return initial_guess(problem, settings, start), 0, False
@@ -139,7 +143,7 @@ def _polish(problem: TransitionProblem, settings: PlannerSettings, x: np.ndarray
     loaded = v["F"][..., 2] > settings.force_threshold  # (M+1, N, S)
     lbx, ubx, lbg, ubg = problem.polish_bounds(settings, loaded, x, relax=relax)
     out = problem.solve_nlp(x, problem.parameters(settings, 1.0, 0.0), (lbx, ubx, lbg, ubg), kind="smooth")
-    return (out.x if out.ok else None), out.iterations, out.status
+    return (problem.landing_terms.canonical(problem, settings, out.x) if out.ok else None), out.iterations, out.status
 
 
 NUMERICALLY_UNLOADED = 1e-6  # of m·g: a force this small is zero for the polish (about 0.1 mN on SiLVIA)
@@ -204,8 +208,9 @@ def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: li
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
+    stone_sequences(problem, settings)  # and the ranked guesses (problem.memo)
     for k in starts:
-        start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
+        start_move_rounds(problem, settings, k)
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(problem, settings, relax, previous)) as pool:

@@ -31,7 +31,7 @@ import numpy as np
 from silvia.obstacles import Obstacle
 from silvia.scenario import Scenario, chain_reach
 
-__all__ = ["ObstacleTerms", "landing_rows", "pin_still_legs"]
+__all__ = ["ObstacleTerms", "pin_still_legs"]
 
 log = logging.getLogger(__name__)
 
@@ -124,30 +124,7 @@ class ObstacleTerms:
             x[self.index[n, int(np.argmax(sep))]] = 1.0
 
 
-# -- landing between moves (``planner.land_between_moves``) -----------------------------------------
-# Without it a swing leg may stay in the air for several rounds and cover, in pieces, a distance
-# that no single step allows (the steps scenario found exactly that: LF and LR crossed to the wall
-# through the air in two rounds instead of stepping on the bricks). With it every move ends on a
-# surface: a leg that moves in round j does not move in round j + 1, and, as a moving leg carries
-# no load in its round (no slip), it can load its landing point in round j + 1.
-_EPS_MOVE = 1e-3  # m, smoothing of |dp| (as the no-slip products)
-
-
-def landing_rows(structure: Any, p: Any, sigma: Any, legs: list[str], penalty: list[Any]) -> list[tuple[Any, int, str, str, str]]:
-    """|dp_j|·|dp_(j+1)| = 0 per leg, j = 1..M-1: a product in the penalty (and a Scholtes row)."""
-    import casadi as ca
-
-    def travel(j: int, i: int) -> Any:
-        return ca.sqrt(ca.sumsqr(p[j][i] - p[j - 1][i]) + _EPS_MOVE ** 2) - _EPS_MOVE
-
-    rows: list[tuple[Any, int, str, str, str]] = []
-    for j in range(1, structure.rounds):
-        for i, leg in enumerate(legs):
-            prod = travel(j, i) * travel(j + 1, i)
-            penalty.append(prod)
-            if structure.complementarity_rows:
-                rows.append((prod - sigma, j + 1, leg, "|dp[j-1]|·|dp[j]|", "nonpos"))
-    return rows
+# -- landing between moves (``planner.land_between_moves``; the rule itself: planner.landing) ---------
 
 
 def pin_still_legs(problem: Any, settings: Any, x: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> None:

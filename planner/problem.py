@@ -39,7 +39,8 @@ import casadi as ca
 import numpy as np
 
 import planner.bar_toes as bar_toes
-from planner.obstacles import ObstacleTerms, landing_rows, pin_still_legs
+from planner.landing import LandingTerms
+from planner.obstacles import ObstacleTerms, pin_still_legs
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario, Surface
 
@@ -77,7 +78,7 @@ class ProblemStructure:
     # sigma = 1, were inactive and only made every factorisation larger)
     complementarity_rows: bool = True
     goal_fixed: bool = True  # the last round's toes are the goal (no rows for what that fixes)
-    landing: bool = False  # no leg moves in two consecutive rounds (planner.obstacles.landing_rows)
+    landing: bool = False  # a leg that moves again has stood since its last move (planner.landing)
 
     @property
     def kinematics(self) -> bool:
@@ -213,6 +214,7 @@ class TransitionProblem:
             var.add("support", (M, N))  # b in [0, 1]: how much leg i counts as support in round j
         bar_toes.allocate(self, var)  # bar toes: their end-force difference D (planner/bar_toes.py)
         self.obstacle_terms = ObstacleTerms(scenario, M, self.legs, structure.kinematics, goal_fixed=structure.goal_fixed).allocate(var)
+        self.landing_terms = LandingTerms(structure, self.legs, max(scenario.planner.step_limits.foot_of(leg) for leg in self.legs)).allocate(var)
         x = ca.SX.sym("x", var.n)
         self.x = x
 
@@ -377,7 +379,7 @@ class TransitionProblem:
                     rows.append((Fn_tot[j][i] * dp[k] - sigma, j, leg, "+d" + "xyz"[k], "nonpos"))
                     rows.append((-Fn_tot[j][i] * dp[k] - sigma, j, leg, "-d" + "xyz"[k], "nonpos"))
         add("no_slip", "no_slip", rows)
-        add("landing", "landing", landing_rows(structure, p, sigma, self.legs, penalty) if structure.landing else [])
+        add("landing", "landing", self.landing_terms.rows(x, p, Fn_tot, Par("support_force", 0), sigma, penalty, structure.complementarity_rows))
 
         # step limits
         body, rotn, foot = [], [], []
@@ -494,6 +496,7 @@ class TransitionProblem:
             lbx[ix["support"]] = 0.0
             ubx[ix["support"]] = 1.0
         self.obstacle_terms.bounds(lbx, ubx)
+        self.landing_terms.bounds(lbx, ubx)
         # forces only where a foot can touch (round 0: the surface it stands on); IPOPT removes
         # the variables fixed here from the problem
         for j, row in enumerate(self.contacts):
@@ -558,6 +561,7 @@ class TransitionProblem:
                     ubx[pix[j - 1, i]] = val
         if self.structure.landing:
             pin_still_legs(self, settings, x, lbx, ubx)
+            self.landing_terms.polish(self, settings, x, lbx, ubx)
         return lbx, ubx, lbg, ubg
 
     def group(self, name: str) -> ConstraintGroup:

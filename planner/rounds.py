@@ -284,6 +284,8 @@ def _pack(big: TransitionProblem, com: np.ndarray, rpy: np.ndarray, p: np.ndarra
         x[ix["q"]] = ins(q, qk)
     if "support" in ix:
         x[ix["support"]] = (F2[1:, :, :, 2].sum(axis=2) > 0).astype(float)
+    big.obstacle_terms.guess(big, x)  # face weights and landing memory of the new point
+    big.landing_terms.canonical(big, big.scenario.planner, x)
     return x
 
 

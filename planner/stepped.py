@@ -42,6 +42,7 @@ def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[
             else:
                 p, allowed = (stone if stone is not None else sc.goal_feet[leg].p), via
             pin_toe(problem, lbx, ubx, j, i, np.asarray(p), None if j in mv else allowed)
+    problem.landing_terms.freeze(lbx, ubx)  # the toes are imposed: the landing memory is not needed
     return lbx, ubx, lbg, ubg
 
 

@@ -1,0 +1,153 @@
+"""Starts for scenarios in which some leg must land on the way: stepping-stone sequences.
+
+When a leg's goal is beyond its foot step limit (the steps scenario's LF and LR: 0.25 m at 0.2 m
+per round) every guessed sequence that moves each leg once is infeasible, and the homotopy from
+such a guess has to invent the intermediate foothold and the landing by itself (the free search
+converged in 1 of 8 starts at M = 3, and at M = 4 only to plans that wait in the air). Here each
+start >= 1 instead guesses a sequence in which every such leg moves twice, onto its stepping
+stone (:func:`planner.stepping.stepping_stone`) and on to its goal, standing on the stone in the
+round after it lands, and every other leg once. The guesses are generic: **every** assignment of
+move rounds (the two moves of a stone leg at least two rounds apart, so that it can stand
+between them) is scored by how deep the guessed COM lies inside the loaded legs' horizontal hull
+in its worst round (the same plausibility order as :mod:`planner.guess`), those with no margin
+(fewer than three supports) are dropped, and the starts take them type by type (how many legs
+move in each round), the most plausible types first. No sequence is preferred by name.
+
+Each start's sequence is solved first with its contacts and footholds imposed
+(:func:`planner.stepped.stepping_sequence_bounds`, the presolve); a feasible one is a
+complementary point that keeps the landing rule, and the homotopy goes on from it (it may still
+move the footholds, the loads and the sequence). An infeasible one leaves the start the stepping
+guess itself, from which the whole homotopy runs.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from typing import Any
+
+import numpy as np
+
+from planner.fixed import run_stages
+from planner.guess import _support_margin_2d, initial_guess
+from planner.stepped import stepping_sequence_bounds
+from planner.stepping import stepping_stone
+
+__all__ = ["stone_moves", "stone_presolve", "stone_sequences"]
+
+log = logging.getLogger(__name__)
+
+_BUDGET = 6000  # assignments scored; beyond this a seeded sample of them
+
+
+def _stones(problem: Any) -> dict[str, np.ndarray | None]:
+    if "stepping_stones" not in problem.memo:
+        problem.memo["stepping_stones"] = {leg: stepping_stone(problem.scenario, leg) for leg in problem.legs}
+    return problem.memo["stepping_stones"]
+
+
+def applies(problem: Any, settings: Any) -> bool:
+    """Some leg needs a stone, there are rounds for move-stand-move, and no switchability (an
+    imposed stepping sequence does not enforce it, :mod:`planner.stepped`)."""
+    return (problem.M >= 3 and not (settings.switchability and problem.M >= 3)
+            and any(w is not None for w in _stones(problem).values()))
+
+
+def _toes(problem: Any, moves: dict[str, tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
+    """(M+1, N, 3) toe path and (M+1, N) moving flags of a stepping sequence."""
+    sc, M = problem.scenario, problem.M
+    stones = _stones(problem)
+    p = np.zeros((M + 1, problem.N, 3))
+    moving = np.zeros((M + 1, problem.N), dtype=bool)
+    for i, leg in enumerate(problem.legs):
+        mv = moves[leg]
+        p0, pg = np.asarray(sc.initial_feet[leg].p), np.asarray(sc.goal_feet[leg].p)
+        for j in range(M + 1):
+            p[j, i] = p0 if j < mv[0] else pg if j >= mv[-1] else stones[leg]
+            moving[j, i] = j in mv
+    return p, moving
+
+
+def _score(problem: Any, p: np.ndarray, moving: np.ndarray) -> float:
+    sc = problem.scenario
+    c0 = np.asarray(sc.initial_com)
+    worst = np.inf
+    for j in range(1, problem.M + 1):
+        com = c0[:2] + p[j].mean(axis=0)[:2] - p[0].mean(axis=0)[:2]
+        worst = min(worst, _support_margin_2d(p[j][~moving[j]][:, :2], com))
+    return worst
+
+
+def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ...]]]:
+    """Every plausible stepping sequence (leg -> its move rounds), in the order the starts take them."""
+    key = ("stone_sequences", settings.seed)
+    if key in problem.memo:
+        return problem.memo[key]
+    out: list[dict[str, tuple[int, ...]]] = []
+    if applies(problem, settings):
+        M, stones = problem.M, _stones(problem)
+        choices = []
+        for leg in problem.legs:
+            if stones[leg] is not None:
+                choices.append([(a, b) for a in range(1, M + 1) for b in range(a + 2, M + 1)])
+            else:
+                choices.append([(a,) for a in range(1, M + 1)])
+        total = int(np.prod([len(c) for c in choices]))
+        if total <= _BUDGET:
+            combos: Any = itertools.product(*choices)
+        else:
+            rng = np.random.default_rng([settings.seed, M])
+            combos = {tuple(c[int(rng.integers(len(c)))] for c in choices) for _ in range(_BUDGET)}
+            combos = sorted(combos)
+        by_type: dict[tuple[int, ...], list[tuple[float, dict[str, tuple[int, ...]]]]] = {}
+        for combo in combos:
+            moves = dict(zip(problem.legs, combo))
+            p, moving = _toes(problem, moves)
+            score = _score(problem, p, moving)
+            if score > 1e-9:
+                kind = tuple(int(n) for n in moving[1:].sum(axis=1))
+                by_type.setdefault(kind, []).append((score, moves))
+        for lst in by_type.values():
+            lst.sort(key=lambda t: -round(t[0], 9))
+        kinds = sorted(by_type, key=lambda k: -round(by_type[k][0][0], 9))
+        for n in range(max((len(v) for v in by_type.values()), default=0)):
+            out += [by_type[k][n][1] for k in kinds if n < len(by_type[k])]
+        log.debug("stepping sequences: %d of %d assignments plausible, %d types", len(out), total, len(kinds))
+    problem.memo[key] = out
+    return out
+
+
+def stone_moves(problem: Any, settings: Any, start: int) -> dict[str, tuple[int, ...]] | None:
+    """The stepping sequence start ``start`` guesses (None: start 0, or none applies)."""
+    seqs = stone_sequences(problem, settings)
+    if start < 1 or start > len(seqs):
+        return None
+    return seqs[start - 1]
+
+
+def stone_presolve(problem: Any, settings: Any, start: int,
+                   relax: frozenset[str] = frozenset()) -> tuple[np.ndarray, int, bool] | None:
+    """(x0, presolve iterations, informed) for a start with a stepping sequence, or None (the
+    start uses the ordinary guesses). ``informed``: x0 is the feasible presolved point."""
+    moves = stone_moves(problem, settings, start)
+    if moves is None:
+        return None
+    p, moving = _toes(problem, moves)
+    lbx, ubx, lbg, ubg = stepping_sequence_bounds(problem, settings, {k: list(v) for k, v in moves.items()})
+    if relax:
+        lbx2, ubx2, lbg, ubg = problem.bounds(settings, relax=relax)
+        keep = lbx == ubx  # the imposed toes and forces stay imposed
+        lbx = np.where(keep, lbx, lbx2)
+        ubx = np.where(keep, ubx, ubx2)
+    problem.landing_terms.freeze(lbx, ubx)
+    for i, leg in enumerate(problem.legs):
+        mv = moves[leg]
+        if len(mv) > 1:  # it stands on its stone the round after it lands
+            problem.landing_terms.require_load(lbx, ubx, mv[0] + 1, i)
+    loaded = ~moving
+    x0 = initial_guess(problem, settings, start, jitter=False, loaded=loaded, toes=p)
+    x0 = np.clip(x0, lbx, ubx)
+    pre = run_stages(problem, settings, start, x0, (lbx, ubx, lbg, ubg), [(1.0, 0.0)], kind="quick")
+    if pre.success and pre.x is not None:
+        return problem.landing_terms.canonical(problem, settings, pre.x), pre.iterations, True
+    return x0, pre.iterations, False
