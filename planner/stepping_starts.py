@@ -4,7 +4,7 @@ When a leg's goal is beyond its foot step limit (the steps scenario's LF and LR:
 per round) every guessed sequence that moves each leg once is infeasible, and the homotopy from
 such a guess has to invent the intermediate foothold and the landing by itself (the free search
 converged in 1 of 8 starts at M = 3, and at M = 4 only to plans that wait in the air). Here each
-start >= 1 instead guesses a sequence in which every such leg moves twice, onto its stepping
+start instead guesses a sequence in which every such leg moves twice, onto its stepping
 stone (:func:`planner.stepping.stepping_stone`) and on to its goal, standing on the stone in the
 round after it lands, and every other leg once. The guesses are generic: **every** assignment of
 move rounds (the two moves of a stone leg at least two rounds apart, so that it can stand
@@ -118,11 +118,12 @@ def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ..
 
 
 def stone_moves(problem: Any, settings: Any, start: int) -> dict[str, tuple[int, ...]] | None:
-    """The stepping sequence start ``start`` guesses (None: start 0, or none applies)."""
+    """The stepping sequence start ``start`` guesses (None: none applies, or every one is taken;
+    the start then guesses as usual). Start 0 takes one too: its usual guess interpolates every
+    toe in every round, which breaks the landing rule in every round and cannot be a plan when a
+    toe cannot reach its goal in one step (it ran 36 s of homotopy and did not converge)."""
     seqs = stone_sequences(problem, settings)
-    if start < 1 or start > len(seqs):
-        return None
-    return seqs[start - 1]
+    return seqs[start] if 0 <= start < len(seqs) else None
 
 
 def stone_presolve(problem: Any, settings: Any, start: int,

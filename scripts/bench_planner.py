@@ -33,7 +33,8 @@ Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baselin
        [--cases nominal,fixed,start-2,...]
 Steps cases (issue 10, not in the default set; run with --no-baseline, older trees lack the
 scenarios): steps-3122, steps-equal-333 (one imposed stepping-sequence solve), steps-plan and
-incline-plan (the free multi-start plan of parallel-wall-steps, M = 4, and parallel-wall-incline).
+incline-plan (the free multi-start plan of parallel-wall-steps, M = 4, and parallel-wall-incline),
+steps-equal-plan (the free plan of parallel-wall-steps-equal-friction, M = 3).
 """
 
 from __future__ import annotations
@@ -142,6 +143,7 @@ STEPS_CASES = {  # case: (scenario, rounds, imposed sequence or None for the fre
     "steps-3122": ("parallel-wall-steps", 4, [["LF", "LR", "RM"], ["LM"], ["RF", "RR"], ["LF", "LR"]]),
     "steps-equal-333": ("parallel-wall-steps-equal-friction", 3, [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]),
     "steps-plan": ("parallel-wall-steps", 4, None),
+    "steps-equal-plan": ("parallel-wall-steps-equal-friction", 3, None),
     "incline-plan": ("parallel-wall-incline", 3, None),
 }
 
@@ -160,6 +162,7 @@ def _steps_sample(w: "Worker", case: str) -> dict[str, Any]:
         res = solve_stepping_sequence(pr, sc.planner, seq)
         return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": res.iterations,
                 "info": "ok" if res.success else res.status}
+    _forget_guesses(pr)  # the stepping-stone sequences are ranked anew, as in a fresh `silvia plan`
     out = plan_transition(sc, problem=pr, diagnose=False)
     ok = sum(s.success for s in out.starts)
     return {"t": time.perf_counter() - t0, "cpu": _cpu() - c0, "build": build, "iters": sum(s.iterations for s in out.starts),

@@ -4,16 +4,19 @@
 For each of parallel-wall-steps-equal-friction (bricks mu 1.0, the walls') and
 parallel-wall-steps (bricks mu 0.5) it solves, with the contacts imposed
 (``planner.stepped.solve_stepping_sequence``: LF and LR land on their brick between their two
-moves), the paper's 3-3-3 (M = 3) and 3-1-2-2 (M = 4), and for each solution writes the plan,
+moves), the paper's 3-3-3 (M = 3) and 3-1-2-2 (M = 4), and the 2-3-3 that the free search finds
+(scripts/steps_free_search.py), and for each solution writes the plan,
 runs ``silvia verify``'s checks and reports the support margin of every round. An imposed solve
 that fails is IPOPT's local answer from 3 guesses, not a proof of infeasibility.
 
-Usage: python scripts/steps_sequences.py [-o DIR]   (plans written as DIR/<scenario>-<sequence>.yaml)
+Usage: python scripts/steps_sequences.py [-o DIR] [--brick-mu MU ...] [--sequences 3-3-3,2-3-3]
+       (plans written as DIR/<scenario>-<sequence>.yaml; --brick-mu adds parallel-wall-steps@MU)
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -29,20 +32,38 @@ from silvia.verify import verify_plan
 SEQUENCES = {
     "3-3-3": [["LF", "LR", "RM"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]],
     "3-1-2-2": [["LF", "LR", "RM"], ["LM"], ["RF", "RR"], ["LF", "LR"]],
+    # what the free search recommends at M = 3 (scripts/steps_free_search.py): the paper's 3-3-3
+    # with RM's move put off to round 3, so that no wall pushes sideways while LF and LR stand on
+    # the bricks
+    "2-3-3": [["LF", "LR"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]],
 }
 SCENARIOS = ["parallel-wall-steps-equal-friction", "parallel-wall-steps"]
+
+
+def _scenario(name: str):
+    """A bundled scenario, or ``parallel-wall-steps@MU``: the steps scenario with brick friction MU."""
+    base, _, mu = name.partition("@")
+    sc = load_scenario(base)
+    if mu:
+        surfs = tuple(dataclasses.replace(s, mu=float(mu)) if s.name.startswith("brick_") else s for s in sc.surfaces)
+        sc = dataclasses.replace(sc, surfaces=surfs)
+    return sc
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", type=Path, help="folder for the plans (default: none written)")
+    ap.add_argument("--brick-mu", type=float, action="append", default=[],
+                    help="also parallel-wall-steps with this brick friction (repeatable)")
+    ap.add_argument("--sequences", default=",".join(SEQUENCES), help="comma-separated, of " + ", ".join(SEQUENCES))
     args = ap.parse_args()
     if args.output:
         args.output.mkdir(parents=True, exist_ok=True)
     print(f"{'scenario':38s} {'imposed':8s} {'result':40s} margins per round")
-    for scn in SCENARIOS:
-        for name, seq in SEQUENCES.items():
-            sc = load_scenario(scn).with_settings(rounds=len(seq), starts=1)
+    for scn in SCENARIOS + [f"parallel-wall-steps@{mu:g}" for mu in args.brick_mu]:
+        for name in args.sequences.split(","):
+            seq = SEQUENCES[name]
+            sc = _scenario(scn).with_settings(rounds=len(seq), starts=1)
             t0 = time.perf_counter()
             pr = build_problem(sc)
             res = solve_stepping_sequence(pr, sc.planner, seq)

@@ -217,9 +217,90 @@ def test_landing_products_exist_only_when_asked(steps_problem):
 
     on = steps_problem
     off = build_problem(on.scenario.with_settings(land_between_moves=False))
-    # one product |dp_j|·|dp_(j+1)| per leg and pair of consecutive rounds (in the penalty)
-    assert on.complementarity_products.numel() - off.complementarity_products.numel() == on.N * (on.M - 1)
+    # per leg: |dp_(j+1)|·z_j for j = 1..M-1 and r_j·s_j for j = 2..M-1 (in the penalty)
+    assert on.complementarity_products.numel() - off.complementarity_products.numel() == on.N * (2 * on.M - 3)
     assert on.structure.landing and not off.structure.landing
+    assert "landing_z" in on.var.index and "landing_z" not in off.var.index
+
+
+def _lf_on_its_stone(pr, load: float) -> np.ndarray:
+    """A point of the M = 4 steps problem in which LF moves onto its stone in round 1, stays there
+    in round 2 carrying ``load`` (of m g) and goes on to its goal in round 3; every other leg stays,
+    and no other force acts, so every other complementarity product is zero."""
+    from planner.stepping import stepping_stone
+
+    sc = pr.scenario
+    i = pr.legs.index("LF")
+    p0 = np.array([sc.initial_feet[leg].p for leg in pr.legs])
+    p = np.repeat(p0[None], pr.M, axis=0)  # rounds 1..M
+    stone = stepping_stone(sc, "LF")
+    p[0, i] = p[1, i] = stone
+    p[2:, i] = sc.goal_feet["LF"].p
+    x = np.zeros(pr.var.n)
+    x[pr.var.index["p"]] = p
+    s = next(k for k, surf in enumerate(pr.surfaces) if surf.name == "brick_front_top")
+    x[pr.var.index["F"][2, i, s, 2]] = load
+    return pr.landing_terms.canonical(pr, sc.planner, x)
+
+
+def test_the_nlp_landing_rule_refuses_a_leg_that_waits_in_the_air_between_two_moves(steps_problem):
+    """LF moves, waits on its stone unloaded for a round and moves again: no values of the landing
+    memory (z, r, s) satisfy its rows with every product zero, the least penalty is that of the
+    travel it took along. The same path with LF carrying load on the stone in between is
+    complementary. (Consecutive rounds alone, the old rule, saw nothing wrong with either.)"""
+    from scipy.optimize import minimize
+    import casadi as ca
+
+    pr = steps_problem
+    settings = pr.scenario.planner
+    P = pr.parameters(settings, 1.0, 1.0)
+    stood = _lf_on_its_stone(pr, 0.3)
+    assert pr.max_complementarity(stood, P) == pytest.approx(0.0, abs=1e-12)
+    hover = _lf_on_its_stone(pr, 0.0)
+    assert pr.max_complementarity(hover, P) > 0.01  # its canonical memory: 0.14 m in the air times 0.14 m
+    # the best any memory can do: minimise the products over z, r, s within their rows and bounds
+    lt = pr.landing_terms
+    idx = np.concatenate([lt.z.ravel(), lt.r.ravel(), lt.s.ravel()])
+    grp = pr.group("landing")
+    g_fun = ca.Function("g", [pr.x, pr.P], [pr.g[grp.start:grp.stop]])
+    c_fun = ca.Function("c", [pr.x, pr.P], [pr.complementarity_residual])
+    lbx, ubx, _, _ = pr.bounds(settings)
+
+    def at(v):
+        x = hover.copy()
+        x[idx] = v
+        return x
+
+    best = minimize(lambda v: float(c_fun(at(v), P)), hover[idx], method="SLSQP",
+                    bounds=list(zip(lbx[idx], ubx[idx])),
+                    constraints=[{"type": "ineq", "fun": lambda v: np.asarray(g_fun(at(v), P)).ravel()}])
+    assert best.success and float(np.min(np.asarray(g_fun(at(best.x), P)))) > -1e-9
+    assert best.fun > 0.01
+    # the products the old consecutive-round rule had, |dp_j|·|dp_(j+1)|, are all zero here
+    path = np.vstack([pr.scenario.initial_feet["LF"].p, hover[pr.var.index["p"]][:, pr.legs.index("LF")]])
+    m = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert m[0] > 0.1 and m[1] == 0.0 and m[2] > 0.1 and not np.any(m[:-1] * m[1:])
+
+
+def test_a_free_search_of_the_steps_scenario_lands_on_the_bricks_and_verifies():
+    """`silvia plan parallel-wall-steps-equal-friction` with two starts (the bundled file has more):
+    the stepping-stone starts give a recommended plan that passes verify (landing rule included)
+    and keeps the margin, in which LF and LR each stand on their brick between two moves."""
+    from planner.select import select_candidates
+    from planner.solve import plan_transition
+
+    sc = load_scenario("parallel-wall-steps-equal-friction").with_settings(starts=2)
+    sel = select_candidates(sc, plan_transition(sc, workers=2, diagnose=False))
+    assert sel.best is not None, (sel.status, sel.rejected)
+    plan = sel.best.plan
+    assert plan.parameters.settings["land_between_moves"] and not verify_plan(plan)
+    assert sel.best.min_margin >= sel.limit - 1e-9
+    for leg, brick in (("LF", "brick_front_top"), ("LR", "brick_rear_top")):
+        moves = [r.index for prev, r in zip(plan.rounds, plan.rounds[1:])
+                 if np.linalg.norm(r.legs[leg].p - prev.legs[leg].p) > plan.parameters.move_threshold]
+        assert len(moves) == 2, (leg, moves)
+        assert any(plan.rounds[k].legs[leg].surface == brick and plan.rounds[k].legs[leg].state == "stance"
+                   for k in range(moves[0] + 1, moves[1]))
 
 
 @pytest.mark.slow
