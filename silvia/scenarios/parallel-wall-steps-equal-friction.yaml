@@ -103,6 +103,7 @@ planner:
   goal_tolerance: 0.005          # m: the final toe must be this close to the goal
   force_threshold: 0.001         # of m g: a foot carrying less than this is unloaded
   move_threshold: 0.005          # m: a foot moving more than this in a round was lifted
-  land_between_moves: true       # every move ends on a surface: no leg moves in two consecutive rounds
+  land_between_moves: true       # every move ends on a surface: a leg that moves again has stood (carried
+                                 # at least min_support.force) since its last move; in the NLP and in verify
                                  # (else LF and LR cross to the wall through the air in two 0.2 m
                                  # pieces instead of stepping on the bricks)

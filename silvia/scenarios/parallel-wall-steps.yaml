@@ -3,8 +3,10 @@
 # the walls' (mu 0.5 against 1.0: chosen, the paper says only "much smaller"), and LF and LR step
 # at most 0.2 m per round, so they cannot reach their wall goals (0.25 m away) in one step.
 # Otherwise the parallel wall (parallel-wall.yaml). The paper: with the walls' friction on the
-# bricks, 3-3-3; with the real one, 3 rounds are infeasible and 4 rounds give 3-1-2-2
-# (`silvia plan parallel-wall-steps --rounds 4`).
+# bricks, 3-3-3; with the real one, 3 rounds are infeasible and 4 rounds give 3-1-2-2. Here
+# `silvia plan parallel-wall-steps --rounds 4` recommends a 3-1-2-2; at M = 3 it finds 2-3-3 (RM
+# moves last: the bricks then carry only vertical loads), so 3 rounds are not infeasible in this
+# model (docs/planner.md, "Free search of the steps scenario").
 #
 # Units: m, rad. World frame: z up, x forward, y left.
 schema: silvia-scenario/1
@@ -107,6 +109,7 @@ planner:
   goal_tolerance: 0.005          # m: the final toe must be this close to the goal
   force_threshold: 0.001         # of m g: a foot carrying less than this is unloaded
   move_threshold: 0.005          # m: a foot moving more than this in a round was lifted
-  land_between_moves: true       # every move ends on a surface: no leg moves in two consecutive rounds
+  land_between_moves: true       # every move ends on a surface: a leg that moves again has stood (carried
+                                 # at least min_support.force) since its last move; in the NLP and in verify
                                  # (else LF and LR cross to the wall through the air in two 0.2 m
                                  # pieces instead of stepping on the bricks)
