@@ -8,6 +8,7 @@ selection, which verifies with the landing rule and keeps the support margin):
   real-3    parallel-wall-steps, M = 3 (bricks mu 0.5)
   real-4    parallel-wall-steps, M = 4
   auto      parallel-wall-steps --rounds auto (up to --max-rounds)
+  CASE@MU   that case with both bricks' friction set to MU (e.g. auto@0.1)
 
 Per case: wall and CPU time (this process and its start processes), IPOPT iterations summed over
 the starts, converged starts, the recommended sequence (lifted legs per round) and its least
@@ -21,6 +22,7 @@ Usage: python scripts/steps_free_search.py [--cases equal-3,real-3,real-4,auto] 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import resource
 import sys
@@ -68,8 +70,13 @@ def main() -> int:
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} / {os.getloadavg()[1]:.1f} (1 / 5 min), {os.cpu_count()} CPUs")
     for name in args.cases.split(","):
-        scn, rounds = CASES[name]
+        base, _, mu = name.partition("@")
+        scn, rounds = CASES[base]
         sc = load_scenario(scn)
+        if mu:  # the bricks' friction changed (both tops)
+            sc = dataclasses.replace(sc, surfaces=tuple(dataclasses.replace(x, mu=float(mu)) if x.name.startswith("brick_")
+                                                        else x for x in sc.surfaces))
+            scn = f"{scn}@brick mu {mu}"
         if args.starts:
             sc = sc.with_settings(starts=args.starts)
         t0, c0 = time.perf_counter(), _cpu()

@@ -94,7 +94,8 @@ planner:
     foot_step: 1.0               # per m of toe travel (norm cost: no split moves)
     force_l1: 0.1                # per unit of |f| / (m g), summed over legs and rounds
   foot_step_cost: norm           # norm | squared
-  starts: 16                     # initial guesses (stratified over sequence types), run in parallel processes
+  starts: 8                      # initial guesses, run in parallel processes: here each takes a stepping-stone
+                                 # sequence (planner/stepping_starts.py; 6 exist at M = 3, 294 at M = 4)
   seed: 0
   complementarity:               # how F·d = 0 (and no-slip, switchability) is reached
     method: penalty              # penalty: rho·sum(F·d) in the cost | scholtes: F·d <= sigma
