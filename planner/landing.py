@@ -52,7 +52,7 @@ __all__ = ["LandingTerms"]
 
 log = logging.getLogger(__name__)
 
-_EPS_MOVE = 1e-3  # m, smoothing of |dp| (as the no-slip products and planner.obstacles.landing_rows)
+_EPS_MOVE = 1e-3  # m, smoothing of |dp| (as the no-slip products use)
 _LOADED = 1.0 - 1e-6  # a load this fraction of f_min counts (numerical slack of a solved point)
 
 
