@@ -36,12 +36,16 @@ from planner.results import StartResult
 from planner.screen import guess_steps, screen_sequence
 from silvia.scenario import PlannerSettings
 
-__all__ = ["post_presolve_kind", "run_starts", "solve_start"]
+__all__ = ["post_presolve_kind", "run_starts", "solve_start", "warm_kinds"]
 
 log = logging.getLogger(__name__)
 
 PRESOLVED_PENALTY = 1000.0  # after a feasible presolve the homotopy starts at this x the first penalty
 POST_PRESOLVE_BY_ROUNDS = True  # False: the capped "presolved" stage at every M (the session-2 path, for comparison)
+# warm-started starts (``previous``) from the previous point itself, as "settle" does: measured and
+# not adopted (more iterations and other minima, docs/planner.md lever table); kept for reruns
+WARM_SETTLE = False  # True: their penalty stage with bound push 1e-6, mu_init 1e-4 ("warm_settle")
+WARM_POLISH_SETTLED = False  # True: their polish from the stage's point itself ("polish_settled")
 
 
 def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
@@ -59,8 +63,7 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
     bounds = bounds if bounds is not None else problem.bounds(settings, relax=relax)
     pre_iters = 0
     if previous is not None and x0 is None:
-        warm = solve_start(problem, settings, start, relax=relax, x0=previous, bounds=bounds,
-                           stages=_after_presolve(settings), polish=polish)
+        warm = _solve_warm(problem, settings, start, previous, bounds, relax, polish)
         if warm.success:
             warm.time_s = time.perf_counter() - t0
             return warm
@@ -95,6 +98,28 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
             res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
     res.time_s = time.perf_counter() - t0
     return res
+
+
+def _solve_warm(problem: TransitionProblem, settings: PlannerSettings, start: int, previous: np.ndarray,
+                bounds: tuple[np.ndarray, ...], relax: frozenset[str], polish: bool) -> StartResult:
+    """A start from its solution under other limits: the penalty stages after a presolve, then the
+    polish. From IPOPT's default initial point unless ``WARM_SETTLE`` / ``WARM_POLISH_SETTLED``:
+    unlike a presolved point, a neighbour's solution violates the tighter limits of the next cell,
+    and restoring feasibility from 1e-6 off the bounds took 1.6 to 2.9x the stage's iterations."""
+    if not (WARM_SETTLE or WARM_POLISH_SETTLED):
+        return solve_start(problem, settings, start, relax=relax, x0=previous, bounds=bounds,
+                           stages=_after_presolve(settings), polish=polish)
+    res = run_stages(problem, settings, start, previous, bounds, _after_presolve(settings), check_goal=not polish,
+                     kind="warm_settle" if WARM_SETTLE else "homotopy")
+    if res.success and polish:
+        kind = "polish_settled" if WARM_POLISH_SETTLED else _polish_kind(problem)
+        res = _polished(problem, settings, start, res.x, res.iterations, relax, kind)
+    return res
+
+
+def warm_kinds() -> tuple[str, ...]:
+    """The solver kinds a warm-started start uses beyond those ``TransitionProblem.prepare`` builds."""
+    return (("warm_settle",) if WARM_SETTLE else ()) + (("polish_settled",) if WARM_POLISH_SETTLED else ())
 
 
 def post_presolve_kind(rounds: int) -> str | None:
@@ -250,6 +275,8 @@ def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: li
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
+    for kind in warm_kinds() if previous else ():
+        problem.solver(kind=kind)
     for k in starts:
         start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
     ctx = mp.get_context("fork")

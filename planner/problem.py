@@ -68,6 +68,9 @@ _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     # from that point too; M = 4: 4 iterations instead of 23 to 40 with "smooth", M = 8: 4 to 30
     # instead of 26 to 132
     "polish_settled": {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
+    # the penalty stage of a warm-started start (planner.homotopy.WARM_SETTLE): from the previous
+    # solution itself, uncapped; built only when a plan has warm points (planner.homotopy.run_starts)
+    "warm_settle": {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
 }
 SETTLE_ROUNDS = (3, 4)  # M for which the post-presolve stage is "settle" (planner.homotopy.post_presolve_kind)
 
@@ -601,6 +604,8 @@ class TransitionProblem:
         for kind in _SOLVER_KINDS:
             if kind == "settle" and not SETTLE_ROUNDS[0] <= self.M <= SETTLE_ROUNDS[1]:
                 continue
+            if kind == "warm_settle":
+                continue  # only with warm points: built on demand (planner.homotopy.run_starts)
             if kind == "presolved" and self.M >= SETTLE_ROUNDS[0]:
                 continue  # replaced by "settle" or no stage (built on demand by the old path)
             if kind != "polish_settled" or self.M >= SETTLE_ROUNDS[0]:

@@ -13,7 +13,8 @@ sample builds its solver once per worker, as a real sweep does). Per sample the 
 - IPOPT iterations over every cell.
 
 Then, on the 1-worker cluster, the same grid cold (``warm=False``: no neighbour solutions) for the
-iteration and CPU gain of the warm start. Medians are printed with the load average before and
+iteration and CPU gain of the warm start, and warm from the previous point
+itself (``planner.homotopy.WARM_SETTLE`` and ``WARM_POLISH_SETTLED``, measured, not the default). Medians are printed with the load average before and
 after. The cluster start time (processes spawned, imports) is printed separately: it is paid once
 per sweep, not per cell.
 
@@ -29,9 +30,18 @@ import time
 from typing import Any
 
 
-def _sample(client: Any, scenario: Any, cells: list[Any], warm: bool) -> dict[str, float]:
+def _set_warm_settle(on: bool) -> None:
+    """On a worker: which path warm-started starts take (planner.homotopy.WARM_SETTLE and
+    WARM_POLISH_SETTLED: from the previous point itself, or the default from IPOPT's initial point)."""
+    import planner.homotopy
+
+    planner.homotopy.WARM_SETTLE = planner.homotopy.WARM_POLISH_SETTLED = on
+
+
+def _sample(client: Any, scenario: Any, cells: list[Any], warm: bool, settle: bool = False) -> dict[str, float]:
     from silvia.sweep.engine import run_on_dask
 
+    client.run(_set_warm_settle, settle)
     cpu0 = sum(client.run(time.process_time).values())
     t0 = time.perf_counter()
     results = run_on_dask(client, scenario, cells, warm=warm)
@@ -63,7 +73,8 @@ def main() -> None:
     load0 = os.getloadavg()
     print(f"grid {args.s_mu} x {args.s_tau} = {len(cells)} cells, {args.starts} starts per cell, "
           f"{args.repeats} repeats; {os.cpu_count()} CPUs, load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
-    samples: dict[str, list[dict[str, float]]] = {"1 worker": [], "2 workers": [], "1 worker, cold": []}
+    samples: dict[str, list[dict[str, float]]] = {"1 worker": [], "2 workers": [], "1 worker, cold": [],
+                                                  "1 worker, settle warm": []}
     t0 = time.perf_counter()
     with dask_client(None, 1) as c1:
         start1 = time.perf_counter() - t0
@@ -73,8 +84,10 @@ def main() -> None:
             c1.run(lambda: None)
             c2.run(lambda: None)
             for rep in range(args.repeats):
-                for name, client, warm in (("1 worker", c1, True), ("2 workers", c2, True), ("1 worker, cold", c1, False)):
-                    s = _sample(client, scenario, cells, warm)
+                for name, client, warm, settle in (("1 worker", c1, True, False), ("2 workers", c2, True, False),
+                                                   ("1 worker, cold", c1, False, False),
+                                                   ("1 worker, settle warm", c1, True, True)):
+                    s = _sample(client, scenario, cells, warm, settle)
                     samples[name].append(s)
                     print(f"  sample {rep + 1} {name:<15} {s['wall']:7.2f} s wall  {s['cells_per_s']:6.3f} cells/s  "
                           f"worker CPU {s['worker_cpu']:6.2f} s  task CPU {s['task_cpu']:6.2f} s  "
@@ -98,6 +111,11 @@ def main() -> None:
           f"{_median(one, 'iterations'):.0f} ({_median(cold, 'iterations') / _median(one, 'iterations'):.2f}x), "
           f"task CPU {_median(cold, 'task_cpu'):.2f} -> {_median(one, 'task_cpu'):.2f} s "
           f"({_median(cold, 'task_cpu') / _median(one, 'task_cpu'):.2f}x)")
+    st = samples["1 worker, settle warm"]
+    print(f"warm-started starts from IPOPT's default point -> from the previous point itself (WARM_SETTLE and "
+          f"WARM_POLISH_SETTLED; 1 worker, medians): iterations {_median(one, 'iterations'):.0f} -> "
+          f"{_median(st, 'iterations'):.0f}, task CPU {_median(one, 'task_cpu'):.2f} -> {_median(st, 'task_cpu'):.2f} s, "
+          f"safe cells {_median(one, 'safe'):.0f} -> {_median(st, 'safe'):.0f}")
     print(f"load average at the end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
 
 
