@@ -34,7 +34,8 @@ def _run(scenario: Any, problem: Any, warm: Any, stage: bool, polish: bool) -> d
     return {"iterations": sum(r.iterations for r in res.starts), "cpu": cpu,
             "converged": sum(r.success for r in res.starts),
             "best": res.candidates[0].cost if res.candidates else float("nan"),
-            "found": sorted({c.sequence.name for c in res.candidates})}
+            "found": sorted({c.sequence.name for c in res.candidates}),
+            "per_sequence": {c.sequence.lifted: c.cost for c in res.candidates}}
 
 
 def main() -> None:
@@ -45,6 +46,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--starts", type=int, default=16)
     ap.add_argument("--cases", default="s_tau=2.0,s_tau=2.5,s_mu=1.3,s_mu=2.0")
+    ap.add_argument("--paths", default="cold,warm,warm-settle,warm-polish")
     args = ap.parse_args()
     base = load_scenario("parallel-wall").with_settings(starts=args.starts)
     problem = build_problem(base, ProblemStructure.from_settings(base.planner))
@@ -60,12 +62,17 @@ def main() -> None:
     for case in args.cases.split(","):
         key, val = case.split("=")
         sc = base.with_settings(**{key: float(val)})
-        for name, warm, stage, polish in (("cold", None, False, False), ("warm", nominal, False, False),
-                                          ("warm, settle", nominal, True, True),
-                                          ("warm, polish", nominal, False, True)):
-            r = _run(sc, problem, warm, stage, polish)
+        paths = {"cold": (None, False, False), "warm": (nominal, False, False),
+                 "warm-settle": (nominal, True, True), "warm-polish": (nominal, False, True)}
+        ref = None
+        for name in args.paths.split(","):
+            r = _run(sc, problem, *paths[name])
+            ref = ref or r["per_sequence"]
+            # lifted sets whose best cost differs from the first path's (or that it did not find)
+            moved = sum(1 for k, c in r["per_sequence"].items() if k not in ref or abs(ref[k] - c) > 1e-5)
             print(f"{case:<12}{name:<15}{r['iterations']:>11}{r['cpu']:8.2f}{r['converged']:>6}{r['best']:10.5f}  "
-                  f"{' '.join(r['found'])}", flush=True)
+                  f"{' '.join(r['found'])}  ({len(r['per_sequence'])} distinct, {moved} unlike the first path's)",
+                  flush=True)
     la = os.getloadavg()
     print(f"load average at the end {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
 
