@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.fixed import run_stages, solve_move_rounds
+from planner.fixed import fixed_sequence_bounds, run_stages, solve_move_rounds
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
 from planner.results import StartResult
@@ -39,6 +39,7 @@ __all__ = ["run_starts", "solve_start"]
 log = logging.getLogger(__name__)
 
 PRESOLVED_PENALTY = 1000.0  # after a feasible presolve the homotopy starts at this x the first penalty
+REUSE_PRESOLVE = True  # skip a polish whose NLP is the presolve's own (False: the old path, for comparison)
 
 
 def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: int, *,
@@ -78,6 +79,9 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
         # presolved point (feasible, complementary)
         log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
         res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
+    elif res.success and polish and fallback and REUSE_PRESOLVE and _polish_is_presolve(problem, settings, start,
+                                                                                          res.x, relax):
+        res = StartResult(start, True, "presolved mode confirmed", res.iterations, 0.0, presolved)
     elif res.success and polish:
         res = _polished(problem, settings, start, res.x, res.iterations, relax)
         if not res.success and fallback:
@@ -100,6 +104,24 @@ def _polished(problem: TransitionProblem, settings: PlannerSettings, start: int,
     ok = miss <= settings.goal_tolerance
     return StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)", iters, 0.0,
                        xp if ok else None)
+
+
+def _polish_is_presolve(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray,
+                        relax: frozenset[str]) -> bool:
+    """Would the polish of the stage's point ``x`` solve the very NLP the presolve solved? True when
+    the stage came back to the presolved contact mode and the polish's bounds (which loads are
+    zero, where each toe is pinned) equal the presolve's, element for element. The presolved point
+    is then a converged solution of that NLP and the polish would only repeat it (at M = 2 every
+    nominal start that settles does: the same sequence and cost to 1e-5, 16 to 48 iterations
+    spent, docs/planner.md)."""
+    mr = start_move_rounds(problem, settings, start)
+    if mr is None:
+        return False
+    loaded = problem.unpack(x)["F"][..., 2] > settings.force_threshold
+    mine = problem.polish_bounds(settings, loaded, x, relax=relax)
+    theirs = fixed_sequence_bounds(problem, settings, mr, relax=relax,
+                                   loaded=start_load_pattern(problem, settings, start), steps=guess_steps(problem))
+    return all(np.array_equal(a, b) for a, b in zip(mine, theirs))
 
 
 def _keep_presolved(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,

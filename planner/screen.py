@@ -114,7 +114,20 @@ def _constants(problem: TransitionProblem) -> tuple[list[np.ndarray], np.ndarray
 def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
                     loaded: np.ndarray, *, relax: frozenset[str] = frozenset(), steps: int = 1) -> ScreenResult:
     """Can the guessed sequence (move round per leg, loaded (M+1, N)) hold the robot in every round
-    1..M, with the toes where the guess puts them? See the module docstring for what is checked."""
+    1..M, with the toes where the guess puts them? See the module docstring for what is checked.
+
+    Memoised on the problem: the ranking of the guesses screens each start's sequence and the
+    start screens it again before its presolve (about 2 to 8 ms of HiGHS set-up each time)."""
+    mr, ld = np.asarray(move_round, dtype=int), np.asarray(loaded, dtype=bool)
+    key = ("screen", mr.tobytes(), ld.shape, ld.tobytes(), relax, steps, settings.s_mu,
+           settings.step_limits.body, settings.min_support_legs)
+    if key not in problem.memo:
+        problem.memo[key] = _screen(problem, settings, mr, ld, relax=relax, steps=steps)
+    return problem.memo[key]
+
+
+def _screen(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
+            loaded: np.ndarray, *, relax: frozenset[str], steps: int) -> ScreenResult:
     sc = problem.scenario
     M, N, S = problem.M, problem.N, problem.S
     rots, reach = _constants(problem)
