@@ -22,7 +22,7 @@ import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -30,7 +30,7 @@ import numpy as np
 from planner.fixed import fixed_sequence_bounds, run_stages, solve_move_rounds
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import TransitionProblem
-from planner.results import StartResult
+from planner.results import StartResult, to_candidate
 from planner.screen import guess_steps, screen_sequence
 from silvia.scenario import PlannerSettings
 
@@ -196,42 +196,81 @@ def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:
 
 # -- parallel starts ------------------------------------------------------------------------------
 _WORKER: dict[str, Any] = {}  # per worker process: the problem inherited through fork
+OVERLAP_GUESSES = True  # rank the starts' guesses while the first start runs (False: the old path, rank then fork)
 
 
 def _init_worker(problem: TransitionProblem, settings: PlannerSettings, relax: frozenset[str],
-                 previous: dict[int, np.ndarray]) -> None:
-    _WORKER.update(problem=problem, settings=settings, relax=relax, previous=previous)
+                 previous: dict[int, np.ndarray], candidates: bool = False) -> None:
+    _WORKER.update(problem=problem, settings=settings, relax=relax, previous=previous, candidates=candidates)
 
 
-def _run_start(start: int) -> StartResult:
-    return solve_start(_WORKER["problem"], _WORKER["settings"], start, relax=_WORKER["relax"],
-                       previous=_WORKER["previous"].get(start))
+def _run_start(start: int, memo: dict[Any, Any] | None = None) -> StartResult:
+    """One start in a worker; ``memo``: the guesses the parent ranked after forking (planner.guess),
+    the same values this process would compute itself."""
+    problem = _WORKER["problem"]
+    if memo:
+        problem.memo.update(memo)
+    return _solved(problem, _WORKER["settings"], start, _WORKER["relax"], _WORKER["previous"].get(start),
+                   _WORKER["candidates"])
+
+
+def _solved(problem: TransitionProblem, settings: PlannerSettings, start: int, relax: frozenset[str],
+            previous: np.ndarray | None, candidates: bool) -> StartResult:
+    res = solve_start(problem, settings, start, relax=relax, previous=previous)
+    if candidates and res.success:  # in the worker, so that it overlaps the other starts
+        res.candidate = to_candidate(problem, settings, res)
+    return res
+
+
+def _submit(pool: ProcessPoolExecutor, problem: TransitionProblem, settings: PlannerSettings,
+            starts: list[int]) -> list[Future[StartResult]]:
+    """Submit every start, in start order. With ``OVERLAP_GUESSES`` the starts that guess no sequence
+    (start 0) go first, and the parent ranks and screens the others' guesses (about 0.08 s at M = 2)
+    while they run; the ranked guesses travel with the remaining tasks."""
+    if not OVERLAP_GUESSES:
+        return [pool.submit(_run_start, k) for k in starts]
+    futures: dict[int, Future[StartResult]] = {}
+    for k in starts:
+        if k == 0:  # start_move_rounds(problem, settings, 0) is None: nothing to rank
+            futures[k] = pool.submit(_run_start, k)
+    before = set(problem.memo)
+    for k in starts:
+        start_move_rounds(problem, settings, k)
+    memo = {key: val for key, val in problem.memo.items() if key not in before}
+    for k in starts:
+        if k not in futures:
+            futures[k] = pool.submit(_run_start, k, memo)
+    return [futures[k] for k in starts]
 
 
 def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: list[int], *,
                relax: frozenset[str] = frozenset(), workers: int | None = None,
                on_result: Callable[[StartResult], None] | None = None,
-               previous: dict[int, np.ndarray] | None = None) -> list[StartResult]:
+               previous: dict[int, np.ndarray] | None = None, candidates: bool = False) -> list[StartResult]:
     """Solve several starts, in parallel processes when there is more than one.
 
     ``on_result`` is called in this process with each result, in start order, as it arrives.
-    ``previous`` maps a start to its solution of the same task under other limits (a warm start)."""
+    ``previous`` maps a start to its solution of the same task under other limits (a warm start).
+    ``candidates``: also reduce each converged start to its Candidate (``StartResult.candidate``),
+    in the start's own process."""
     workers = min(len(starts), workers or os.cpu_count() or 1)
     previous = previous or {}
     done: list[StartResult] = []
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
         for k in starts:
-            done.append(solve_start(problem, settings, k, relax=relax, previous=previous.get(k)))
+            done.append(_solved(problem, settings, k, relax, previous.get(k), candidates))
             if on_result is not None:
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
-    for k in starts:
-        start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
+    if not OVERLAP_GUESSES:
+        for k in starts:
+            start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(problem, settings, relax, previous)) as pool:
-        for res in pool.map(_run_start, starts):
+                             initargs=(problem, settings, relax, previous, candidates)) as pool:
+        for fut in _submit(pool, problem, settings, starts):
+            res = fut.result()
             done.append(res)
             if on_result is not None:
                 on_result(res)

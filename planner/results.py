@@ -40,6 +40,7 @@ class StartResult:
     time_s: float
     x: np.ndarray | None = None
     failed_stage: tuple[float, float] | None = None  # (sigma, rho) of the stage that failed
+    candidate: "Candidate | None" = None  # its reduction, when run_starts(candidates=True) made it
 
 
 @dataclass

@@ -69,8 +69,10 @@ def plan_transition(scenario: Scenario, *, workers: int | None = None, diagnose:
     if presolved is not None:
         previous = {**(previous or {}), **presolved}
     results = run_starts(problem, settings, list(range(settings.starts)), workers=workers,
-                         on_result=report if progress is not None else None, previous=previous)
-    candidates = [to_candidate(problem, settings, r) for r in results if r.success]
+                         on_result=report if progress is not None else None, previous=previous,
+                         candidates=True)
+    candidates = [r.candidate if r.candidate is not None else to_candidate(problem, settings, r)
+                  for r in results if r.success]
     candidates.sort(key=lambda c: c.cost)
     distinct: dict[tuple[tuple[str, ...], ...], Candidate] = {}
     for c in candidates:
