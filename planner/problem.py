@@ -53,10 +53,12 @@ _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
 DROP_CONSTANT_ROWS = True  # solve_nlp leaves out rows the bounds make constant (False: the old path, for comparison)
-PRESOLVED_MAX_ITER = 30  # iteration cap of a penalty stage run from a presolved point (planner.homotopy)
+PRESOLVED_MAX_ITER = 20  # iteration cap of a penalty stage run from a presolved point (planner.homotopy; was 30)
+PRESOLVED_BOUND_PUSH = 1e-4  # IPOPT bound_push and bound_frac of that stage (IPOPT's default, 1e-2, before)
 _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     "homotopy": {},
-    "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER},
+    "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER, "ipopt.bound_push": PRESOLVED_BOUND_PUSH,
+                  "ipopt.bound_frac": PRESOLVED_BOUND_PUSH},
     "smooth": {"ipopt.mu_oracle": "loqo"},
     "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
 }
@@ -579,7 +581,12 @@ class TransitionProblem:
         ``presolved``: ``homotopy`` with an iteration cap of ``PRESOLVED_MAX_ITER``, for the penalty
         stage that starts from a presolved point (one that stays near its mode settles in 14 to 32
         iterations at M = 2; one that wanders took 50 to 500, and then the start keeps the
-        presolved mode, :mod:`planner.homotopy`)."""
+        presolved mode, :mod:`planner.homotopy`). Its initial point is pushed only
+        ``PRESOLVED_BOUND_PUSH`` off the bounds: the presolved point sits on the zero bound of
+        every unloaded force, and IPOPT's default push (0.01 m·g on each) cost a penalty of about
+        70 against a cost of 1.9 at rho = 1000 before the first iteration, which the stage then
+        spent its iterations undoing (settling in 10 to 16 iterations instead of 14 to 19 at M = 2,
+        docs/planner.md)."""
         if kind not in self._solvers:
             extra = dict(_SOLVER_KINDS[kind])
             extra.update(ipopt_options or {})
