@@ -25,7 +25,9 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import logging
+import multiprocessing as mp
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -121,17 +123,46 @@ def _mirror_groups(cands: list[Candidate], maps: list[dict[str, str]]) -> list[l
     return groups
 
 
-def _verified(scenario: Scenario, result: PlanResult, kin: RobotKinematics
+def _checked(scenario: Scenario, result: PlanResult, cand: Candidate, kin: RobotKinematics
+             ) -> tuple[Plan, list, list]:  # type: ignore[type-arg]
+    """One candidate exported, its rounds' margins, and what verification says about it."""
+    margins: list = []  # type: ignore[type-arg]
+    plan = plan_from_candidate(scenario, result, cand, kin, margins)
+    # physics first, with no margin limit: a fragile plan is "below", not "rejected"
+    physics = dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))
+    return plan, margins, verify_plan(physics, kin=kin, margins=margins)
+
+
+_CHECK: dict[str, object] = {}  # per checking process: what it inherited through fork
+
+
+def _check_one(k: int) -> tuple[Plan, list, list]:  # type: ignore[type-arg]
+    return _checked(_CHECK["scenario"], _CHECK["result"], _CHECK["cands"][k], _CHECK["kin"])  # type: ignore[index, arg-type]
+
+
+def _all_checked(scenario: Scenario, result: PlanResult, cands: list[Candidate], kin: RobotKinematics,
+                 workers: int) -> list[tuple[Plan, list, list]]:  # type: ignore[type-arg]
+    """:func:`_checked` for each candidate, in order; in ``workers`` forked processes when more
+    than one (9 candidates of the nominal wall: 27 margin LPs and 9 verifications, about 0.3 s)."""
+    workers = min(workers, len(cands))
+    if workers <= 1 or "fork" not in mp.get_all_start_methods():
+        return [_checked(scenario, result, c, kin) for c in cands]
+    _CHECK.update(scenario=scenario, result=result, cands=cands, kin=kin)
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            return list(pool.map(_check_one, range(len(cands))))
+    finally:
+        _CHECK.clear()
+
+
+def _verified(scenario: Scenario, result: PlanResult, kin: RobotKinematics, workers: int = 1
               ) -> tuple[list[Ranked], list[tuple[str, list[str]]]]:
     """Export, verify and measure the first member of each mirror group."""
     kept, rejected = [], []
-    for group in _mirror_groups(list(result.candidates), mirror_maps(scenario.robot)):
+    groups = _mirror_groups(list(result.candidates), mirror_maps(scenario.robot))
+    checked = _all_checked(scenario, result, [g[0] for g in groups], kin, workers)
+    for group, (plan, margins, violations) in zip(groups, checked):
         cand = group[0]
-        margins: list = []  # type: ignore[type-arg]
-        plan = plan_from_candidate(scenario, result, cand, kin, margins)
-        # physics first, with no margin limit: a fragile plan is "below", not "rejected"
-        physics = dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))
-        violations = verify_plan(physics, kin=kin, margins=margins)
         if violations:
             rejected.append((cand.sequence.name, [str(v) for v in violations]))
             continue
@@ -218,11 +249,12 @@ def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
 
 
 def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries: int = 6,
-                      problem: TransitionProblem | None = None) -> Selection:
+                      problem: TransitionProblem | None = None, workers: int = 1) -> Selection:
     """Verify, measure, filter, re-rank and merge the candidates of ``result`` (module docstring).
 
     ``fallback_tries`` (0: none) bounds the imposed-sequence solves tried when the search found no
-    safe plan; ``problem``, the solver the search used, saves the fallback a rebuild.
+    safe plan; ``problem``, the solver the search used, saves the fallback a rebuild. ``workers``:
+    processes that export and verify the candidates (1: in this process; the answer is the same).
     ``result.candidates`` is left as the recommendable candidates, best first, so that
     code that reads it (JSON output, export) sees only plans `silvia plan` stands behind.
     """
@@ -230,7 +262,7 @@ def select_candidates(scenario: Scenario, result: PlanResult, *, fallback_tries:
     limit = result.settings.margin_limit(robot)
     robot_limit = robot.toe_contact.min_margin
     kin = RobotKinematics(robot)
-    kept, rejected = _verified(scenario, result, kin)
+    kept, rejected = _verified(scenario, result, kin, workers)
     ok = [r for r in kept if r.min_margin >= limit - 1e-9]
     below = [r for r in kept if r.min_margin < limit - 1e-9]
     ok.sort(key=lambda r: (r.min_margin < robot_limit - 1e-9, r.candidate.cost))

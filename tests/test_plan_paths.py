@@ -147,3 +147,22 @@ def test_warm_stages_reach_the_old_paths_minimum_from_the_interpolated_start(pro
     a, b = to_candidate(problem, s, new), to_candidate(problem, s, old)
     assert a.sequence.lifted == b.sequence.lifted
     assert a.cost == pytest.approx(b.cost, abs=1e-6)
+
+
+def test_selection_in_worker_processes_gives_the_same_selection(problem, scenario):
+    import copy
+
+    from planner.select import select_candidates
+
+    sc = scenario.with_settings(starts=4)
+    res = plan_transition(sc, problem=problem, workers=2, diagnose=False)
+    assert len(res.candidates) >= 2  # several candidates to spread over the processes
+    a = select_candidates(sc, copy.deepcopy(res), workers=1)
+    b = select_candidates(sc, copy.deepcopy(res), workers=2)
+    assert a.status == b.status
+    assert [(r.candidate.sequence.lifted, r.margins, r.weakest) for r in a.ranked] == \
+        [(r.candidate.sequence.lifted, r.margins, r.weakest) for r in b.ranked]
+    assert [(r.candidate.sequence.lifted, r.margins) for r in a.below] == \
+        [(r.candidate.sequence.lifted, r.margins) for r in b.below]
+    assert a.rejected == b.rejected
+    assert a.best.plan.rounds[-1].com == pytest.approx(b.best.plan.rounds[-1].com)

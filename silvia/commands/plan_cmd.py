@@ -331,7 +331,8 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if bar is not None:
                 bar.close()
-    sel = select_candidates(scenario, result, fallback_tries=0 if args.sequence is not None else 6)
+    sel = select_candidates(scenario, result, fallback_tries=0 if args.sequence is not None else 6,
+                            workers=args.workers or os.cpu_count() or 1)
     written = None
     if sel.best is not None and out is not None:
         written = write_plan(plan_from_candidate(scenario, result, sel.best.candidate), out)
