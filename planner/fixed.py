@@ -36,9 +36,9 @@ def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int
     A smooth solve with the contacts imposed is the one-stage case [(1, 0)]."""
     t0 = time.perf_counter()
     iters, status, x, P = 0, "not run", np.clip(x0, bounds[0], bounds[1]), None
-    for n, (sigma, rho) in enumerate(stages):
+    for sigma, rho in stages:
         P = problem.parameters(settings, sigma, rho)
-        out = problem.solve_nlp(x, P, bounds, kind=_warm_kind(kind) if n else kind)
+        out = problem.solve_nlp(x, P, bounds, kind=kind)
         iters += out.iterations
         status = out.status
         if not out.ok:
@@ -57,16 +57,6 @@ def run_stages(problem: TransitionProblem, settings: PlannerSettings, start: int
             return StartResult(start, False, f"goal not reached ({miss * 1000:.1f} mm off)", iters,
                                time.perf_counter() - t0, None)
     return StartResult(start, True, status, iters, time.perf_counter() - t0, x)
-
-
-WARM_STAGES = True  # stages after the first start near the previous stage's point (False: the old path)
-
-
-def _warm_kind(kind: str) -> str:
-    """The solver of a homotopy stage warm-started from the stage before: its point is already
-    near a complementary one, so IPOPT pushes it only slightly off its bounds (TransitionProblem.
-    solver, ``homotopy_warm``); the first stage, from a raw guess, keeps IPOPT's default."""
-    return "homotopy_warm" if kind == "homotopy" and WARM_STAGES else kind
 
 
 def move_rounds(problem: TransitionProblem, lifted: Sequence[Sequence[str]]) -> np.ndarray:

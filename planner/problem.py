@@ -59,7 +59,6 @@ _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     "homotopy": {},
     "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER, "ipopt.bound_push": PRESOLVED_BOUND_PUSH,
                   "ipopt.bound_frac": PRESOLVED_BOUND_PUSH},
-    "homotopy_warm": {"ipopt.bound_push": PRESOLVED_BOUND_PUSH, "ipopt.bound_frac": PRESOLVED_BOUND_PUSH},
     "smooth": {"ipopt.mu_oracle": "loqo"},
     "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
 }
@@ -582,14 +581,12 @@ class TransitionProblem:
         ``presolved``: ``homotopy`` with an iteration cap of ``PRESOLVED_MAX_ITER``, for the penalty
         stage that starts from a presolved point (one that stays near its mode settles in 14 to 32
         iterations at M = 2; one that wanders took 50 to 500, and then the start keeps the
-        presolved mode, :mod:`planner.homotopy`). ``homotopy_warm``: ``homotopy`` for the stages
-        after the first, each started from the stage before (:func:`planner.fixed.run_stages`).
-        Both push their initial point only ``PRESOLVED_BOUND_PUSH`` off its bounds: a presolved
-        point sits on the zero bound of every unloaded force, and IPOPT's default push (0.01 m·g
-        on each) cost a penalty of about 70 against a cost of 1.9 at rho = 1000 before the first
-        iteration, which the stage then spent its iterations undoing (M = 2: settling in 10 to 16
-        iterations instead of 14 to 19; start 0's later stages 11 instead of 17 and 28;
-        docs/planner.md). The first stage from a raw guess keeps IPOPT's default push."""
+        presolved mode, :mod:`planner.homotopy`). Its initial point is pushed only
+        ``PRESOLVED_BOUND_PUSH`` off the bounds: the presolved point sits on the zero bound of
+        every unloaded force, and IPOPT's default push (0.01 m·g on each) cost a penalty of about
+        70 against a cost of 1.9 at rho = 1000 before the first iteration, which the stage then
+        spent its iterations undoing (settling in 10 to 16 iterations instead of 14 to 19 at M = 2,
+        docs/planner.md)."""
         if kind not in self._solvers:
             extra = dict(_SOLVER_KINDS[kind])
             extra.update(ipopt_options or {})

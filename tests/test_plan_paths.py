@@ -125,30 +125,6 @@ def test_screen_results_are_memoised_per_settings(problem, scenario):
     assert b is not a and not b.ok
 
 
-def test_warm_stages_reach_the_old_paths_minimum_from_the_interpolated_start(problem, scenario, monkeypatch):
-    import planner.fixed as fixed
-
-    s = scenario.planner
-    used = []
-    real = problem.solve_nlp
-
-    def spy(*a, kind="homotopy", **kw):
-        used.append(kind)
-        return real(*a, kind=kind, **kw)
-
-    monkeypatch.setattr(problem, "solve_nlp", spy)
-    new = homotopy.solve_start(problem, s, 0)  # start 0: no presolve, the whole homotopy
-    assert used[0] == "homotopy" and "homotopy_warm" in used[1:]  # the first stage keeps IPOPT's push
-    monkeypatch.setattr(fixed, "WARM_STAGES", False)
-    used.clear()
-    old = homotopy.solve_start(problem, s, 0)
-    assert "homotopy_warm" not in used
-    assert new.success and old.success
-    a, b = to_candidate(problem, s, new), to_candidate(problem, s, old)
-    assert a.sequence.lifted == b.sequence.lifted
-    assert a.cost == pytest.approx(b.cost, abs=1e-6)
-
-
 def test_selection_in_worker_processes_gives_the_same_selection(problem, scenario):
     import copy
 
