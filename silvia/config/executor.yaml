@@ -36,3 +36,17 @@ communication:
 can:                             # CAN safety channel (optional: --can CHANNEL)
   heartbeat_timeout_s: 0.25      # no fresh operator heartbeat for this long -> abort
   abort_on_heartbeat_loss: true
+
+contact_torque:                  # the plan's contact torques tau_c (N·m, per toe; docs/planner.md "Bar toes")
+  tolerance_nm: 0.05             # A bar toe gives its torque passively (the executor commands joint angles;
+                                 # the VJM offsets carry J_w^T tau_c): the gate refuses a tau_c beyond what
+                                 # the bar can give, (L/2)·f_n across it and friction about the normal, by
+                                 # more than this, and any larger torque a toe cannot give at all: about a
+                                 # bar's own axis (it rolls) or on a point toe. Below it a torque is solver
+                                 # noise (plans carry 1e-6 N·m), dropped by the trajectories.
+swing:                           # swing toes between rounds (the planner plans rounds, not swing paths)
+  obstacle_clearance_m: 0.02     # m: a carry passes at least this far from every obstacle volume of the
+                                 # plan; the lift (motion.swing_clearance_m, 0.04) is raised until it does
+                                 # (chosen: the toe is modelled as a point, and the executed spline may
+                                 # leave the straight line by up to 5 mm; 2 cm covers that with room for
+                                 # the toe's real size and a brick placed a little off its nominal place)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from silvia.bartoe import bar_toe_of
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan
 from silvia.robot import Robot
@@ -45,11 +46,13 @@ def _joint_slices(robot: Robot) -> dict[str, slice]:
 
 
 def vjm_offsets(kin: RobotKinematics, rpy: np.ndarray, q: np.ndarray, forces: Mapping[str, np.ndarray],
-                k: np.ndarray) -> np.ndarray:
+                k: np.ndarray, torques: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """Goal minus posture [rad] (n,) that makes ``q`` an equilibrium with ``forces`` (world, on the toes).
 
     ``q`` and ``k`` in the robot's joint order; a leg missing from ``forces`` (or with zero force)
-    gets no offset.
+    gets no offset. ``torques``: the contact torques of bar toes (world, on the toe, about it): the
+    springs then also hold J_w^T tau, theta_goal = theta - k^-1 (J^T f + J_w^T tau), so the bar,
+    passive, meets its planned torque at the planned posture.
     """
     rot = rpy_to_matrix(np.asarray(rpy, dtype=float))
     out = np.zeros_like(np.asarray(q, dtype=float))
@@ -58,7 +61,11 @@ def vjm_offsets(kin: RobotKinematics, rpy: np.ndarray, q: np.ndarray, forces: Ma
         if f is None or not np.any(f):
             continue
         jw = rot @ kin[leg].jacobian(q[sl])
-        out[sl] = -(jw.T @ np.asarray(f, dtype=float)) / k[sl]
+        held = jw.T @ np.asarray(f, dtype=float)
+        t = None if torques is None else torques.get(leg)
+        if t is not None and np.any(t):
+            held = held + (rot @ kin[leg].tip_frame(q[sl])[1]).T @ np.asarray(t, dtype=float)
+        out[sl] = -held / k[sl]
     return out
 
 
@@ -69,7 +76,8 @@ def vjm_goals(plan: Plan, round_index: int, stiffness: JointStiffness,
     r = plan.rounds[round_index]
     q = np.concatenate([r.legs[leg].q for leg in plan.robot.leg_names])
     forces = {leg: lr.f for leg, lr in r.legs.items() if lr.state == "stance"}
-    return q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k)
+    torques = {leg: lr.tau for leg, lr in r.legs.items() if lr.state == "stance" and bar_toe_of(plan.robot, leg)}
+    return q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k, torques)
 
 
 @dataclass(frozen=True)
@@ -83,7 +91,7 @@ class LegVjm:
     penetration_m: float  # component of delta_wall into the surface (along -n)
     cartesian_stiffness: np.ndarray | None  # (3, 3) N/m, (J k^-1 J^T)^-1; None when J is singular
     sigma_min_m: float  # smallest singular value of J
-    joint_torque_nm: np.ndarray  # (3,) J^T f: what the springs must hold
+    joint_torque_nm: np.ndarray  # (3,) J^T f (+ J_w^T tau_c on a bar toe): what the springs must hold
 
     @property
     def delta_wall_mm(self) -> float:
@@ -146,7 +154,8 @@ def vjm_report(plan: Plan, stiffness: JointStiffness, kin: RobotKinematics | Non
         rot = rpy_to_matrix(r.rpy)
         q = np.concatenate([r.legs[leg].q for leg in robot.leg_names])
         forces = {leg: lr.f for leg, lr in r.legs.items() if lr.state == "stance"}
-        goal = q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k)
+        torques = {leg: lr.tau for leg, lr in r.legs.items() if lr.state == "stance" and bar_toe_of(robot, leg)}
+        goal = q + vjm_offsets(kin, r.rpy, q, forces, stiffness.k, torques)
         legs, stiff, points = {}, {}, {}
         for leg, f in forces.items():
             qs = q[sl[leg]]
@@ -156,8 +165,10 @@ def vjm_report(plan: Plan, stiffness: JointStiffness, kin: RobotKinematics | Non
             kc = np.linalg.inv(c) if sv[-1] > 1e-9 else None
             dw = kin.fk_world(leg, r.com, r.rpy, goal[sl[leg]]) - kin.fk_world(leg, r.com, r.rpy, qs)
             n = plan.surface(r.legs[leg].surface).normal
-            legs[leg] = LegVjm(leg, np.array(f, dtype=float), dw, -c @ f, float(-np.dot(n, dw)), kc, float(sv[-1]),
-                               jw.T @ f)
+            held = jw.T @ f
+            if leg in torques:  # a bar toe's contact torque: the springs hold J_w^T tau_c too
+                held = held + (rot @ kin[leg].tip_frame(qs)[1]).T @ np.asarray(torques[leg], dtype=float)
+            legs[leg] = LegVjm(leg, np.array(f, dtype=float), dw, -c @ f, float(-np.dot(n, dw)), kc, float(sv[-1]), held)
             if kc is not None:
                 stiff[leg], points[leg] = kc, r.legs[leg].p
         min_eig, sag = 0.0, None
