@@ -70,8 +70,10 @@ def test_m4_presolved_start_settles_at_or_below_the_presolved_cost_and_verifies(
     cost = _verified(sc, pr, res)
     assert _switchable(pr, res.x, sc.planner.force_threshold)
     monkeypatch.setattr(homotopy, "POST_PRESOLVE_BY_ROUNDS", False)
-    old = solve_start(pr, sc.planner, 1)  # the capped stage from IPOPT's default point never settled here
-    assert old.success and old.status == "presolved mode kept"
+    # the capped "presolved" stage: from IPOPT's default point it never settled here; started
+    # PRESOLVED_BOUND_PUSH (1e-4) off its bounds, as it is since session 3, it may settle too
+    old = solve_start(pr, sc.planner, 1)
+    assert old.success and old.status in ("presolved mode kept", "Solve_Succeeded")
     assert cost <= _verified(sc, pr, old) + 1e-9
 
 
