@@ -24,15 +24,15 @@ import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
 
-from planner.fixed import run_stages, solve_move_rounds
+from planner.fixed import fixed_sequence_bounds, run_stages, solve_move_rounds
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds
 from planner.problem import SETTLE_ROUNDS, TransitionProblem
-from planner.results import StartResult
+from planner.results import StartResult, to_candidate
 from planner.screen import guess_steps, screen_sequence
 from planner.stepped import solve_stone_routed
 from planner.stepping_starts import stone_presolve, stone_sequences
@@ -43,6 +43,7 @@ __all__ = ["post_presolve_kind", "run_starts", "solve_start", "warm_kinds"]
 log = logging.getLogger(__name__)
 
 PRESOLVED_PENALTY = 1000.0  # after a feasible presolve the homotopy starts at this x the first penalty
+REUSE_PRESOLVE = True  # skip a polish whose NLP is the presolve's own (False: the old path, for comparison)
 POST_PRESOLVE_BY_ROUNDS = True  # False: the capped "presolved" stage at every M (the session-2 path, for comparison)
 # warm-started starts (``previous``) from the previous point itself, as "settle" does: measured and
 # not adopted (more iterations and other minima, docs/planner.md lever table); kept for reruns
@@ -91,6 +92,9 @@ def solve_start(problem: TransitionProblem, settings: PlannerSettings, start: in
         # presolved point (feasible, complementary)
         log.debug("start %d: %s from the presolved point; keeping the presolved mode", start, res.status)
         res = _keep_presolved(problem, settings, start, presolved, res.iterations, relax, polish)
+    elif res.success and polish and fallback and REUSE_PRESOLVE and _polish_is_presolve(problem, settings, start,
+                                                                                          res.x, relax):
+        res = StartResult(start, True, "presolved mode confirmed", res.iterations, 0.0, presolved)
     elif res.success and polish:
         res = _polished(problem, settings, start, res.x, res.iterations, relax, _polish_kind(problem))
         if not res.success and fallback:
@@ -128,8 +132,8 @@ def post_presolve_kind(rounds: int) -> str | None:
     """The solver kind of the penalty stage run from a presolved point, or None: no stage, the
     presolved mode is kept (docs/planner.md, Speed, session 3).
 
-    M = 2: "presolved", IPOPT's default initial point and a 30-iteration cap (it settles within it
-    and finds the nominal plan's modes). M = 3 and 4 (``SETTLE_ROUNDS``): "settle", which starts
+    M = 2: "presolved", started 1e-4 off its bounds and capped at 20 iterations (it settles within
+    that and finds the nominal plan's modes; planner.problem.PRESOLVED_BOUND_PUSH). M = 3 and 4 (``SETTLE_ROUNDS``): "settle", which starts
     from the presolved point itself (bound_push 1e-6, mu_init 1e-4) and settled in 8 of 8 (M = 3)
     and 15 of 15 starts (M = 4), 7 to 51 iterations, at or below the presolved cost, in a better
     mode in 7 of them; the default initial point settled in 2 of 8 and 0 of 15 within the cap.
@@ -152,6 +156,24 @@ def _polished(problem: TransitionProblem, settings: PlannerSettings, start: int,
     ok = miss <= settings.goal_tolerance
     return StartResult(start, ok, status if ok else f"goal not reached ({miss * 1000:.1f} mm off)", iters, 0.0,
                        xp if ok else None)
+
+
+def _polish_is_presolve(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray,
+                        relax: frozenset[str]) -> bool:
+    """Would the polish of the stage's point ``x`` solve the very NLP the presolve solved? True when
+    the stage came back to the presolved contact mode and the polish's bounds (which loads are
+    zero, where each toe is pinned) equal the presolve's, element for element. The presolved point
+    is then a converged solution of that NLP and the polish would only repeat it (at M = 2 every
+    nominal start that settles does: the same sequence and cost to 1e-5, 16 to 48 iterations
+    spent, docs/planner.md)."""
+    mr = start_move_rounds(problem, settings, start)
+    if mr is None:
+        return False
+    loaded = problem.unpack(x)["F"][..., 2] > settings.force_threshold
+    mine = problem.polish_bounds(settings, loaded, x, relax=relax)
+    theirs = fixed_sequence_bounds(problem, settings, mr, relax=relax,
+                                   loaded=start_load_pattern(problem, settings, start), steps=guess_steps(problem))
+    return all(np.array_equal(a, b) for a, b in zip(mine, theirs))
 
 
 def _keep_presolved(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray, iters: int,
@@ -254,45 +276,84 @@ def _after_presolve(settings: PlannerSettings) -> list[tuple[float, float]]:
 
 # -- parallel starts ------------------------------------------------------------------------------
 _WORKER: dict[str, Any] = {}  # per worker process: the problem inherited through fork
+OVERLAP_GUESSES = True  # rank the starts' guesses while the first start runs (False: the old path, rank then fork)
 
 
 def _init_worker(problem: TransitionProblem, settings: PlannerSettings, relax: frozenset[str],
-                 previous: dict[int, np.ndarray]) -> None:
-    _WORKER.update(problem=problem, settings=settings, relax=relax, previous=previous)
+                 previous: dict[int, np.ndarray], candidates: bool = False) -> None:
+    _WORKER.update(problem=problem, settings=settings, relax=relax, previous=previous, candidates=candidates)
 
 
-def _run_start(start: int) -> StartResult:
-    return solve_start(_WORKER["problem"], _WORKER["settings"], start, relax=_WORKER["relax"],
-                       previous=_WORKER["previous"].get(start))
+def _run_start(start: int, memo: dict[Any, Any] | None = None) -> StartResult:
+    """One start in a worker; ``memo``: the guesses the parent ranked after forking (planner.guess),
+    the same values this process would compute itself."""
+    problem = _WORKER["problem"]
+    if memo:
+        problem.memo.update(memo)
+    return _solved(problem, _WORKER["settings"], start, _WORKER["relax"], _WORKER["previous"].get(start),
+                   _WORKER["candidates"])
+
+
+def _solved(problem: TransitionProblem, settings: PlannerSettings, start: int, relax: frozenset[str],
+            previous: np.ndarray | None, candidates: bool) -> StartResult:
+    res = solve_start(problem, settings, start, relax=relax, previous=previous)
+    if candidates and res.success:  # in the worker, so that it overlaps the other starts
+        res.candidate = to_candidate(problem, settings, res)
+    return res
+
+
+def _submit(pool: ProcessPoolExecutor, problem: TransitionProblem, settings: PlannerSettings,
+            starts: list[int]) -> list[Future[StartResult]]:
+    """Submit every start, in start order. With ``OVERLAP_GUESSES`` the starts that guess no sequence
+    (start 0) go first, and the parent ranks and screens the others' guesses (about 0.08 s at M = 2)
+    while they run; the ranked guesses travel with the remaining tasks."""
+    if not OVERLAP_GUESSES:
+        return [pool.submit(_run_start, k) for k in starts]
+    futures: dict[int, Future[StartResult]] = {}
+    for k in starts:
+        if k == 0:  # start_move_rounds(problem, settings, 0) is None: nothing to rank
+            futures[k] = pool.submit(_run_start, k)
+    before = set(problem.memo)
+    for k in starts:
+        start_move_rounds(problem, settings, k)
+    memo = {key: val for key, val in problem.memo.items() if key not in before}
+    for k in starts:
+        if k not in futures:
+            futures[k] = pool.submit(_run_start, k, memo)
+    return [futures[k] for k in starts]
 
 
 def run_starts(problem: TransitionProblem, settings: PlannerSettings, starts: list[int], *,
                relax: frozenset[str] = frozenset(), workers: int | None = None,
                on_result: Callable[[StartResult], None] | None = None,
-               previous: dict[int, np.ndarray] | None = None) -> list[StartResult]:
+               previous: dict[int, np.ndarray] | None = None, candidates: bool = False) -> list[StartResult]:
     """Solve several starts, in parallel processes when there is more than one.
 
     ``on_result`` is called in this process with each result, in start order, as it arrives.
-    ``previous`` maps a start to its solution of the same task under other limits (a warm start)."""
+    ``previous`` maps a start to its solution of the same task under other limits (a warm start).
+    ``candidates``: also reduce each converged start to its Candidate (``StartResult.candidate``),
+    in the start's own process."""
     workers = min(len(starts), workers or os.cpu_count() or 1)
     previous = previous or {}
     done: list[StartResult] = []
     if workers <= 1 or "fork" not in mp.get_all_start_methods():
         for k in starts:
-            done.append(solve_start(problem, settings, k, relax=relax, previous=previous.get(k)))
+            done.append(_solved(problem, settings, k, relax, previous.get(k), candidates))
             if on_result is not None:
                 on_result(done[-1])
         return done
     problem.prepare()  # build before forking, so every child inherits the solvers
-    stone_sequences(problem, settings)  # and the ranked guesses (problem.memo)
+    stone_sequences(problem, settings)  # the stepping-stone guesses, ranked once (problem.memo; empty if off)
     for kind in warm_kinds() if previous else ():
         problem.solver(kind=kind)
-    for k in starts:
-        start_move_rounds(problem, settings, k)
+    if not OVERLAP_GUESSES:
+        for k in starts:
+            start_move_rounds(problem, settings, k)  # and the ranked guesses (problem.memo)
     ctx = mp.get_context("fork")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(problem, settings, relax, previous)) as pool:
-        for res in pool.map(_run_start, starts):
+                             initargs=(problem, settings, relax, previous, candidates)) as pool:
+        for fut in _submit(pool, problem, settings, starts):
+            res = fut.result()
             done.append(res)
             if on_result is not None:
                 on_result(res)
