@@ -39,7 +39,9 @@ import casadi as ca
 import numpy as np
 
 import planner.bar_toes as bar_toes
-from planner.obstacles import ObstacleTerms, landing_rows, pin_still_legs
+from planner.landing import LandingTerms
+from planner.obstacles import ObstacleTerms, pin_still_legs
+from planner.pinned import pinned_toe_rows
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario, Surface
 
@@ -53,21 +55,27 @@ _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
 DROP_CONSTANT_ROWS = True  # solve_nlp leaves out rows the bounds make constant (False: the old path, for comparison)
-PRESOLVED_MAX_ITER = 30  # iteration cap of a penalty stage run from a presolved point (planner.homotopy)
+PRESOLVED_MAX_ITER = 20  # iteration cap of a penalty stage run from a presolved point (planner.homotopy; was 30)
+PRESOLVED_BOUND_PUSH = 1e-4  # IPOPT bound_push and bound_frac of that stage (IPOPT's default, 1e-2, before)
+SETTLE_MAX_ITER = 30  # cap of the "settle" stage (M = 3, 4), the value it was measured with
 _SOLVER_KINDS: dict[str, dict[str, Any]] = {
     "homotopy": {},
-    "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER},
+    "presolved": {"ipopt.max_iter": PRESOLVED_MAX_ITER, "ipopt.bound_push": PRESOLVED_BOUND_PUSH,
+                  "ipopt.bound_frac": PRESOLVED_BOUND_PUSH},
     "smooth": {"ipopt.mu_oracle": "loqo"},
     "quick": {"ipopt.mu_oracle": "loqo", "ipopt.max_iter": QUICK_MAX_ITER},
     # the post-presolve stage for 3 <= M <= planner.homotopy.SETTLE_MAX_ROUNDS: from the presolved
     # point itself (IPOPT's default pushes every variable 1e-2 off its bounds, which spoils the
     # complementarity of that point; then it never settled within the cap at M >= 4)
-    "settle": {"ipopt.max_iter": PRESOLVED_MAX_ITER, "ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
+    "settle": {"ipopt.max_iter": SETTLE_MAX_ITER, "ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
                "ipopt.bound_frac": 1e-6},
     # the polish of a settled or presolved point for M >= 3 (complementary, nearly its own polish):
     # from that point too; M = 4: 4 iterations instead of 23 to 40 with "smooth", M = 8: 4 to 30
     # instead of 26 to 132
     "polish_settled": {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
+    # the penalty stage of a warm-started start (planner.homotopy.WARM_SETTLE): from the previous
+    # solution itself, uncapped; built only when a plan has warm points (planner.homotopy.run_starts)
+    "warm_settle": {"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6},
 }
 SETTLE_ROUNDS = (3, 4)  # M for which the post-presolve stage is "settle" (planner.homotopy.post_presolve_kind)
 
@@ -87,7 +95,7 @@ class ProblemStructure:
     # sigma = 1, were inactive and only made every factorisation larger)
     complementarity_rows: bool = True
     goal_fixed: bool = True  # the last round's toes are the goal (no rows for what that fixes)
-    landing: bool = False  # no leg moves in two consecutive rounds (planner.obstacles.landing_rows)
+    landing: bool = False  # a leg that moves again has stood since its last move (planner.landing)
 
     @property
     def kinematics(self) -> bool:
@@ -223,6 +231,7 @@ class TransitionProblem:
             var.add("support", (M, N))  # b in [0, 1]: how much leg i counts as support in round j
         bar_toes.allocate(self, var)  # bar toes: their end-force difference D (planner/bar_toes.py)
         self.obstacle_terms = ObstacleTerms(scenario, M, self.legs, structure.kinematics, goal_fixed=structure.goal_fixed).allocate(var)
+        self.landing_terms = LandingTerms(structure, self.legs, max(scenario.planner.step_limits.foot_of(leg) for leg in self.legs)).allocate(var)
         x = ca.SX.sym("x", var.n)
         self.x = x
 
@@ -387,7 +396,7 @@ class TransitionProblem:
                     rows.append((Fn_tot[j][i] * dp[k] - sigma, j, leg, "+d" + "xyz"[k], "nonpos"))
                     rows.append((-Fn_tot[j][i] * dp[k] - sigma, j, leg, "-d" + "xyz"[k], "nonpos"))
         add("no_slip", "no_slip", rows)
-        add("landing", "landing", landing_rows(structure, p, sigma, self.legs, penalty) if structure.landing else [])
+        add("landing", "landing", self.landing_terms.rows(x, p, Fn_tot, Par("support_force", 0), sigma, penalty, structure.complementarity_rows))
 
         # step limits
         body, rotn, foot = [], [], []
@@ -504,6 +513,7 @@ class TransitionProblem:
             lbx[ix["support"]] = 0.0
             ubx[ix["support"]] = 1.0
         self.obstacle_terms.bounds(lbx, ubx)
+        self.landing_terms.bounds(lbx, ubx)
         # forces only where a foot can touch (round 0: the surface it stands on); IPOPT removes
         # the variables fixed here from the problem
         for j, row in enumerate(self.contacts):
@@ -568,6 +578,7 @@ class TransitionProblem:
                     ubx[pix[j - 1, i]] = val
         if self.structure.landing:
             pin_still_legs(self, settings, x, lbx, ubx)
+            self.landing_terms.polish(self, settings, x, lbx, ubx)
         return lbx, ubx, lbg, ubg
 
     def group(self, name: str) -> ConstraintGroup:
@@ -589,7 +600,12 @@ class TransitionProblem:
         ``presolved``: ``homotopy`` with an iteration cap of ``PRESOLVED_MAX_ITER``, for the penalty
         stage that starts from a presolved point (one that stays near its mode settles in 14 to 32
         iterations at M = 2; one that wanders took 50 to 500, and then the start keeps the
-        presolved mode, :mod:`planner.homotopy`)."""
+        presolved mode, :mod:`planner.homotopy`). Its initial point is pushed only
+        ``PRESOLVED_BOUND_PUSH`` off the bounds: the presolved point sits on the zero bound of
+        every unloaded force, and IPOPT's default push (0.01 m·g on each) cost a penalty of about
+        70 against a cost of 1.9 at rho = 1000 before the first iteration, which the stage then
+        spent its iterations undoing (settling in 10 to 16 iterations instead of 14 to 19 at M = 2,
+        docs/planner.md)."""
         if kind not in self._solvers:
             extra = dict(_SOLVER_KINDS[kind])
             extra.update(ipopt_options or {})
@@ -601,6 +617,8 @@ class TransitionProblem:
         for kind in _SOLVER_KINDS:
             if kind == "settle" and not SETTLE_ROUNDS[0] <= self.M <= SETTLE_ROUNDS[1]:
                 continue
+            if kind == "warm_settle":
+                continue  # only with warm points: built on demand (planner.homotopy.run_starts)
             if kind == "presolved" and self.M >= SETTLE_ROUNDS[0]:
                 continue  # replaced by "settle" or no stage (built on demand by the old path)
             if kind != "polish_settled" or self.M >= SETTLE_ROUNDS[0]:
@@ -626,6 +644,7 @@ class TransitionProblem:
         x0 = np.clip(x0, lbx, ubx)
         if DROP_CONSTANT_ROWS:
             lbg, ubg = self._without_constant_rows(x0, P, bounds)
+        lbg, ubg = pinned_toe_rows(self, lbx, ubx, lbg, ubg)  # toes pinned on a slope (planner.pinned)
         sol = solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         return NlpOutcome(np.asarray(sol["x"]).ravel(), int(stats.get("iter_count", 0)),
