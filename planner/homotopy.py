@@ -136,7 +136,9 @@ def post_presolve_kind(rounds: int) -> str | None:
     that and finds the nominal plan's modes; planner.problem.PRESOLVED_BOUND_PUSH). M = 3 and 4 (``SETTLE_ROUNDS``): "settle", which starts
     from the presolved point itself (bound_push 1e-6, mu_init 1e-4) and settled in 8 of 8 (M = 3)
     and 15 of 15 starts (M = 4), 7 to 51 iterations, at or below the presolved cost, in a better
-    mode in 7 of them; the default initial point settled in 2 of 8 and 0 of 15 within the cap.
+    mode in 7 of them; the default initial point settled in 2 of 8 and 0 of 15 within the cap
+    (measured before the offset-free force cost of planner.problem._smooth_norm; with it, 4 of
+    starts 1..6 settle at M = 4 and the others keep their presolved mode).
     M > 4: none. At M = 8 the default stage never settled (so its result was always dropped) and
     "settle" took 14 to 130 iterations at 20 to 50 ms each, 1 to 2 s CPU per start, for a cost
     0.2 to 0.4 % lower than the presolved mode's."""
