@@ -6,22 +6,8 @@ from __future__ import annotations
 
 import contextlib
 import io
-from pathlib import Path
-
-import yaml
-
 from silvia.cli import main
-
-BUNDLED = Path(__file__).resolve().parents[1] / "silvia" / "scenarios" / "parallel-wall.yaml"
-
-
-def _scenario_file(tmp_path: Path, name: str, **planner: object) -> Path:
-    d = yaml.safe_load(BUNDLED.read_text())
-    d["name"] = name
-    d["planner"].update(planner)
-    p = tmp_path / f"{name}.yaml"
-    p.write_text(yaml.safe_dump(d, sort_keys=False))
-    return p
+from tests.test_rounds_auto import _scenario_file
 
 
 def test_run_plans_an_auto_scenario_at_its_smallest_safe_m_and_a_fixed_one_at_its_recommendation(tmp_path):

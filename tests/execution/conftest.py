@@ -8,6 +8,9 @@
   the loop, the monitors and the stop path;
 * ``run_stack``: the whole stack (plan -> trajectories -> executor -> emulated servos -> robot
   body) in lockstep, as ``silvia run --emulate --lockstep`` wires it.
+* ``plan_scenario`` (a bundled scenario planned by ``silvia plan``) and the checks the end-to-end
+  runs share: no fall and every round completed, toes where the last round put them, the planned
+  loads reached.
 """
 
 from __future__ import annotations
@@ -153,6 +156,34 @@ class StackRun:
     session: object
     states: dict            # label -> BodyState at the end of that motion (or abort)
     events: list            # the event log, in memory
+
+
+def plan_scenario(tmp_dir: Path, scenario: str, *options: str):
+    """``silvia plan SCENARIO OPTIONS -o TMP_DIR/SCENARIO.yaml --quiet`` (exit 0), loaded."""
+    path = tmp_dir / f"{scenario}.yaml"
+    assert main(["plan", scenario, *options, "-o", str(path), "--quiet"]) == 0
+    return load_plan(path)
+
+
+def assert_completed_without_a_fall(run, rounds: int) -> None:
+    """No body state of the run fell, and every round 1..rounds completed."""
+    for label, st in run.states.items():
+        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
+    assert run.result.completed and [r.index for r in run.result.rounds] == list(range(1, rounds + 1))
+
+
+def assert_toes_where_the_last_round_put_them(plan, state, tol_m: float = 0.005) -> None:
+    for leg, lr in plan.rounds[-1].legs.items():
+        assert np.linalg.norm(np.asarray(state.toes[leg]) - lr.p) < tol_m, leg
+
+
+def assert_planned_loads_reached(run, rel_tol: float) -> None:
+    """Every leg planned to carry more than 1 N reaches its planned force within ``rel_tol`` of it."""
+    for rep in run.result.rounds:
+        for leg, fp in rep.planned_forces.items():
+            fp = np.asarray(fp)
+            if np.linalg.norm(fp) > 1.0:
+                assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < rel_tol * np.linalg.norm(fp), leg
 
 
 def run_stack(plan, *, tmp_path, vjm=True, overrides=None, faults=None, on_tick=None, operator=None,

@@ -9,31 +9,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from silvia.cli import main
-from silvia.plan import load_plan
-from tests.execution.conftest import run_stack
+from tests.execution.conftest import (assert_completed_without_a_fall, assert_planned_loads_reached,
+                                      assert_toes_where_the_last_round_put_them, plan_scenario, run_stack)
 
 
 def _check_run(plan, run, *, force_tol=0.06):
-    for label, st in run.states.items():
-        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
-    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2]
-    end = run.states["after hold"]
-    for leg, lr in plan.rounds[-1].legs.items():          # every toe where the last round put it
-        assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
-    for rep in run.result.rounds:                          # the loaded legs carry the planned load
-        for leg, fp in rep.planned_forces.items():
-            fp = np.asarray(fp)
-            if np.linalg.norm(fp) > 1.0:
-                assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < force_tol * np.linalg.norm(fp), leg
+    assert_completed_without_a_fall(run, 2)
+    assert_toes_where_the_last_round_put_them(plan, run.states["after hold"])
+    assert_planned_loads_reached(run, force_tol)           # the loaded legs carry the planned load
 
 
 @pytest.fixture(scope="module")
 def nominal_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("bar42")
-    path = d / "bar42.yaml"
-    assert main(["plan", "parallel-wall-bar-toes", "--sequence", "LF LR RF RR / LM RM", "-o", str(path), "--quiet"]) == 0
-    plan = load_plan(path)
+    plan = plan_scenario(d, "parallel-wall-bar-toes", "--sequence", "LF LR RF RR / LM RM")
     two = {"LM", "RM"}
     on_two = []
 

@@ -6,46 +6,32 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from silvia.cli import main
-from silvia.plan import load_plan
-from tests.execution.conftest import run_stack
+from tests.execution.conftest import (assert_completed_without_a_fall, assert_planned_loads_reached,
+                                      assert_toes_where_the_last_round_put_them, plan_scenario, run_stack)
 
 
 @pytest.fixture(scope="module")
 def walk_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("walk")
-    path = d / "walk.yaml"
-    assert main(["plan", "ground-walk", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
-    plan = load_plan(path)
+    plan = plan_scenario(d, "ground-walk", "--sequence", "LF LR RM / LM RF RR")
     return plan, run_stack(plan, tmp_path=d)
 
 
 def test_ground_walk_cycle_executes_without_a_fall(walk_run):
     plan, run = walk_run
-    for label, st in run.states.items():
-        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
-    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2]
+    assert_completed_without_a_fall(run, 2)
     end = run.states["after hold"]
     # the body walked with the plan: 0.15 m forward, every toe where the last round put it
     assert end.com[0] == pytest.approx(plan.rounds[-1].com[0], abs=0.01)
-    for leg, lr in plan.rounds[-1].legs.items():
-        assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
-    for rep in run.result.rounds:                       # the standing tripod carries the planned load
-        for leg, fp in rep.planned_forces.items():
-            fp = np.asarray(fp)
-            if np.linalg.norm(fp) > 1.0:
-                assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < 0.15 * np.linalg.norm(fp), leg
+    assert_toes_where_the_last_round_put_them(plan, end)
+    assert_planned_loads_reached(run, 0.15)             # the standing tripod carries the planned load
 
 
 @pytest.mark.slow
 def test_tube_to_platform_executes_without_a_fall(tmp_path):
-    path = tmp_path / "tube.yaml"
-    assert main(["plan", "tube-to-platform", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
-    plan = load_plan(path)
+    plan = plan_scenario(tmp_path, "tube-to-platform", "--sequence", "LF LR RM / LM RF RR")
     run = run_stack(plan, tmp_path=tmp_path, hold_after_s=0.5)
-    for label, st in run.states.items():
-        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
-    assert run.result.completed
+    assert_completed_without_a_fall(run, len(plan.rounds) - 1)
     end = run.states["after hold"]
     for leg, lr in plan.rounds[-1].legs.items():       # every toe on the platform where the plan put it
         assert end.surfaces[leg] is None or end.surfaces[leg].startswith("platform"), (leg, end.surfaces[leg])
@@ -55,9 +41,7 @@ def test_tube_to_platform_executes_without_a_fall(tmp_path):
 @pytest.fixture(scope="module")
 def wall_to_ground_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("w2g")
-    path = d / "w2g.yaml"
-    assert main(["plan", "wall-to-ground", "--sequence", "LF RM RR / LM LR RF", "-o", str(path), "--quiet"]) == 0
-    plan = load_plan(path)
+    plan = plan_scenario(d, "wall-to-ground", "--sequence", "LF RM RR / LM LR RF")
     released = []          # the body state at the first tick after the operator let go
 
     def on_tick(session, k, t):
@@ -90,9 +74,7 @@ def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
     model fixed its friction direction when a slide began, they slid up the wall past the 20 mm
     slip limit: a reported fall). The robot ends on the ground where the plan put it."""
     plan, run = wall_to_ground_run
-    for label, st in run.states.items():
-        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
-    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2]
+    assert_completed_without_a_fall(run, 2)
     end = run.states[f"round {len(plan.rounds) - 1}"]
     for leg, lr in plan.rounds[-1].legs.items():
         if lr.state != "swing":
@@ -104,14 +86,9 @@ def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
 @pytest.mark.slow
 def test_ground_walk_two_cycles_execute_without_a_fall(tmp_path):
     """`silvia plan ground-walk-tripod` (two cycles, M = 4) and its recommended plan run to the end."""
-    path = tmp_path / "walk4.yaml"
-    assert main(["plan", "ground-walk-tripod", "--starts", "8", "-o", str(path), "--quiet"]) == 0
-    plan = load_plan(path)
+    plan = plan_scenario(tmp_path, "ground-walk-tripod", "--starts", "8")
     run = run_stack(plan, tmp_path=tmp_path)
-    for label, st in run.states.items():
-        assert st.fall is None, f"the robot fell during {label}: {st.fall}"
-    assert run.result.completed and [r.index for r in run.result.rounds] == [1, 2, 3, 4]
+    assert_completed_without_a_fall(run, 4)
     end = run.states["after hold"]
     assert end.com[0] == pytest.approx(plan.rounds[-1].com[0], abs=0.01)
-    for leg, lr in plan.rounds[-1].legs.items():
-        assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.005, leg
+    assert_toes_where_the_last_round_put_them(plan, end)
