@@ -214,16 +214,19 @@ class OcpForm:
     def _pose_value(self, c: int, j: int, views: list[dict[int, Any]], lbx: np.ndarray, fixed: np.ndarray,
                     pose_par: dict[int, Any], rnd: np.ndarray) -> Any:
         """Round j's value of the pose component whose round-(j+1) index is c."""
-        pr = self.pr
+        name, idx, pos = self._pose_slot(c)
+        if j == 0:
+            return pose_par[int(idx[0][pos])]
+        cj = int(idx[j - 1][pos])
+        return float(lbx[cj]) if fixed[cj] else views[j][cj]
+
+    def _pose_slot(self, c: int) -> tuple[str, np.ndarray, tuple[int, ...]]:
+        """(pose variable name, its index array, position within a round) of variable index c."""
         for name in POSE:
-            idx = pr.var.index[name]
+            idx = self.pr.var.index[name]
             hit = np.argwhere(idx == c)
             if hit.size:
-                pos = tuple(hit[0][1:])
-                if j == 0:
-                    return pose_par[int(idx[0][pos])]
-                cj = int(idx[j - 1][pos])
-                return float(lbx[cj]) if fixed[cj] else views[j][cj]
+                return name, idx, tuple(hit[0][1:])
         raise KeyError(c)
 
     def _stage_cost(self, j: int, X: Any, prods: Any, prod_r: np.ndarray) -> Any:
@@ -278,19 +281,13 @@ class OcpForm:
         return np.array(out)
 
     def _num_pose(self, xo: np.ndarray, c: int, j: int) -> float:
-        pr = self.pr
-        sc = pr.scenario
-        for name in POSE:
-            idx = pr.var.index[name]
-            hit = np.argwhere(idx == c)
-            if hit.size:
-                pos = tuple(hit[0][1:])
-                if j == 0:
-                    base = {"com": np.asarray(sc.initial_com), "rpy": np.asarray(sc.initial_rpy),
-                            "p": np.array([sc.initial_feet[leg].p for leg in pr.legs])}[name]
-                    return float(base[pos])
-                return float(xo[int(idx[j - 1][pos])])
-        raise KeyError(c)
+        name, idx, pos = self._pose_slot(c)
+        if j == 0:
+            sc = self.pr.scenario
+            base = {"com": np.asarray(sc.initial_com), "rpy": np.asarray(sc.initial_rpy),
+                    "p": np.array([sc.initial_feet[leg].p for leg in self.pr.legs])}[name]
+            return float(base[pos])
+        return float(xo[int(idx[j - 1][pos])])
 
     def to_x(self, z: np.ndarray) -> np.ndarray:
         xo = np.where(self.fixed, self.lbx, 0.0).astype(float)
