@@ -209,28 +209,21 @@ def _too_deep(text: str) -> bool:
     return False
 
 
-def _loader_for(text: str) -> yaml.SafeLoader:
-    """libyaml's loader when it is there and the text is printable, else the Python one.
-
-    The Python reader refuses control characters with a precise message, so text that has any
-    goes to it; both loaders give the same documents and, through parse_yaml_text, the same errors.
-    """
-    if _StrictCLoader is not None and _printable(text):
-        return _StrictCLoader(text)
-    return _StrictLoader(text)
-
-
 def _printable(text: str) -> bool:
     return yaml.reader.Reader.NON_PRINTABLE.search(text) is None
 
 
 def parse_yaml_text(text: str, *, source: str) -> Any:
     """``yaml.safe_load`` with the limits above; every problem is a ConfigError naming ``source``."""
-    if _StrictCLoader is not None and _printable(text) and _too_deep(text):
+    # libyaml when it is there and the text is printable; the Python reader refuses control
+    # characters with a precise message, so text that has any goes to it. Both give the same
+    # documents and, through the checks below, the same errors.
+    use_libyaml = _StrictCLoader is not None and _printable(text)
+    if use_libyaml and _too_deep(text):
         raise ConfigError(f"nested deeper than {MAX_DEPTH} levels; no silvia file nests like this",
                           source=source, field=_deep_path(text))
     try:
-        loader = _loader_for(text)         # the Python reader refuses control characters here already
+        loader = _StrictCLoader(text) if use_libyaml else _StrictLoader(text)
     except yaml.YAMLError as e:
         raise ConfigError(f"not YAML text: {getattr(e, 'reason', None) or e}", source=source) from e
     try:
