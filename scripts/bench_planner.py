@@ -31,6 +31,8 @@ time when other jobs share the cores.
 Usage: python scripts/bench_planner.py [--repeats 5] [--max-rounds 8] [--baseline REV | --no-baseline]
        (--baseline fb66722: main after the safety half of issue 7, before the screened guesses)
        [--cases nominal,fixed,start-2,...]
+       (``--cases scenarios`` stands for ``scenario:NAME`` of every bundled scenario, with
+       --no-baseline: the table issue 10 asks for, each scenario planned as `silvia plan NAME` does)
 Steps cases (issue 10, not in the default set; run with --no-baseline, older trees lack the
 scenarios): steps-3122, steps-equal-333, incline-333 (one imposed stepping-sequence solve), steps-plan and
 incline-plan (the free multi-start plan of parallel-wall-steps, M = 4, and parallel-wall-incline),
@@ -225,6 +227,19 @@ def export_tree(rev: str, dest: Path) -> Path:
     return dest / "tree"
 
 
+def expand_case_groups(cases: list[str]) -> list[str]:
+    """``scenarios`` becomes ``scenario:NAME`` for every bundled scenario of this tree."""
+    from silvia.scenario import bundled_scenarios
+
+    out: list[str] = []
+    for case in cases:
+        if case == "scenarios":
+            out.extend(f"scenario:{name}" for name in bundled_scenarios())
+        else:
+            out.append(case)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -238,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         return worker_main()
     cases = (args.cases.split(",") if args.cases else
              ["nominal", "fixed"] + [f"start-{m}" for m in sorted({2, min(4, args.max_rounds), args.max_rounds})])
+    cases = expand_case_groups(cases)
     with tempfile.TemporaryDirectory() as tmp:
         remotes = [Remote("new", ROOT)]
         if not args.no_baseline:
