@@ -598,7 +598,14 @@ class RobotBody:
                 d, start = sliding[leg]
                 moved = (c.anchor - start) @ t
                 dist = float(np.linalg.norm(moved))
-                if moved @ d > 1e-12:      # it would slide against its own friction: it sticks
+                if moved @ d > 1e-12:
+                    # it would slide along its own friction (a spurious root of the cone equation:
+                    # the leg's coupling raises n·f as fast as |f_t| when the toe moves WITH its
+                    # friction): it sticks, back at the point it started from. Left where that
+                    # slide put it, the toe crept unrecorded (slip_m untouched) and the leg's
+                    # spring wound up until the slide ran away: a false 20 mm slip fall
+                    # (parallel-wall-incline round 3)
+                    c.anchor = start.copy()
                     del sliding[leg]
                     changed = True
                 elif dist > s.slip_regularization_m and self._turns < _MAX_SLIP_TURNS:
@@ -616,10 +623,14 @@ class RobotBody:
                         changed = True
                 continue
             if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
-                if fn[i] < 0.0:
-                    # pulled off its surface (inside the release band) and pushed sideways: nothing
-                    # presses it on and nothing holds it, so it leaves the surface (an unloading
-                    # toe is lifted off, not dragged along the surface by its leg)
+                if fn[i] < s.release_force_n:
+                    # pulled off its surface (inside the release band) or pressed on by less than
+                    # the release band (goal rounding, a toe unloaded at the end of a transfer,
+                    # its lift starting), and pushed sideways: it carries no load the body needs
+                    # and its friction cannot hold it, so it leaves the surface (an unloading toe
+                    # is lifted off, not dragged along the surface by its leg). A loaded toe
+                    # (n·f >= release_force_n) still slides, and the slip-fall rule counts it; if
+                    # the body needed the light toe, the solve without it finds no equilibrium
                     sliding.pop(leg, None)
                     self._release(leg)
                     return False
