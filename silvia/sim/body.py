@@ -537,6 +537,9 @@ class RobotBody:
                         for leg, (_, st) in sliding.items()}
                 far = max(slid, key=slid.get)
                 if slid[far] > s.slip_fall_m:
+                    if update_contacts and self._release_light_slider(ev, names, sliding):
+                        jac, stalls, best = None, 0, math.inf
+                        continue
                     self._fall("slip", f"{far}'s toe slid {slid[far] * 1000:.1f} mm along "
                                f"{self.contacts[far].surface.name} (limit {s.slip_fall_m * 1000:.0f} mm) and "
                                "friction still cannot hold it", (far,))
@@ -549,6 +552,8 @@ class RobotBody:
                 self._jac_cache.pop(key, None)
         else:
             self.iterations = it
+            if sliding and update_contacts and ev is not None and self._release_light_slider(ev, names, sliding):
+                return self._solve(move_body=move_body, update_contacts=update_contacts)   # one contact fewer
             if sliding:
                 self._fall("slip", f"the toes of {', '.join(sliding)} keep sliding: no equilibrium within "
                            f"{s.max_iterations} iterations", tuple(sliding))
@@ -577,6 +582,32 @@ class RobotBody:
             self._release(names[worst])
             return True
         return False
+
+    def _release_light_slider(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """A sliding toe whose slide finds no end (it keeps sliding, or slid past the fall limit)
+        while it is pressed on by less than ``release_force_n`` lets go: True if one did.
+
+        Why this is not a fall: such a toe carries under 1 N (about 1 % of the weight; the release
+        band of goal rounding), so the body does not stand on it; it is a toe being unloaded or
+        lifted that its leg drags sideways (parallel-wall-incline round 3: LF and LR, at 0.2-3 N
+        on the slope, as their lift began). On the real robot it leaves the surface with the
+        lift. Whether the body stands without it is then decided by the solve without it (no
+        equilibrium, tipping and support-lost falls stay). A loaded toe that slides that far is
+        still a slip fall."""
+        light = []
+        for i, leg in enumerate(names):
+            if leg in sliding:
+                fn = float(ev.f[i] @ self._frames[self.contacts[leg].surface.name][1])
+                if fn < self.settings.release_force_n:
+                    light.append((fn, leg))
+        if not light:
+            return False
+        fn, leg = min(light)
+        logger.info("robot body: %s slides with no end at %.2f N normal load (below the %.1f N release band): "
+                    "it lets go", leg, fn, self.settings.release_force_n)
+        sliding.pop(leg, None)
+        self._release(leg)
+        return True
 
     def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
         """At an equilibrium: True if every contact is consistent, else change one thing."""
@@ -623,14 +654,10 @@ class RobotBody:
                         changed = True
                 continue
             if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
-                if fn[i] < s.release_force_n:
-                    # pulled off its surface (inside the release band) or pressed on by less than
-                    # the release band (goal rounding, a toe unloaded at the end of a transfer,
-                    # its lift starting), and pushed sideways: it carries no load the body needs
-                    # and its friction cannot hold it, so it leaves the surface (an unloading toe
-                    # is lifted off, not dragged along the surface by its leg). A loaded toe
-                    # (n·f >= release_force_n) still slides, and the slip-fall rule counts it; if
-                    # the body needed the light toe, the solve without it finds no equilibrium
+                if fn[i] < 0.0:
+                    # pulled off its surface (inside the release band) and pushed sideways: nothing
+                    # presses it on and nothing holds it, so it leaves the surface (an unloading
+                    # toe is lifted off, not dragged along the surface by its leg)
                     sliding.pop(leg, None)
                     self._release(leg)
                     return False
