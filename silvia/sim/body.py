@@ -471,6 +471,7 @@ class RobotBody:
         s = self.settings
         sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
         self._turns = 0                   # slip directions re-aimed in this solve
+        self._held: set[str] = set()      # toes whose slide went along their friction: stuck this solve
         ev = None
         it = 0
         stalls, best = 0, math.inf
@@ -630,13 +631,21 @@ class RobotBody:
                 moved = (c.anchor - start) @ t
                 dist = float(np.linalg.norm(moved))
                 if moved @ d > 1e-12:
-                    # it would slide along its own friction (a spurious root of the cone equation:
-                    # the leg's coupling raises n·f as fast as |f_t| when the toe moves WITH its
-                    # friction): it sticks, back at the point it started from. Left where that
-                    # slide put it, the toe crept unrecorded (slip_m untouched) and the leg's
-                    # spring wound up until the slide ran away: a false 20 mm slip fall
-                    # (parallel-wall-incline round 3)
+                    # it would slide along its own friction: a spurious root of the cone equation
+                    # (the leg's coupling raises n·f as fast as |f_t| when the toe moves WITH its
+                    # friction). A light toe (n·f < release_force_n) has no physical slide: it goes
+                    # back to where it started and lets go. Left where that slide put it, the
+                    # unloading incline toes of parallel-wall-incline crept downhill unrecorded
+                    # (slip_m untouched) until their legs wound up and a slide ran 20 mm (a false
+                    # slip fall). A loaded toe sticks at its start for the rest of this step's
+                    # solve (its force may sit just outside its cone until the next step; sliding
+                    # it again here looped until the iteration budget ran out)
                     c.anchor = start.copy()
+                    if float(fn[i]) < s.release_force_n:
+                        sliding.pop(leg, None)
+                        self._release(leg)
+                        return False
+                    self._held.add(leg)
                     del sliding[leg]
                     changed = True
                 elif dist > s.slip_regularization_m and self._turns < _MAX_SLIP_TURNS:
@@ -653,7 +662,8 @@ class RobotBody:
                         self._turns += 1
                         changed = True
                 continue
-            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
+            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9 \
+                    and leg not in self._held:
                 if fn[i] < 0.0:
                     # pulled off its surface (inside the release band) and pushed sideways: nothing
                     # presses it on and nothing holds it, so it leaves the surface (an unloading
