@@ -633,18 +633,15 @@ class RobotBody:
                 if moved @ d > 1e-12:
                     # it would slide along its own friction: a spurious root of the cone equation
                     # (the leg's coupling raises n·f as fast as |f_t| when the toe moves WITH its
-                    # friction). A light toe (n·f < release_force_n) has no physical slide: it goes
-                    # back to where it started and lets go. Left where that slide put it, the
+                    # friction). It has no physical slide here: it goes
+                    # back to where it started. Left where that slide put it, the
                     # unloading incline toes of parallel-wall-incline crept downhill unrecorded
                     # (slip_m untouched) until their legs wound up and a slide ran 20 mm (a false
-                    # slip fall). A loaded toe sticks at its start for the rest of this step's
-                    # solve (its force may sit just outside its cone until the next step; sliding
-                    # it again here looped until the iteration budget ran out)
+                    # slip fall). It sticks at its start for the rest of this step's solve (its
+                    # force may sit just outside its cone until the next step; sliding it again
+                    # here looped until the iteration budget ran out). Releasing such a toe when
+                    # light instead dropped the braced wall toes of wall-to-ground at torque-on
                     c.anchor = start.copy()
-                    if float(fn[i]) < s.release_force_n:
-                        sliding.pop(leg, None)
-                        self._release(leg)
-                        return False
                     self._held.add(leg)
                     del sliding[leg]
                     changed = True
