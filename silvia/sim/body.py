@@ -471,6 +471,7 @@ class RobotBody:
         s = self.settings
         sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
         self._turns = 0                   # slip directions re-aimed in this solve
+        self._held: set[str] = set()      # toes whose slide went along their friction: stuck this solve
         ev = None
         it = 0
         stalls, best = 0, math.inf
@@ -537,6 +538,9 @@ class RobotBody:
                         for leg, (_, st) in sliding.items()}
                 far = max(slid, key=slid.get)
                 if slid[far] > s.slip_fall_m:
+                    if update_contacts and self._release_light_slider(ev, names, sliding):
+                        jac, stalls, best = None, 0, math.inf
+                        continue
                     self._fall("slip", f"{far}'s toe slid {slid[far] * 1000:.1f} mm along "
                                f"{self.contacts[far].surface.name} (limit {s.slip_fall_m * 1000:.0f} mm) and "
                                "friction still cannot hold it", (far,))
@@ -549,6 +553,8 @@ class RobotBody:
                 self._jac_cache.pop(key, None)
         else:
             self.iterations = it
+            if sliding and update_contacts and ev is not None and self._release_light_slider(ev, names, sliding):
+                return self._solve(move_body=move_body, update_contacts=update_contacts)   # one contact fewer
             if sliding:
                 self._fall("slip", f"the toes of {', '.join(sliding)} keep sliding: no equilibrium within "
                            f"{s.max_iterations} iterations", tuple(sliding))
@@ -578,6 +584,32 @@ class RobotBody:
             return True
         return False
 
+    def _release_light_slider(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """A sliding toe whose slide finds no end (it keeps sliding, or slid past the fall limit)
+        while it is pressed on by less than ``release_force_n`` lets go: True if one did.
+
+        Why this is not a fall: such a toe carries under 1 N (about 1 % of the weight; the release
+        band of goal rounding), so the body does not stand on it; it is a toe being unloaded or
+        lifted that its leg drags sideways (parallel-wall-incline round 3: LF and LR, at 0.2-3 N
+        on the slope, as their lift began). On the real robot it leaves the surface with the
+        lift. Whether the body stands without it is then decided by the solve without it (no
+        equilibrium, tipping and support-lost falls stay). A loaded toe that slides that far is
+        still a slip fall."""
+        light = []
+        for i, leg in enumerate(names):
+            if leg in sliding:
+                fn = float(ev.f[i] @ self._frames[self.contacts[leg].surface.name][1])
+                if fn < self.settings.release_force_n:
+                    light.append((fn, leg))
+        if not light:
+            return False
+        fn, leg = min(light)
+        logger.info("robot body: %s slides with no end at %.2f N normal load (below the %.1f N release band): "
+                    "it lets go", leg, fn, self.settings.release_force_n)
+        sliding.pop(leg, None)
+        self._release(leg)
+        return True
+
     def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
         """At an equilibrium: True if every contact is consistent, else change one thing."""
         s = self.settings
@@ -598,7 +630,19 @@ class RobotBody:
                 d, start = sliding[leg]
                 moved = (c.anchor - start) @ t
                 dist = float(np.linalg.norm(moved))
-                if moved @ d > 1e-12:      # it would slide against its own friction: it sticks
+                if moved @ d > 1e-12:
+                    # it would slide along its own friction: a spurious root of the cone equation
+                    # (the leg's coupling raises n·f as fast as |f_t| when the toe moves WITH its
+                    # friction). It has no physical slide here: it goes
+                    # back to where it started. Left where that slide put it, the
+                    # unloading incline toes of parallel-wall-incline crept downhill unrecorded
+                    # (slip_m untouched) until their legs wound up and a slide ran 20 mm (a false
+                    # slip fall). It sticks at its start for the rest of this step's solve (its
+                    # force may sit just outside its cone until the next step; sliding it again
+                    # here looped until the iteration budget ran out). Releasing such a toe when
+                    # light instead dropped the braced wall toes of wall-to-ground at torque-on
+                    c.anchor = start.copy()
+                    self._held.add(leg)
                     del sliding[leg]
                     changed = True
                 elif dist > s.slip_regularization_m and self._turns < _MAX_SLIP_TURNS:
@@ -615,7 +659,8 @@ class RobotBody:
                         self._turns += 1
                         changed = True
                 continue
-            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9:
+            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9 \
+                    and leg not in self._held:
                 if fn[i] < 0.0:
                     # pulled off its surface (inside the release band) and pushed sideways: nothing
                     # presses it on and nothing holds it, so it leaves the surface (an unloading
