@@ -26,18 +26,18 @@ equilibrium:
 contacts:
   release_force_n: 1.0             # N: a stance toe pulled off its surface harder than this lets go
                                    # (above the ~0.5 N that one count of goal rounding makes, so a
-                                   # goal = present position does not lift toes)
+                                   # goal = present position does not lift toes). Below it a
+                                   # toe's contact is "touching": a slide made pressed on by
+                                   # less than this is not counted in slip_distance_m (the toe
+                                   # moves with its leg as a lifted toe would: docs/sim.md)
   landing_depth_m: 1.0e-6          # m: a swing toe this far into a surface has landed on it (a toe
                                    # that just let go sits exactly on it and must not re-land)
   max_slide_per_iteration_m: 0.005 # m: how far a slipping toe moves per Newton iteration (damping)
   friction_tolerance: 1.0e-6       # relative: |f_t| up to mu·f_n·(1 + this) still sticks
-  slip_regularization_m: 1.0e-5    # m: a sliding toe's slip direction is checked once it slid this
-                                   # far in the step (10 um: far below the 20 mm fall limit)
-  slip_direction_tolerance: 0.02   # a slide is solved again while its friction's direction differs
-                                   # from minus its slip's by more than this (unit vectors, ~1 deg)
 
 fall:
-  slip_distance_m: 0.02            # m: a toe that slides further than this since it landed: fall
+  slip_distance_m: 0.02            # m: a toe that slides further than this since it landed, while
+                                   # pressed on by at least release_force_n: fall
   reach_error_m: 1.0e-4            # m: a stance toe the leg cannot reach by more than this: fall
   stability_margin: 1.0e-3         # N/m: the body's smallest stiffness (rotations per body length)
                                    # must stay above this, else it tips (two supports, a line)

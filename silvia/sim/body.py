@@ -48,10 +48,10 @@ __all__ = ["BodyState", "Contact", "FallReport", "RobotBody", "RobotFell"]
 
 logger = logging.getLogger(__name__)
 
-#: a solve re-aims the slip directions (friction against the slip made) at most this often; past
-#: it the slide found stands (up to ~10 degrees off in the step a slide begins; the next step
-#: starts from it). More re-aims can exhaust the step's Newton budget (a false "keep sliding")
-_MAX_SLIP_TURNS = 8
+#: a toe enters the slide branch at most this often per solve (it can leave it again when its
+#: trial force returns inside its cone); the cap makes the active-set loop end in a bounded number
+#: of passes. A toe at the cap sticks for the rest of the solve (none reached it in the bundled runs)
+_MAX_SLIDE_ENTRIES = 8
 
 FALL_REASONS = ("no_equilibrium", "tipping", "slip", "out_of_reach", "support_lost", "error")
 
@@ -416,21 +416,30 @@ class RobotBody:
         return f, w
 
     def _residual(self, ev_f: np.ndarray, wrench: np.ndarray, names: list[str], sliding: dict,
-                  move_body: bool) -> np.ndarray:
-        """Equations: the body's equilibrium (if it moves) and, per sliding toe, its tangential
-        force on the friction cone along the slip, T^T f - mu max(n·f, 0) s = 0 (2 each).
+                  move_body: bool, anchors: np.ndarray) -> np.ndarray:
+        """Equations: the body's equilibrium (if it moves) and, per toe in the slide branch, Coulomb's
+        law as one equation (Alart-Curnier): f_t - P(f_t - r·u) = 0 (2 each), with u the toe's slip
+        in this step (tangential, from where it stood at the step's start), r its tangential
+        stiffness and P the projection onto the friction disc |f_t| <= mu·max(n·f, 0).
 
-        The max matters for a toe pulled off its surface but not yet let go (normal force between
-        0 and -release_force: goal rounding, or a toe unloading at the end of a transfer): it has
-        no friction, so it slides to where its leg pulls it no more. Without the max the "friction"
-        -mu|n·f| would push it along its slip and the solver walked it off (a false slip fall)."""
+        Inside the disc it says r·u = 0 (the toe sticks); outside, f_t = mu·f_n·(f_t - r·u)/|f_t - r·u|
+        with f_t - r·u along f_t, so r·u is antiparallel to f_t: the friction is on the cone and
+        opposes the slip. Stick, slide and its direction are one smooth-by-parts equation solved
+        with the body, so the slide is the one the whole stance allows (not a direction fixed in
+        advance), and a toe moving along its own friction is not a root. The max: a toe pulled off
+        its surface (inside the release band) has no friction."""
         parts = [wrench] if move_body else []
         for i, leg in enumerate(names):
             if leg in sliding:
                 c = self.contacts[leg]
                 t, n = self._frames[c.surface.name]
                 f = ev_f[..., i, :]
-                parts.append(f @ t - c.surface.mu * np.maximum(f @ n, 0.0)[..., None] * sliding[leg][0])
+                ft = f @ t
+                z = ft - self._r[leg] * ((anchors[..., i, :] - sliding[leg]) @ t)
+                rho = c.surface.mu * np.maximum(f @ n, 0.0)
+                zn = np.linalg.norm(z, axis=-1)
+                shrink = np.where(zn > rho, rho / np.maximum(zn, 1e-300), 1.0)
+                parts.append(ft - shrink[..., None] * z)
         return np.concatenate(parts, axis=-1) if parts else np.zeros(ev_f.shape[:-2] + (0,))
 
     def _jacobian(self, ev: _Eval, idx: np.ndarray, names: list[str], sliding: dict, move_body: bool,
@@ -459,19 +468,66 @@ class RobotBody:
                     coms.append(self.com)
                     rots.append(self.rot)
                     anc.append(a)
-        f, w = self._perturbed(ev, idx, np.array(coms), np.array(rots), np.array(anc))
-        base = self._residual(ev.f, ev.wrench, names, sliding, move_body)
-        pert = self._residual(f, w, names, sliding, move_body)
+        anc_arr = np.array(anc)
+        f, w = self._perturbed(ev, idx, np.array(coms), np.array(rots), anc_arr)
+        base = self._residual(ev.f, ev.wrench, names, sliding, move_body, anchors)
+        pert = self._residual(f, w, names, sliding, move_body, anc_arr)
         return ((pert - base) / eps).T
 
-    def _solve(self, *, move_body: bool, update_contacts: bool) -> bool:
-        """Active-set Newton: solve the equilibrium with the current contacts; at the solution, let
-        go of the toe pulled hardest off its surface, or let the toes outside their friction cone
-        slide (their contact points become unknowns), and solve again."""
+    def _anchors(self, names: list[str]) -> np.ndarray:
+        return np.array([self.contacts[leg].anchor for leg in names]).reshape(len(names), 3)
+
+    def _tangential_stiffness(self, ev: _Eval, names: list[str]) -> None:
+        """r per toe [N/m] (Alart-Curnier's parameter): the mean tangential stiffness of its leg with
+        the body held, K = J_w^-T diag(k) J_w^-1. It does not change the solution, only how the
+        slide and stick branches compare in the Newton residual; computed when a toe first needs
+        it in a solve and kept for the solve (the equation must not change under Newton)."""
+        for i, leg in enumerate(names):
+            if leg in self._r:
+                continue
+            t = self._frames[self.contacts[leg].surface.name][0]
+            try:
+                jinv = np.linalg.inv(ev.jw[i])
+                kk = jinv.T @ np.diag(np.maximum(ev.k[i], 0.0)) @ jinv
+                r = 0.5 * float(np.trace(t.T @ kk @ t))
+            except np.linalg.LinAlgError:
+                r = math.nan
+            self._r[leg] = r if math.isfinite(r) and r > 1.0 else 1.0e3
+
+    def _update_branches(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
+        """At a solution of the current equations: a toe solved as free to slide whose trial force
+        f_t - r·u is inside its friction disc sticks (its slip is the Newton residual's ~1e-8 m:
+        it goes back exactly to its start and its unknowns go); a sticking toe whose force is
+        outside its cone becomes free to slide (its contact point an unknown from where it stood at
+        the start). True if anything changed (solve again). Entries per toe are capped
+        (_MAX_SLIDE_ENTRIES), so the loop ends: each pass either changes nothing or spends one."""
         s = self.settings
-        sliding: dict[str, tuple[np.ndarray, np.ndarray]] = {}   # leg -> (slip-resisting dir (2,), start)
-        self._turns = 0                   # slip directions re-aimed in this solve
-        self._held: set[str] = set()      # toes whose slide went along their friction: stuck this solve
+        changed = False
+        for i, leg in enumerate(names):
+            c = self.contacts[leg]
+            t, n = self._frames[c.surface.name]
+            ft = ev.f[i] @ t
+            rho = c.surface.mu * max(float(ev.f[i] @ n), 0.0)
+            if leg in sliding:
+                z = ft - self._r[leg] * ((c.anchor - sliding[leg]) @ t)
+                if float(np.linalg.norm(z)) <= rho:
+                    c.anchor = sliding.pop(leg).copy()
+                    changed = True
+            elif float(np.linalg.norm(ft)) > rho * (1.0 + s.friction_tolerance) and float(np.linalg.norm(ft)) > 1e-9 \
+                    and self._entries.get(leg, 0) < _MAX_SLIDE_ENTRIES:
+                sliding[leg] = c.anchor.copy()
+                self._entries[leg] = self._entries.get(leg, 0) + 1
+                changed = True
+        return changed
+
+    def _solve(self, *, move_body: bool, update_contacts: bool) -> bool:
+        """Newton on the equilibrium and the contacts' Coulomb law together (semismooth: each
+        toe's stick or slide branch is re-decided at every iterate, `_update_branches`); at the
+        solution, let go of a toe pulled off its surface (`_release_pulled`), and solve again."""
+        s = self.settings
+        sliding: dict[str, np.ndarray] = {}   # leg -> its contact point at the start of the solve
+        self._r: dict[str, float] = {}
+        self._entries: dict[str, int] = {}    # stick -> slide entries per toe in this solve
         ev = None
         it = 0
         stalls, best = 0, math.inf
@@ -479,6 +535,7 @@ class RobotBody:
         jac: np.ndarray | None = None
         key: tuple = ()
         fresh = False
+        start = {leg: c.anchor.copy() for leg, c in self.contacts.items()}
         while it < s.max_iterations:
             it += 1
             idx = self._stance_idx()
@@ -491,33 +548,28 @@ class RobotBody:
                 return False
             ev = pending if pending is not None else self._evaluate(self.com, self.rot, idx)
             pending = None
-            res = self._residual(ev.f, ev.wrench, names, sliding, move_body)
+            if update_contacts:
+                self._tangential_stiffness(ev, names)
+            res = self._residual(ev.f, ev.wrench, names, sliding, move_body, self._anchors(names))
             force_err = np.linalg.norm(np.concatenate([res[:3], res[6:]])) if move_body else np.linalg.norm(res)
             moment_err = np.linalg.norm(res[3:6]) if move_body else 0.0
             if force_err <= s.force_tolerance_n and moment_err <= s.moment_tolerance_nm:
-                if not update_contacts or self._update_active_set(ev, names, sliding):
+                if not update_contacts or not (self._update_branches(ev, names, sliding)
+                                               or self._release_pulled(ev, names, sliding)):
                     break
-                jac = None
-                stalls, best = 0, math.inf        # new equations: their progress counts afresh
+                jac, stalls, best = None, 0, math.inf     # new equations: progress counts afresh
                 continue
             merit = float(np.linalg.norm(res / self._scale(len(res), move_body)))
             if sliding and merit > 0.9 * best:
                 stalls += 1
                 if stalls >= 3:
-                    # no solution along the slip directions found when they started: slide along
-                    # the tangential forces as they are now, or accept a near-equilibrium (the
-                    # next step refines it; slipping is path-dependent anyway)
+                    # Newton stalls at a kink of the cone: accept a near-equilibrium (the next
+                    # step refines it; slipping is path-dependent anyway), else a fresh Jacobian
                     if force_err <= s.slip_force_tolerance_n and moment_err <= s.slip_moment_tolerance_nm:
                         if update_contacts and self._release_pulled(ev, names, sliding):
                             jac, stalls, best = None, 0, math.inf
                             continue
                         break
-                    for i, leg in enumerate(names):
-                        if leg in sliding:
-                            t, n = self._frames[self.contacts[leg].surface.name]
-                            ft2 = ev.f[i] @ t
-                            if np.linalg.norm(ft2) > 1e-9:
-                                sliding[leg] = (ft2 / np.linalg.norm(ft2), sliding[leg][1])
                     stalls = 0
                     jac = None
             else:
@@ -535,12 +587,9 @@ class RobotBody:
                     self._jac_cache[key] = jac
             if sliding:
                 slid = {leg: self.contacts[leg].slip_m + float(np.linalg.norm(self.contacts[leg].anchor - st))
-                        for leg, (_, st) in sliding.items()}
+                        for leg, st in sliding.items()}
                 far = max(slid, key=slid.get)
-                if slid[far] > s.slip_fall_m:
-                    if update_contacts and self._release_light_slider(ev, names, sliding):
-                        jac, stalls, best = None, 0, math.inf
-                        continue
+                if slid[far] > s.slip_fall_m and self._counts_as_a_fall(far, ev, names):
                     self._fall("slip", f"{far}'s toe slid {slid[far] * 1000:.1f} mm along "
                                f"{self.contacts[far].surface.name} (limit {s.slip_fall_m * 1000:.0f} mm) and "
                                "friction still cannot hold it", (far,))
@@ -553,8 +602,6 @@ class RobotBody:
                 self._jac_cache.pop(key, None)
         else:
             self.iterations = it
-            if sliding and update_contacts and ev is not None and self._release_light_slider(ev, names, sliding):
-                return self._solve(move_body=move_body, update_contacts=update_contacts)   # one contact fewer
             if sliding:
                 self._fall("slip", f"the toes of {', '.join(sliding)} keep sliding: no equilibrium within "
                            f"{s.max_iterations} iterations", tuple(sliding))
@@ -562,19 +609,27 @@ class RobotBody:
                 self._no_equilibrium(ev)
             return False
         self.iterations = it
-        for leg, (_, start) in sliding.items():
-            c = self.contacts.get(leg)
-            if c is not None:
-                c.slip_m += float(np.linalg.norm(c.anchor - start))
-                c.slipping = True
         if ev is not None:
+            fn = {leg: float(ev.f[i] @ self._frames[self.contacts[leg].surface.name][1]) for i, leg in enumerate(names)}
+            for leg, c in self.contacts.items():
+                d = float(np.linalg.norm(c.anchor - start.get(leg, c.anchor)))
+                if d > 0.0:
+                    c.slipping = True
+                    if fn.get(leg, 0.0) >= s.release_force_n:
+                        c.slip_m += d          # only a toe that presses on its surface loses footing
             self._accept(ev)
         return True
 
+    def _counts_as_a_fall(self, leg: str, ev: _Eval, names: list[str]) -> bool:
+        """A toe sliding past the slip limit is a fall only while it presses on its surface
+        (n·f >= release_force_n): a lighter toe moves with its leg as a lifted toe would."""
+        i = names.index(leg)
+        return float(ev.f[i] @ self._frames[self.contacts[leg].surface.name][1]) >= self.settings.release_force_n
+
     def _release_pulled(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
-        """Let go of the toe pulled hardest off its surface, if beyond ``release_force_n``: also
-        where a slide is accepted near its equilibrium (a surface never holds a toe by pulling;
-        before, a toe stuck at -2 N on a wall while the others slid)."""
+        """At a solution: let go of the toe pulled hardest off its surface, if beyond
+        ``release_force_n`` (a surface never holds a toe by pulling; the band below it is goal
+        rounding). True if one let go."""
         normals = np.array([self._frames[self.contacts[n].surface.name][1] for n in names])
         fn = np.einsum("ij,ij->i", ev.f, normals)
         worst = int(np.argmin(fn))
@@ -583,94 +638,6 @@ class RobotBody:
             self._release(names[worst])
             return True
         return False
-
-    def _release_light_slider(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
-        """A sliding toe whose slide finds no end (it keeps sliding, or slid past the fall limit)
-        while it is pressed on by less than ``release_force_n`` lets go: True if one did.
-
-        Why this is not a fall: such a toe carries under 1 N (about 1 % of the weight; the release
-        band of goal rounding), so the body does not stand on it; it is a toe being unloaded or
-        lifted that its leg drags sideways (parallel-wall-incline round 3: LF and LR, at 0.2-3 N
-        on the slope, as their lift began). On the real robot it leaves the surface with the
-        lift. Whether the body stands without it is then decided by the solve without it (no
-        equilibrium, tipping and support-lost falls stay). A loaded toe that slides that far is
-        still a slip fall."""
-        light = []
-        for i, leg in enumerate(names):
-            if leg in sliding:
-                fn = float(ev.f[i] @ self._frames[self.contacts[leg].surface.name][1])
-                if fn < self.settings.release_force_n:
-                    light.append((fn, leg))
-        if not light:
-            return False
-        fn, leg = min(light)
-        logger.info("robot body: %s slides with no end at %.2f N normal load (below the %.1f N release band): "
-                    "it lets go", leg, fn, self.settings.release_force_n)
-        sliding.pop(leg, None)
-        self._release(leg)
-        return True
-
-    def _update_active_set(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
-        """At an equilibrium: True if every contact is consistent, else change one thing."""
-        s = self.settings
-        normals = np.array([self._frames[self.contacts[n].surface.name][1] for n in names])
-        fn = np.einsum("ij,ij->i", ev.f, normals)
-        worst = int(np.argmin(fn))
-        if fn[worst] < -s.release_force_n:
-            sliding.pop(names[worst], None)
-            self._release(names[worst])
-            return False
-        changed = False
-        for i, leg in enumerate(names):
-            c = self.contacts[leg]
-            t = self._frames[c.surface.name][0]
-            ft2 = ev.f[i] @ t
-            ftn = float(np.linalg.norm(ft2))
-            if leg in sliding:
-                d, start = sliding[leg]
-                moved = (c.anchor - start) @ t
-                dist = float(np.linalg.norm(moved))
-                if moved @ d > 1e-12:
-                    # it would slide along its own friction: a spurious root of the cone equation
-                    # (the leg's coupling raises n·f as fast as |f_t| when the toe moves WITH its
-                    # friction). It has no physical slide here: it goes
-                    # back to where it started. Left where that slide put it, the
-                    # unloading incline toes of parallel-wall-incline crept downhill unrecorded
-                    # (slip_m untouched) until their legs wound up and a slide ran 20 mm (a false
-                    # slip fall). It sticks at its start for the rest of this step's solve (its
-                    # force may sit just outside its cone until the next step; sliding it again
-                    # here looped until the iteration budget ran out). Releasing such a toe when
-                    # light instead dropped the braced wall toes of wall-to-ground at torque-on
-                    c.anchor = start.copy()
-                    self._held.add(leg)
-                    del sliding[leg]
-                    changed = True
-                elif dist > s.slip_regularization_m and self._turns < _MAX_SLIP_TURNS:
-                    # Coulomb: the friction opposes the toe's slip in this step. Solved with the
-                    # direction it had when it started; if the toe went another way (the body and
-                    # the other toes moved too), solve again with the friction opposing the slip
-                    # it made, from the same start (a fixed point: the maximum-dissipation slide)
-                    opp = -moved / dist
-                    if float(np.linalg.norm(opp - d)) > s.slip_direction_tolerance:
-                        # the plain fixed point first; then half way (it can overshoot and
-                        # oscillate when the leg's stiffness is anisotropic)
-                        mid = opp if self._turns < _MAX_SLIP_TURNS // 2 else d + opp
-                        sliding[leg] = (mid / max(float(np.linalg.norm(mid)), 1e-12), start)
-                        self._turns += 1
-                        changed = True
-                continue
-            if ftn > c.surface.mu * max(float(fn[i]), 0.0) * (1.0 + s.friction_tolerance) and ftn > 1e-9 \
-                    and leg not in self._held:
-                if fn[i] < 0.0:
-                    # pulled off its surface (inside the release band) and pushed sideways: nothing
-                    # presses it on and nothing holds it, so it leaves the surface (an unloading
-                    # toe is lifted off, not dragged along the surface by its leg)
-                    sliding.pop(leg, None)
-                    self._release(leg)
-                    return False
-                sliding[leg] = (ft2 / ftn, c.anchor.copy())
-                changed = True
-        return not changed
 
     def _scale(self, n: int, move_body: bool) -> np.ndarray:
         """Per equation/unknown: moments and rotations per body length, so they compare with N, m."""
@@ -726,7 +693,8 @@ class RobotBody:
         step = 1.0
         for k in range(tries):
             ev = self._evaluate(self.com, self.rot, idx)
-            merit = float(np.linalg.norm(self._residual(ev.f, ev.wrench, names, sliding, move_body) / scale))
+            merit = float(np.linalg.norm(self._residual(ev.f, ev.wrench, names, sliding, move_body,
+                                                        self._anchors(names)) / scale))
             if merit < merit0 or k == tries - 1:
                 return k, ev, merit
             step *= 0.5

@@ -30,8 +30,6 @@ class SimSettings:
     landing_depth_m: float
     max_slide_per_iteration_m: float
     friction_tolerance: float
-    slip_regularization_m: float
-    slip_direction_tolerance: float
     slip_fall_m: float
     reach_error_m: float
     stability_margin: float
@@ -57,8 +55,7 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
     eq.reject_unknown(["force_tolerance_n", "moment_tolerance_nm", "slip_force_tolerance_n",
                        "slip_moment_tolerance_nm", "max_iterations", "max_step_m",
                        "max_step_rad", "ik_tolerance_m", "stability_every_steps"])
-    ct.reject_unknown(["release_force_n", "landing_depth_m", "max_slide_per_iteration_m", "friction_tolerance",
-                       "slip_regularization_m", "slip_direction_tolerance"])
+    ct.reject_unknown(["release_force_n", "landing_depth_m", "max_slide_per_iteration_m", "friction_tolerance"])
     fa.reject_unknown(["slip_distance_m", "reach_error_m", "stability_margin", "max_tilt_rad",
                        "max_step_rotation_rad", "max_step_translation_m"])
     gb.reject_unknown(["hold_stiffness_nm_per_rad"])
@@ -76,8 +73,6 @@ def load_sim_settings(path: str | os.PathLike[str] | None = None) -> SimSettings
         landing_depth_m=ct.number("landing_depth_m", nonnegative=True),
         max_slide_per_iteration_m=ct.number("max_slide_per_iteration_m", positive=True),
         friction_tolerance=ct.number("friction_tolerance", nonnegative=True),
-        slip_regularization_m=ct.number("slip_regularization_m", positive=True),
-        slip_direction_tolerance=ct.number("slip_direction_tolerance", positive=True),
         slip_fall_m=fa.number("slip_distance_m", positive=True),
         reach_error_m=fa.number("reach_error_m", positive=True),
         stability_margin=fa.number("stability_margin", nonnegative=True),

@@ -407,26 +407,3 @@ def test_a_nearly_stretched_stance_leg_still_finds_its_equilibrium():
         er.body.assert_standing()
         st = er.body.state()
         np.testing.assert_allclose(st.total_force, [0.0, 0.0, sc.robot.mass * sc.robot.gravity], atol=1e-3)
-
-
-def test_only_a_light_toe_whose_slide_has_no_end_lets_go(scenario):
-    """The light-toe rule (docs/sim.md, "Light toes"), both sides at the same toe: standing on the
-    ground, LF carries ~16 N; as a slide with no end it is NOT let go (a loaded toe sliding that far
-    is a slip fall); the same toe pressed on by 0.5 N (below release_force_n) lets go."""
-    from dataclasses import replace as dc_replace
-
-    er = emulated_robot_for_scenario(scenario, realtime=False)
-    torque_on(er.emulator)
-    er.advance(0.1)
-    body = er.body
-    names = body._stance_names()
-    ev = body._evaluate(body.com, body.rot, body._stance_idx())
-    i = names.index("LF")
-    assert ev.f[i][2] > 5.0                                            # loaded
-    sliding = {"LF": (np.array([1.0, 0.0]), body.contacts["LF"].anchor.copy())}
-    assert not body._release_light_slider(ev, names, sliding)
-    assert "LF" in body.contacts and "LF" in sliding
-    f = ev.f.copy()
-    f[i] = [0.4, 0.0, 0.5]                                             # N: pressed on by 0.5 N, pushed sideways
-    assert body._release_light_slider(dc_replace(ev, f=f), names, sliding)
-    assert "LF" not in body.contacts and "LF" not in sliding
