@@ -16,6 +16,7 @@ A scenario name instead of a file plans it first (``silvia plan SCENARIO [--sequ
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import tempfile
 from collections import defaultdict
@@ -29,8 +30,21 @@ from silvia.cli import main as cli_main  # noqa: E402
 from silvia.sim import body as body_mod  # noqa: E402
 
 
+class _Count(logging.Handler):
+    def __init__(self, stats: dict) -> None:
+        super().__init__(logging.DEBUG)
+        self.stats = stats
+
+    def emit(self, record: logging.LogRecord) -> None:
+        msg = record.getMessage()
+        if "accepted near its equilibrium" in msg:
+            self.stats["near"] += 1
+        elif "slide entries" in msg:
+            self.stats["capped"] += 1
+
+
 def watch() -> dict:
-    stats: dict = {"loaded": defaultdict(float), "light": defaultdict(float), "step_max": defaultdict(float),
+    stats: dict = {"near": 0, "capped": 0, "loaded": defaultdict(float), "light": defaultdict(float), "step_max": defaultdict(float),
                    "ratio": defaultdict(float), "iters": [], "fall": None}
     orig = body_mod.RobotBody._solve
 
@@ -73,11 +87,17 @@ def main() -> int:
             extra = ["--sequence", seq] if seq else []
             assert cli_main(["plan", name, *extra, "-o", str(path), "--quiet"]) == 0
         stats = watch()
+        handler = _Count(stats)
+        body_log = logging.getLogger("silvia.sim.body")
+        body_log.addHandler(handler)
+        body_log.setLevel(logging.DEBUG)
         rc = cli_main(["run", str(path), "--emulate", "--lockstep", "--yes"])
         body_mod.RobotBody._solve = orig
+        body_log.removeHandler(handler)
         it = np.array(stats["iters"])
         print(f"\n== {spec}: exit {rc}; fall: {stats['fall']}; solves {len(it)}, iterations median "
-              f"{np.median(it):.0f} p99 {np.percentile(it, 99):.0f} max {it.max()}")
+              f"{np.median(it):.0f} p99 {np.percentile(it, 99):.0f} max {it.max()}; accepted near equilibrium "
+              f"{stats['near']}, slide-entry cap reached {stats['capped']}")
         print("  leg  slid loaded [mm]  slid light [mm]  max one solve [mm]  max |f_t|/(mu f_n) loaded")
         for leg in sorted(set(stats["loaded"]) | set(stats["light"])):
             print(f"  {leg}   {stats['loaded'][leg] * 1e3:14.2f}  {stats['light'][leg] * 1e3:15.2f}  "

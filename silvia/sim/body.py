@@ -14,9 +14,10 @@ residual is minus its gradient). It is found by damped Newton warm-started from 
 with the Gauss-Newton stiffness H = Σ A_iᵀ K_i A_i, K_i = J_w^-T diag(k) J_w^-1, A_i = [I, -[r_i]×].
 
 Contacts: a toe whose normal force would go below -release_force lets go (its leg swings); a toe
-whose force leaves the friction cone slides along its surface until the force is back on the cone,
-its friction opposing the slip it made in the step (Coulomb, re-aimed as a fixed point); a toe
-pulled off its surface and pushed sideways lets go rather than being dragged; a swing toe that reaches a
+whose force leaves the friction cone becomes free to slide, and Coulomb's law for the step is
+solved with the body as one equation per free toe, f_t = P_cone(f_t - r·u) (u its slip in the
+step: stick inside the cone, on the cone against the slip outside); a slide counts towards the
+slip fall only while the toe presses on by release_force or more; a swing toe that reaches a
 surface becomes a sticking contact there. A fall (no equilibrium, tipping, a toe sliding too far,
 a stance toe out of reach, no support left) is reported as a :class:`FallReport` in
 :attr:`RobotBody.fall` and the body stops moving.
@@ -513,8 +514,11 @@ class RobotBody:
                 if float(np.linalg.norm(z)) <= rho:
                     c.anchor = sliding.pop(leg).copy()
                     changed = True
-            elif float(np.linalg.norm(ft)) > rho * (1.0 + s.friction_tolerance) and float(np.linalg.norm(ft)) > 1e-9 \
-                    and self._entries.get(leg, 0) < _MAX_SLIDE_ENTRIES:
+            elif float(np.linalg.norm(ft)) > rho * (1.0 + s.friction_tolerance) and float(np.linalg.norm(ft)) > 1e-9:
+                if self._entries.get(leg, 0) >= _MAX_SLIDE_ENTRIES:
+                    logger.debug("robot body: %s outside its cone after %d slide entries: it sticks for the rest "
+                                 "of the solve", leg, _MAX_SLIDE_ENTRIES)
+                    continue
                 sliding[leg] = c.anchor.copy()
                 self._entries[leg] = self._entries.get(leg, 0) + 1
                 changed = True
@@ -569,6 +573,8 @@ class RobotBody:
                         if update_contacts and self._release_pulled(ev, names, sliding):
                             jac, stalls, best = None, 0, math.inf
                             continue
+                        logger.debug("robot body: a slide accepted near its equilibrium (residual %.3g N, "
+                                     "%.3g N·m)", force_err, moment_err)
                         break
                     stalls = 0
                     jac = None

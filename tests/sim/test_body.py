@@ -194,10 +194,11 @@ def test_friction_slip_is_detected_and_the_toe_ends_on_the_cone(scenario):
 def test_a_dragged_toe_slides_against_its_friction_and_a_long_slip_is_a_fall(scenario, servo_map):
     """LF's goal moves 4.5 mm per step along the ground (x, y and a little down) on ground of
     mu = 0.8: the loaded toe slides after its goal, and in every step its friction opposes the slip
-    it made in that step (within 11 degrees; 1 degree once the slide is under way. The leg's
-    stiffness is anisotropic: with the friction held at the direction the slide began with, the
-    slip turned 13 degrees away from it by the fourth step). Past the
-    20 mm slip limit the body reports a slip fall of LF: a real slip of a loaded toe is a fall."""
+    it made in that step (cos < -0.999: Coulomb is solved with the body, not re-aimed; the old
+    re-aimed slide was up to 11 degrees off in the step it began, and with the friction held at the
+    direction the slide began with the slip turned 13 degrees away by the fourth step: the leg's
+    stiffness is anisotropic). Past the 20 mm slip limit the body reports a slip fall of LF: a
+    real slip of a loaded toe is a fall."""
     ground = _with_mu(scenario.surfaces, {"ground"}, 0.8)
     er = emulated_robot(scenario.robot, ground, Stance.from_scenario(scenario), realtime=False)
     torque_on(er.emulator)
@@ -219,7 +220,7 @@ def test_a_dragged_toe_slides_against_its_friction_and_a_long_slip_is_a_fall(sce
         if np.linalg.norm(d) > 1e-4:
             slides += 1
             assert st.modes["LF"] == "slip"
-            assert float(f @ d) / (np.linalg.norm(f) * np.linalg.norm(d)) < -0.98, k
+            assert float(f @ d) / (np.linalg.norm(f) * np.linalg.norm(d)) < -0.999, k
     assert slides >= 2
     assert st.fall is not None and st.fall.reason == "slip" and st.fall.legs == ("LF",), st.fall
 
