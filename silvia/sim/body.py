@@ -594,8 +594,9 @@ class RobotBody:
             if sliding:
                 slid = {leg: self.contacts[leg].slip_m + float(np.linalg.norm(self.contacts[leg].anchor - st))
                         for leg, st in sliding.items()}
-                far = max(slid, key=slid.get)
-                if slid[far] > s.slip_fall_m and self._counts_as_a_fall(far, ev, names):
+                over = {leg: d for leg, d in slid.items() if d > s.slip_fall_m and self._counts_as_a_fall(leg, ev, names)}
+                far = max(over, key=over.get) if over else None
+                if far is not None:
                     self._fall("slip", f"{far}'s toe slid {slid[far] * 1000:.1f} mm along "
                                f"{self.contacts[far].surface.name} (limit {s.slip_fall_m * 1000:.0f} mm) and "
                                "friction still cannot hold it", (far,))
