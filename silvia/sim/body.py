@@ -478,22 +478,20 @@ class RobotBody:
     def _anchors(self, names: list[str]) -> np.ndarray:
         return np.array([self.contacts[leg].anchor for leg in names]).reshape(len(names), 3)
 
-    def _tangential_stiffness(self, ev: _Eval, names: list[str]) -> None:
-        """r per toe [N/m] (Alart-Curnier's parameter): the mean tangential stiffness of its leg with
-        the body held, K = J_w^-T diag(k) J_w^-1. It does not change the solution, only how the
-        slide and stick branches compare in the Newton residual; computed when a toe first needs
-        it in a solve and kept for the solve (the equation must not change under Newton)."""
-        for i, leg in enumerate(names):
-            if leg in self._r:
-                continue
+    def _tangential_stiffness(self, ev: _Eval, i: int, leg: str) -> float:
+        """r of toe ``leg`` [N/m] (Alart-Curnier's parameter): the mean tangential stiffness of its
+        leg with the body held, K = J_w^-T diag(k) J_w^-1. It does not change the solution, only how
+        the slide and stick branches compare in the Newton residual; computed when the toe first
+        becomes free in a solve and kept for the solve (the equation must not change under Newton)."""
+        if leg not in self._r:
             t = self._frames[self.contacts[leg].surface.name][0]
             try:
                 jinv = np.linalg.inv(ev.jw[i])
-                kk = jinv.T @ np.diag(np.maximum(ev.k[i], 0.0)) @ jinv
-                r = 0.5 * float(np.trace(t.T @ kk @ t))
+                r = 0.5 * float(np.trace(t.T @ jinv.T @ np.diag(np.maximum(ev.k[i], 0.0)) @ jinv @ t))
             except np.linalg.LinAlgError:
                 r = math.nan
             self._r[leg] = r if math.isfinite(r) and r > 1.0 else 1.0e3
+        return self._r[leg]
 
     def _update_branches(self, ev: _Eval, names: list[str], sliding: dict) -> bool:
         """At a solution of the current equations: a toe solved as free to slide whose trial force
@@ -519,6 +517,7 @@ class RobotBody:
                     logger.debug("robot body: %s outside its cone after %d slide entries: it sticks for the rest "
                                  "of the solve", leg, _MAX_SLIDE_ENTRIES)
                     continue
+                self._tangential_stiffness(ev, i, leg)
                 sliding[leg] = c.anchor.copy()
                 self._entries[leg] = self._entries.get(leg, 0) + 1
                 changed = True
@@ -552,8 +551,6 @@ class RobotBody:
                 return False
             ev = pending if pending is not None else self._evaluate(self.com, self.rot, idx)
             pending = None
-            if update_contacts:
-                self._tangential_stiffness(ev, names)
             res = self._residual(ev.f, ev.wrench, names, sliding, move_body, self._anchors(names))
             force_err = np.linalg.norm(np.concatenate([res[:3], res[6:]])) if move_body else np.linalg.norm(res)
             moment_err = np.linalg.norm(res[3:6]) if move_body else 0.0
