@@ -228,14 +228,17 @@ def test_a_dragged_toe_slides_against_its_friction_and_a_long_slip_is_a_fall(sce
 def test_a_toe_unloaded_while_pulled_sideways_lets_go_instead_of_being_dragged(plan, servo_map):
     """Unloading LM with its goal rising 0.3 mm and moving 1.5 mm sideways per step: a pressed toe
     may slip a little, but once its leg pulls it off the surface it leaves it; it is not dragged
-    along behind the goal (that dragged the wall toes of wall-to-ground past the slip limit)."""
+    along behind the goal (that dragged the wall toes of wall-to-ground past the slip limit).
+    Measured: it leaves in the 4th step, having moved 4.9 mm on the ground, all of it at under
+    1 N (its tangential spring letting go as the load went), none of it loaded."""
     r0 = plan.rounds[0]
     er = emulated_robot_for_plan(plan, realtime=False)
     torque_on(er.emulator)
     er.advance(0.1)
     kin = RobotKinematics(plan.robot)
     p0 = np.asarray(r0.legs["LM"].p)
-    slid = 0.0
+    t0 = np.asarray(er.body.state().toes["LM"])
+    slid = moved = 0.0
     for k in range(1, 41):
         st = er.body.state()
         q = kin.ik_world("LM", st.com, st.rpy, p0 + [0.0015 * k, 0.0, 0.0003 * k], seeds=[r0.legs["LM"].q])
@@ -245,9 +248,10 @@ def test_a_toe_unloaded_while_pulled_sideways_lets_go_instead_of_being_dragged(p
         st = er.body.state()
         if st.modes["LM"] == "swing":
             break
-        slid = st.slip_m["LM"]
+        slid, moved = st.slip_m["LM"], float(np.linalg.norm(np.asarray(st.toes["LM"]) - t0))
     assert st.modes["LM"] == "swing", st
-    assert slid < 0.005                            # m: it let go, it was not dragged behind the goal
+    assert k <= 10 and moved < 0.006            # m: it let go, it was not dragged behind the goal (60 mm)
+    assert slid < 0.001                         # m: of which (almost) nothing while it pressed on
 
 
 def test_swing_toe_reaching_the_ground_becomes_a_contact(scenario, servo_map):
