@@ -524,9 +524,10 @@ class RobotBody:
         return changed
 
     def _solve(self, *, move_body: bool, update_contacts: bool) -> bool:
-        """Newton on the equilibrium and the contacts' Coulomb law together (semismooth: each
-        toe's stick or slide branch is re-decided at every iterate, `_update_branches`); at the
-        solution, let go of a toe pulled off its surface (`_release_pulled`), and solve again."""
+        """Newton on the equilibrium and the free toes' Coulomb law together (each free toe's
+        projection decides stick or slide at every iterate: semismooth); at a solution, change
+        which toes are free (`_update_branches`) or let go of a toe pulled off its surface
+        (`_release_pulled`), and solve again."""
         s = self.settings
         sliding: dict[str, np.ndarray] = {}   # leg -> its contact point at the start of the solve
         self._r: dict[str, float] = {}
