@@ -196,7 +196,8 @@ def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
     from silvia.execution.vjm import vjm_report
 
     stiffness = stiffness_from_calibration(servo_map, calibration)
-    options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m)
+    options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m,
+                                idle_standoff_m=config.swing.idle_standoff_m)
     trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map, options))
     end = trajectories[-1].sample(trajectories[-1].duration_s).expected_rad if trajectories else None
     spread: Any = spread_trajectory(plan, stiffness, robot, servo_map, options, start_rad=end)

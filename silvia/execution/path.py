@@ -69,6 +69,9 @@ class TrajectoryOptions:
     held_body_length_m: float = 0.2  # m, scales rotations against translations in that test
     obstacle_clearance_m: float = 0.0  # m, a carry passes this far from every obstacle (silvia run and the
     #                                    daemon pass executor.yaml's swing.obstacle_clearance_m)
+    idle_standoff_m: float = 0.0  # m, an idle toe (unloaded at its surface through a round) waits this far off it
+    #                               (silvia.execution.idle; silvia run and the daemon pass executor.yaml's
+    #                               swing.idle_standoff_m; 0: it stays on its surface)
     obstacle_tol_m: float = 1e-3  # m, a sampled toe or link this deep inside an obstacle is refused
     max_swing_lift_m: float = 0.3  # m, the highest lift tried to carry a toe over an obstacle (search bound)
     swing_lift_step_m: float = 0.002  # m, the lift is raised in these steps until the carry clears

@@ -40,6 +40,7 @@ from silvia.scenario import Surface
 
 from .checks import BuildContext, ToesOfS, angular_jacobians, check_path, surface_at
 from .gate import PlanRejected
+from .idle import hover_point, hovering_legs
 from .path import Phase, PhasePath, RoundTrajectory, TimedPhase, TrajectoryOptions, TrajectorySample, min_jerk, scale_time
 from .stiffness import JointStiffness
 from .swing import swing_lift
@@ -165,14 +166,38 @@ def _torques(plan: Plan, r: Round) -> np.ndarray:
                      else np.zeros(3) for leg in plan.robot.leg_names])
 
 
+def _idle_moves(ctx: BuildContext, j: int, start: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], list[str], list[str]]:
+    """Before round j's transfer (:mod:`.idle`): the toes that touch down (they hovered in round j-1
+    and round j loads them: to ``place_depth_m`` into their surface) and the toes that clear (idle in
+    round j, on their surface now: to their hover point). Returns (toes after, touching, clearing)."""
+    plan, opt = ctx.plan, ctx.opt
+    before, now = hovering_legs(plan, j - 1, opt), hovering_legs(plan, j, opt)
+    after = dict(start)
+    touching = [leg for leg in before if plan.rounds[j].legs[leg].state == "stance"]
+    clearing = [leg for leg in now if leg not in before]
+    for leg in touching:
+        srf = surface_at(plan, plan.rounds[j].legs[leg].p, opt.contact_tol_m)
+        after[leg] = plan.rounds[j].legs[leg].p - opt.place_depth_m * np.asarray(srf.normal)  # type: ignore[union-attr]
+    for leg in clearing:
+        after[leg] = hover_point(plan, j, leg, opt)
+    return after, touching, clearing
+
+
 def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[TimedPhase], np.ndarray]:
     plan = ctx.plan
     prev, cur = plan.rounds[j - 1], plan.rounds[j]
-    contacts = _contacts_at_start(ctx, prev)
+    surfaces0 = _contacts_at_start(ctx, prev)      # every toe on a surface at its planned point of round j-1
     f_prev, f_cur = _forces(plan, prev), _forces(plan, cur)
     t_prev, t_cur = _torques(plan, prev), _torques(plan, cur)
-    toes0 = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
-    pressed = placed_toes(ctx, j)      # the toes placed in round j-1 start pressed in, then go back with the load
+    hover_before, hover_now = hovering_legs(plan, j - 1, ctx.opt), hovering_legs(plan, j, ctx.opt)
+    start = placed_toes(ctx, j)        # the toes placed in round j-1 start pressed in, the idle ones off their surface
+    pressed, touching, clearing = _idle_moves(ctx, j, start)
+    in_air = (set(hover_before) | set(hover_now)) - set(touching)   # idle toes, off their surfaces in the transfer
+    contacts = {leg: s for leg, s in surfaces0.items() if leg not in in_air}
+    # where the transfer takes each toe: its planned point (pressed toes go back to it with the load), an idle
+    # toe's hover point
+    toes0 = {leg: (hover_point(plan, j, leg, ctx.opt) if leg in hover_now else
+                   pressed[leg] if leg in in_air else prev.legs[leg].p) for leg in plan.robot.leg_names}
     out: list[TimedPhase] = []
     t_acc = 0.0
 
@@ -185,6 +210,19 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         t_acc += d
         out.append(tp)
 
+    if touching or clearing:
+        moving = set(touching) | set(clearing)
+        still = {leg: s for leg, s in contacts.items() if leg not in moving}
+        idle_path = _line(start, pressed)
+        name = ", ".join(n for n, legs in (("touch", touching), ("clear", clearing)) if legs)
+        path, q_start = _make_path(ctx, f"round {j} phase {name!r}", ctx.opt.waypoints_swing, (prev.com, prev.com),
+                                   (prev.rpy, prev.rpy), (f_prev, f_prev), (t_prev, t_prev), idle_path, q_start)
+        what = "; ".join(x for x in (f"{' '.join(touching)} touch down before round {j} loads them" if touching else "",
+                                     f"{' '.join(clearing)} clear their surfaces: unloaded through round {j}"
+                                     if clearing else "") if x)
+        add(name, f"{what}. The body stays at round {j - 1}'s pose on its loaded legs with their forces (the "
+            "equilibrium silvia verify checked); the idle toes carry no force in the plan, so only their reach, "
+            "joint limits and clearance change, and those are checked at samples", path, still, idle_path)
     path, q = _make_path(ctx, f"round {j} phase 'transfer'", ctx.opt.waypoints_transfer, (prev.com, cur.com),
                          (prev.rpy, cur.rpy), (f_prev, f_cur), (t_prev, t_cur), _unpress(pressed, toes0), q_start)
     add("transfer", "every contacting toe is fixed while the body pose and the contact forces move linearly in s from "
@@ -200,17 +238,14 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
         stance_now = {leg: s for leg, s in contacts.items() if leg not in movers}
         start_pt, lift_pt, above_pt, end_pt = dict(toes0), dict(toes0), dict(toes0), dict(toes0)
         for leg in movers:
-            p0, p1 = toes0[leg], cur.legs[leg].p
-            s0 = contacts.get(leg)
+            p0, p1 = prev.legs[leg].p, cur.legs[leg].p     # a toe that hovered lifts from its hover point
+            s0 = surfaces0.get(leg)
             s1 = surface_at(plan, p1, ctx.opt.contact_tol_m)
             lift_pt[leg], above_pt[leg], _ = swing_lift(
                 f"round {j} phase 'carry'", leg, p0, None if s0 is None else np.asarray(s0.normal), p1,
                 None if s1 is None else np.asarray(s1.normal), h, plan.obstacles, ctx.opt, plan.source)
             end_pt[leg] = p1 - ctx.opt.place_depth_m * np.asarray(s1.normal) if s1 is not None else p1
         hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur), (t_cur, t_cur)
-
-        def line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]):
-            return lambda s: {leg: a[leg] + s * (b[leg] - a[leg]) for leg in a}
 
         why_swing = ("the body stays at the round's planned pose on the round's loaded legs with their planned forces "
                      "(the equilibrium silvia verify checked); the swing legs carry no force, so only their reach, "
@@ -220,9 +255,13 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
                                 ("place", above_pt, end_pt, ctx.opt.waypoints_swing)):
             if max(np.linalg.norm(b[leg] - a[leg]) for leg in movers) <= 1e-9:
                 continue
-            path, q = _make_path(ctx, f"round {j} phase {name!r}", nwp, *hold, line(a, b), q)
-            add(name, f"{name}: {why_swing}", path, stance_now, line(a, b))
+            path, q = _make_path(ctx, f"round {j} phase {name!r}", nwp, *hold, _line(a, b), q)
+            add(name, f"{name}: {why_swing}", path, stance_now, _line(a, b))
     return out, q
+
+
+def _line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> ToesOfS:
+    return lambda s: {leg: a[leg] + s * (b[leg] - a[leg]) for leg in a}
 
 
 def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
@@ -254,12 +293,16 @@ def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
 
 def placed_toes(ctx: BuildContext, j: int) -> dict[str, np.ndarray]:
     """Where each toe is at the start of round j (j = M + 1: after the last): round j-1's planned
-    point, ``place_depth_m`` into its surface for a toe that round's place phase put down."""
+    point, ``place_depth_m`` into its surface for a toe that round's place phase put down, an idle
+    toe's hover point for one that hovered through round j-1 (:mod:`.idle`)."""
     plan, tol = ctx.plan, ctx.opt.contact_tol_m
     prev = plan.rounds[j - 1]
     toes = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
+    hovered = hovering_legs(plan, j - 1, ctx.opt)
     for leg in plan.robot.leg_names:
-        if j - 1 >= 1 and _moves(plan, j - 1, leg, tol):
+        if leg in hovered:
+            toes[leg] = hover_point(plan, j - 1, leg, ctx.opt)
+        elif j - 1 >= 1 and _moves(plan, j - 1, leg, tol):
             srf = surface_at(plan, toes[leg], tol)
             if srf is not None:
                 toes[leg] = toes[leg] - ctx.opt.place_depth_m * np.asarray(srf.normal)
@@ -447,6 +490,24 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     end_posture = (_round_posture(ctx, len(plan.rounds) - 1) if start_rad is None
                    else _ik_all(ctx, last.com, last.rpy, toes, q))      # at the planned toes, on q's branches
     f_spread = _spread_forces(ctx, last, end_posture, contacts)
+    phases = []
+    hovered = hovering_legs(plan, len(plan.rounds) - 1, options)
+    if hovered:          # idle toes touch down first (:mod:`.idle`): the spread loads them
+        down = dict(pressed)
+        for leg in hovered:
+            down[leg] = toes[leg] - options.place_depth_m * np.asarray(contacts[leg].normal)
+        touch = _line(pressed, down)
+        path, q = _make_path(ctx, f"after round {last.index} phase 'touch'", options.waypoints_swing,
+                             (last.com, last.com), (last.rpy, last.rpy), (f_end, f_end),
+                             (_torques(plan, last), _torques(plan, last)), touch, q)
+        tp = TimedPhase("touch", f"{' '.join(hovered)} touch down before the spread loads them; the body stays on the last "
+                        "round's loaded legs with their forces (the equilibrium silvia verify checked)", path, 0.0, 1.0,
+                        False)
+        tp.t_end = d = scale_time(tp, ctx.limits, options)
+        check_path(ctx, f"after round {last.index} phase 'touch'", tp,
+                   {leg: c for leg, c in contacts.items() if leg not in hovered}, d, 0.0, touch)
+        phases.append(tp)
+        pressed = down
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
                          (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
                          (_torques(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)
@@ -455,7 +516,8 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
                 "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)
     d = scale_time(tp, ctx.limits, options)
     tp.t_end = d
-    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, 0.0, _unpress(pressed, toes))
+    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, sum(p.t_end for p in phases),
+               _unpress(pressed, toes))
     if ctx.reasons:
         raise PlanRejected(ctx.reasons, source=plan.source)
-    return RoundTrajectory(last.index, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)
+    return RoundTrajectory(last.index, phases + [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)

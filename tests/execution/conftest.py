@@ -177,12 +177,12 @@ def assert_toes_where_the_last_round_put_them(plan, state, tol_m: float = 0.005)
         assert np.linalg.norm(np.asarray(state.toes[leg]) - lr.p) < tol_m, leg
 
 
-def assert_planned_loads_reached(run, rel_tol: float) -> None:
-    """Every leg planned to carry more than 1 N reaches its planned force within ``rel_tol`` of it."""
+def assert_planned_loads_reached(run, rel_tol: float, min_force_n: float = 1.0) -> None:
+    """Every leg planned to carry more than ``min_force_n`` reaches its planned force within ``rel_tol`` of it."""
     for rep in run.result.rounds:
         for leg, fp in rep.planned_forces.items():
             fp = np.asarray(fp)
-            if np.linalg.norm(fp) > 1.0:
+            if np.linalg.norm(fp) > min_force_n:
                 assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < rel_tol * np.linalg.norm(fp), leg
 
 

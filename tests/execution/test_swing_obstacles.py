@@ -114,7 +114,7 @@ def test_executor_yaml_clearance_reaches_the_build(base_plan, tmp_path):
     data = yaml.safe_load(bundled_executor_config_path().read_text())
     assert executor_config_from_dict(data).swing.obstacle_clearance_m == pytest.approx(0.02)
     cfg = tmp_path / "executor.yaml"
-    cfg.write_text(yaml.safe_dump(dict(data, swing={"obstacle_clearance_m": 0.05})))
+    cfg.write_text(yaml.safe_dump(dict(data, swing=dict(data["swing"], obstacle_clearance_m=0.05))))
     plan = _with(base_plan, _box("post", *POST))
     prep = prepare(plan, config_path=cfg)
     assert _closest(plan, prep.trajectories[0], "RM", {"carry"}, links=False) > 0.045

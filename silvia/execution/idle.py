@@ -1,0 +1,59 @@
+"""Idle toes: a leg the plan leaves unloaded at its surface through a round waits clear of it.
+
+A plan round gives every leg a point and a force. A leg that landed with zero force at the end of
+round j-1 and is still unloaded (``state: swing``) at the end of round j, without being carried to
+a new point, is *idle* in round j: the planner's equilibrium of round j does not count on it. Left
+touching its surface while the body moves, such a toe is a knife edge: the compliant robot misses
+its planned pose by a millimetre or two (the loaded legs' springs), and the idle leg's spring turns
+that into an unplanned contact force K·Δ (several N per mm) in whatever direction the error has,
+often outside the friction cone. In the steps 3-1-2-2 (round 2, the body moving 22 mm towards the
+right wall) RM, placed on the wall in round 1 and idle in round 2, ended carrying 13.6 N that the
+plan had given to RF and RR (29 % short of plan) and its toe 16 mm from its point.
+
+So the executor holds an idle toe ``standoff`` off its surface along the surface normal: it leaves
+in a ``clear`` phase before the round's transfer (body still at round j-1's pose), stays at that
+point in the world while the body moves, and comes back in a ``touch`` phase at the start of the
+first round that loads it (to ``place_depth_m`` into the surface, like a placed toe, before its
+load ramps up in the transfer), or lifts from there if it is carried next. The plan's forces are
+untouched: the leg carries zero force in the plan throughout. ``standoff`` is executor.yaml
+``swing.idle_standoff_m``; 0 keeps idle toes on their surfaces (the behaviour before).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from silvia.plan import Plan
+
+from .checks import surface_at
+from .path import TrajectoryOptions
+
+__all__ = ["hover_point", "hovering_legs"]
+
+
+def _carried(plan: Plan, j: int, leg: str, tol: float) -> bool:
+    a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
+    return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
+
+
+def hovering_legs(plan: Plan, j: int, opt: TrajectoryOptions) -> tuple[str, ...]:
+    """The legs held ``opt.idle_standoff_m`` off their surface during round j (1..M; none outside).
+
+    A leg hovers in round j when it is unloaded at the end of round j-1 and of round j (swing in
+    both), is not carried to a new point in round j, and its point is on a surface.
+    """
+    if opt.idle_standoff_m <= 0.0 or not 1 <= j < len(plan.rounds):
+        return ()
+    prev, cur = plan.rounds[j - 1], plan.rounds[j]
+    tol = opt.contact_tol_m
+    return tuple(leg for leg in plan.robot.leg_names
+                 if prev.legs[leg].state == "swing" and cur.legs[leg].state == "swing"
+                 and not _carried(plan, j, leg, tol) and surface_at(plan, cur.legs[leg].p, tol) is not None)
+
+
+def hover_point(plan: Plan, j: int, leg: str, opt: TrajectoryOptions) -> np.ndarray:
+    """Where ``leg``'s toe waits in round j: its planned point, ``standoff`` out along its surface's normal."""
+    p = plan.rounds[j].legs[leg].p
+    srf = surface_at(plan, p, opt.contact_tol_m)
+    if srf is None:  # pragma: no cover - hovering_legs only names legs on a surface
+        return np.asarray(p, dtype=float)
+    return p + opt.idle_standoff_m * np.asarray(srf.normal, dtype=float)

@@ -1,0 +1,106 @@
+"""Idle toes (silvia.execution.idle): a toe the plan leaves unloaded at its surface through a round
+waits ``swing.idle_standoff_m`` off it, and touches down before a round (or the spread) loads it.
+
+On the stored steps 3-1-2-2 plan: RM lands on the right wall in round 1 with zero force, stays
+unloaded through round 2 (the body moves 22 mm towards that wall), and is loaded in round 3."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from silvia.execution import build_round_trajectories, spread_trajectory
+from silvia.execution.idle import hover_point, hovering_legs
+from silvia.execution.path import TrajectoryOptions
+from silvia.kinematics import RobotKinematics
+from silvia.plan import load_plan
+
+STEPS_PLAN = Path(__file__).parent / "data" / "parallel_wall_steps_3122.plan.yaml"
+STANDOFF = 0.01
+OPT = TrajectoryOptions(idle_standoff_m=STANDOFF, obstacle_clearance_m=0.02)
+RIGHT_WALL_NORMAL = np.array([0.0, 1.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return load_plan(STEPS_PLAN)
+
+
+@pytest.fixture(scope="module")
+def trajs(plan, stiffness, robot, servo_map):
+    return build_round_trajectories(plan, stiffness, robot, servo_map, OPT)
+
+
+def _toe(robot, traj, leg, t):
+    s = traj.sample(t)
+    sl = slice(3 * robot.leg_names.index(leg), 3 * robot.leg_names.index(leg) + 3)
+    return RobotKinematics(robot).fk_world(leg, s.com, s.rpy, s.expected_rad[sl])
+
+
+def test_only_a_toe_unloaded_at_its_surface_through_a_round_hovers(plan):
+    assert [hovering_legs(plan, j, OPT) for j in range(len(plan.rounds) + 1)] == [(), (), ("RM",), (), (), ()]
+    assert hovering_legs(plan, 2, TrajectoryOptions(idle_standoff_m=0.0)) == ()      # 0: off
+    np.testing.assert_allclose(hover_point(plan, 2, "RM", OPT), plan.rounds[2].legs["RM"].p + STANDOFF * RIGHT_WALL_NORMAL)
+
+
+def test_the_idle_toe_clears_before_the_transfer_and_touches_down_before_its_load(plan, trajs, robot):
+    names = [[p.name for p in t.phases] for t in trajs]
+    assert names == [["transfer", "lift", "carry", "place"], ["clear", "transfer", "lift", "carry", "place"],
+                     ["touch", "transfer", "lift", "carry", "place"], ["transfer", "lift", "carry", "place"]]
+    r2, r3 = trajs[1], trajs[2]
+    p_rm = plan.rounds[1].legs["RM"].p
+    # round 2: from 0.5 mm into the wall (where round 1's place left it) out to 10 mm off it, before the
+    # body moves; then it stays at that point in the world while the body moves 22 mm towards the wall
+    clear, transfer = r2.phases[0], r2.phases[1]
+    assert np.dot(_toe(robot, r2, "RM", 0.0) - p_rm, RIGHT_WALL_NORMAL) == pytest.approx(-OPT.place_depth_m, abs=2e-5)
+    np.testing.assert_allclose(r2.sample(clear.t_end).com, plan.rounds[1].com, atol=1e-9)
+    for t in np.linspace(transfer.t_start, r2.duration_s, 12):
+        np.testing.assert_allclose(_toe(robot, r2, "RM", t), p_rm + STANDOFF * RIGHT_WALL_NORMAL, atol=2e-4)
+        assert np.linalg.norm(r2.sample(t).expected_forces["RM"]) == 0.0
+    # round 3: back onto the wall, pressed in like a placed toe, before its load ramps up in the transfer
+    touch = r3.phases[0]
+    np.testing.assert_allclose(_toe(robot, r3, "RM", touch.t_end), p_rm - OPT.place_depth_m * RIGHT_WALL_NORMAL, atol=2e-4)
+    assert np.linalg.norm(r3.sample(touch.t_end).expected_forces["RM"]) == 0.0
+    np.testing.assert_allclose(_toe(robot, r3, "RM", r3.phases[1].t_end), p_rm, atol=2e-4)
+    np.testing.assert_allclose(r3.sample(r3.phases[1].t_end).expected_forces["RM"], plan.rounds[3].legs["RM"].f, atol=1e-9)
+
+
+def test_without_a_standoff_the_idle_toe_stays_on_its_surface(plan, stiffness, robot, servo_map):
+    r2 = build_round_trajectories(plan, stiffness, robot, servo_map, TrajectoryOptions(obstacle_clearance_m=0.02))[1]
+    assert [p.name for p in r2.phases] == ["transfer", "lift", "carry", "place"]
+    assert np.linalg.norm(_toe(robot, r2, "RM", r2.duration_s) - plan.rounds[2].legs["RM"].p) < 2e-4
+
+
+def test_the_spread_touches_an_idle_toe_down_before_loading_it(plan, trajs, stiffness, robot, servo_map):
+    """A plan that ends while a toe hovers (the steps plan cut after round 2): the spread first brings
+    RM onto the wall, then gives it load."""
+    cut = dataclasses.replace(plan, rounds=plan.rounds[:3])
+    end = trajs[1].sample(trajs[1].duration_s).expected_rad
+    sp = spread_trajectory(cut, stiffness, robot, servo_map, OPT, start_rad=end)
+    assert [p.name for p in sp.phases] == ["touch", "spread"]
+    p_rm = plan.rounds[2].legs["RM"].p
+    np.testing.assert_allclose(_toe(robot, sp, "RM", 0.0), p_rm + STANDOFF * RIGHT_WALL_NORMAL, atol=2e-4)
+    np.testing.assert_allclose(_toe(robot, sp, "RM", sp.duration_s), p_rm, atol=2e-4)
+    assert np.linalg.norm(sp.sample(sp.phases[0].t_end).expected_forces["RM"]) == 0.0
+    assert np.dot(sp.sample(sp.duration_s).expected_forces["RM"], RIGHT_WALL_NORMAL) > 1.0
+
+
+def test_executor_yaml_standoff_reaches_the_build(plan, tmp_path):
+    import yaml
+
+    from silvia.commands.run_cmd import prepare
+    from silvia.errors import ConfigError
+    from silvia.execution.config import bundled_executor_config_path, executor_config_from_dict
+
+    data = yaml.safe_load(bundled_executor_config_path().read_text())
+    assert executor_config_from_dict(data).swing.idle_standoff_m == pytest.approx(0.01)
+    off = tmp_path / "executor.yaml"
+    off.write_text(yaml.safe_dump(dict(data, swing=dict(data["swing"], idle_standoff_m=0.0))))
+    assert [p.name for p in prepare(plan, config_path=off).trajectories[1].phases][0] == "transfer"
+    assert [p.name for p in prepare(plan).trajectories[1].phases][0] == "clear"
+    for bad in (-0.001, 0.2):
+        with pytest.raises(ConfigError, match=r"x.yaml: swing\.idle_standoff_m"):
+            executor_config_from_dict(dict(data, swing=dict(data["swing"], idle_standoff_m=bad)), source="x.yaml")

@@ -1,0 +1,62 @@
+"""The parallel wall with steps: the 3-1-2-2 plan that ``silvia plan parallel-wall-steps --rounds 4``
+recommends (stored: data/parallel_wall_steps_3122.plan.yaml; LF LR RM / LM / LF LR / RF RR), executed
+end to end on the emulated servos with the simulated robot body (lockstep).
+
+RM lands on the right wall in round 1 with zero force and stays unloaded through round 2 while the
+body moves 22 mm towards that wall. Left touching the wall (before silvia.execution.idle), the 1-2 mm
+by which the compliant body missed its pose loaded it: RM ended round 2 carrying 13.6 N with its toe
+16 mm up the wall, RF and RR 29 % short of their planned load, and round 3 fell (LF's toe slid
+20.1 mm along brick_front_top). Now it waits 10 mm off the wall and touches down in round 3."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from silvia.plan import load_plan
+from tests.execution.conftest import (assert_completed_without_a_fall, assert_planned_loads_reached,
+                                      assert_toes_where_the_last_round_put_them, run_stack)
+
+STEPS_PLAN = Path(__file__).parent / "data" / "parallel_wall_steps_3122.plan.yaml"
+
+
+@pytest.fixture(scope="module")
+def steps_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("steps")
+    plan = load_plan(STEPS_PLAN)
+    ticks = []                # (label, body state) every tick
+
+    def on_tick(session, k, t):
+        ticks.append((executor[0].current_label, session.body_state()))
+
+    executor: list = []
+    run = run_stack(plan, tmp_path=d, on_tick=on_tick, executor_out=executor, hold_after_s=0.4)
+    return plan, run, ticks
+
+
+def test_steps_3122_executes_without_a_fall(steps_run):
+    plan, run, _ = steps_run
+    assert plan.sequence == "3-1-2-2"
+    assert_completed_without_a_fall(run, 4)
+    assert_toes_where_the_last_round_put_them(plan, run.states["after hold"])
+    # LF and LR's 1.1 N on the wall in round 4 (placed in round 3 with zero force) is within the
+    # noise of a placed toe (one count of goal rounding ~0.5 N, the 0.5 mm press): reached 2.1 N
+    assert_planned_loads_reached(run, 0.15, min_force_n=2.0)
+
+
+def test_the_idle_wall_toe_stays_off_the_wall_and_the_load_stays_where_planned(steps_run):
+    plan, run, ticks = steps_run
+    r2 = [st for label, st in ticks if label == "round 2"]
+    clear_end = next(i for i, st in enumerate(r2) if st.modes["RM"] == "swing")
+    assert clear_end < 30                                         # it leaves the wall in the clear phase
+    assert all(st.modes["RM"] == "swing" for st in r2[clear_end:])  # and never touches it again in round 2
+    rep2 = run.result.rounds[1]
+    for leg in ("RF", "RR"):      # the planned support gets the planned load (was 29 % short)
+        fp = np.asarray(rep2.planned_forces[leg])
+        assert np.linalg.norm(np.asarray(rep2.reached_forces[leg]) - fp) < 0.05 * np.linalg.norm(fp), leg
+    st3 = run.states["round 3"]                                   # back on the wall where the plan has it
+    assert st3.modes["RM"] != "swing" and st3.surfaces["RM"] == "right_wall"
+    assert np.linalg.norm(np.asarray(st3.toes["RM"]) - plan.rounds[3].legs["RM"].p) < 0.002
+    assert max(max(st.slip_m.values()) for _, st in ticks) < 0.005  # no toe slid more than 5 mm anywhere
