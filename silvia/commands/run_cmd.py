@@ -59,6 +59,9 @@ def add_command(sub: Any) -> None:
                     "monitored streaming. Exit 0 completed, 1 declined, 2 bad input (nothing sent to a servo), "
                     "3 a round aborted (posture held, torque on).")
     p.add_argument("target", help="a plan file (silvia-plan/1 YAML) or a scenario (bundled name or YAML path)")
+    p.add_argument("--rounds", type=_rounds_arg,
+                   help="with a scenario target: plan it with this many rounds M (1 to 20) or 'auto', as silvia plan "
+                        "--rounds (default: the scenario file's planner.rounds); refused with a plan file")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--port", help="the U2D2's serial port: REAL HARDWARE (asks for a typed confirmation)")
     where.add_argument("--emulate", action="store_true",
@@ -107,8 +110,8 @@ class Prepared:
     spread: Any = None               # after the last round: the load onto every contacting leg
 
 
-def _load_target(target: str) -> Any:
-    """A plan file, or a scenario planned now (then verified like any plan)."""
+def _load_target(target: str, rounds: int | str | None = None) -> Any:
+    """A plan file, or a scenario planned now (then verified like any plan); ``rounds``: --rounds."""
     from silvia.plan import load_plan
     from silvia.yamlio import load_yaml_file
 
@@ -116,20 +119,33 @@ def _load_target(target: str) -> Any:
     if p.is_file():
         data = load_yaml_file(p)
         if "format" in data and str(data.get("format", "")).startswith("silvia-plan/"):
+            if rounds is not None:
+                raise ConfigError(f"--rounds {rounds} applies to a scenario target, but this is a plan file (its "
+                                  f"rounds are fixed); drop --rounds, or give the scenario and --rounds",
+                                  source=str(p))
             return load_plan(p)
         if str(data.get("schema", "")).startswith("silvia-scenario/"):
-            return _plan_scenario(target)
+            return _plan_scenario(target, rounds)
         raise ConfigError("neither a plan (format: silvia-plan/1) nor a scenario (schema: silvia-scenario/1)",
                           source=str(p), field="format")
-    return _plan_scenario(target)
+    return _plan_scenario(target, rounds)
 
 
-def _plan_scenario(target: str) -> Any:
+def _rounds_arg(text: str) -> int | str:
+    """--rounds: a whole number of rounds 1..20, or 'auto' (as silvia plan)."""
+    return "auto" if text.strip().lower() == "auto" else count("--rounds", 1, 20)(text)
+
+
+def _plan_scenario(target: str, rounds: int | str | None = None) -> Any:
     from planner.export import plan_from_candidate
     from planner.solve import plan_transition
     from silvia.scenario import load_scenario
 
     scenario = load_scenario(target)
+    if rounds == "auto":          # as silvia plan --rounds auto: up to the scenario's max_rounds
+        scenario = scenario.with_settings(rounds_auto=True, rounds=scenario.planner.max_rounds)
+    elif rounds is not None:
+        scenario = scenario.with_settings(rounds=int(rounds), rounds_auto=False)
     if scenario.planner.rounds_auto:
         return _plan_rounds_auto(scenario, target)
     from planner.select import select_candidates
@@ -148,8 +164,9 @@ def _plan_scenario(target: str) -> Any:
 
 def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | None = None,
             calibration_path: Path | None = None, rate_hz: float | None = None,
-            telemetry_every: int | None = None, vjm: bool = True) -> Prepared:
-    """Load and check everything; raises ConfigError (exit 2) before any bus exists."""
+            telemetry_every: int | None = None, vjm: bool = True, rounds: int | str | None = None) -> Prepared:
+    """Load and check everything; raises ConfigError (exit 2) before any bus exists. ``rounds``:
+    ``silvia run --rounds`` (a scenario target only)."""
     from drivers.joints import TELEMETRY_LENGTH
     from drivers.servo_map import load_servo_map
     from silvia.execution.config import load_executor_config
@@ -165,7 +182,7 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     every = int(telemetry_every if telemetry_every is not None else config.loop.telemetry_every)
     check_rate(rate, wire_budget(len(servo_map.servo_ids), servo_map.bus.baud_rate, servo_map.bus.return_delay_time_us,
                                  telemetry_bytes=TELEMETRY_LENGTH, budget_fraction=config.loop.wire_budget_fraction))
-    plan = _load_target(target) if isinstance(target, (str, Path)) else target
+    plan = _load_target(str(target), rounds) if isinstance(target, (str, Path)) else target
     check_plan_for_execution(plan, robot_in_use, servo_map,   # silvia verify's checks included
                              contact_torque_tol_nm=config.contact_torque.tolerance_nm)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
@@ -447,10 +464,19 @@ def _describe_round(plan: Any, j: int) -> str:
              f"{' '.join(loaded)}; body to com {np.round(r.com, 3).tolist()} m"]
     for leg in moving:
         to = r.legs[leg].surface or (plan.rounds[j + 1].legs[leg].surface if j + 1 < len(plan.rounds)
-                                     else plan.goal_surfaces.get(leg)) or "-"
+                                     else plan.goal_surfaces.get(leg)) or _surface_name_at(plan, r.legs[leg].p)
         lines.append(f"  {leg}: {np.round(prev.legs[leg].p, 3).tolist()} ({prev.legs[leg].surface}) -> "
                      f"{np.round(r.legs[leg].p, 3).tolist()} ({to})")
     return "\n".join(lines)
+
+
+def _surface_name_at(plan: Any, p: Any) -> str:
+    """The surface a toe point lies on ('-': none), for a leg landing unloaded and staying so a round."""
+    from silvia.execution.checks import surface_at
+    from silvia.execution.path import TrajectoryOptions
+
+    srf = surface_at(plan, np.asarray(p, dtype=float), TrajectoryOptions().contact_tol_m)
+    return srf.name if srf is not None else "-"
 
 
 def _delta_wall(vjm: Any, j: int) -> dict[str, float]:
@@ -655,7 +681,8 @@ def run(args: argparse.Namespace) -> int:
         check_recording_path(args.record, "--record")
     faults = load_fault_plan(args.faults) if args.faults is not None else None
     prep = prepare(args.target, robot=args.robot, config_path=args.config, calibration_path=args.calibration,
-                   rate_hz=args.rate, telemetry_every=args.telemetry_every, vjm=not args.no_vjm)
+                   rate_hz=args.rate, telemetry_every=args.telemetry_every, vjm=not args.no_vjm,
+                   rounds=args.rounds)
     plan = prep.plan
     out = sys.stdout
     out.write(f"plan: {plan.source or args.target}: sequence {plan.sequence}, {len(plan.rounds) - 1} rounds; "

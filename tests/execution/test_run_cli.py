@@ -199,3 +199,34 @@ def test_sigkill_mid_round_leaves_a_log_that_parses_to_its_last_line(wall_plan_f
     assert [e["seq"] for e in ev] == list(range(len(ev)))
     assert any(e["event"] == "round_start" and e["label"] == "round 1" for e in ev)
     assert not any(e["event"] == "run_end" for e in ev)
+
+
+def test_rounds_plans_a_scenario_with_that_many_rounds_and_is_refused_with_a_plan_file(
+        wall_plan_file, recording, monkeypatch, capsys):
+    """``silvia run SCENARIO --rounds 4`` plans with M = 4 (``auto``: the rounds search), as silvia plan;
+    with a plan file, whose rounds are fixed, it is bad input (exit 2, nothing sent)."""
+    import planner.rounds
+    import planner.solve
+
+    seen = []
+
+    def no_solve(scenario, *a, **kw):       # stands in for the solve: records the settings it got
+        seen.append((scenario.planner.rounds, scenario.planner.rounds_auto))
+        raise _Stop
+
+    class _Stop(Exception):
+        pass
+
+    monkeypatch.setattr(planner.solve, "plan_transition", no_solve)
+    monkeypatch.setattr(planner.rounds, "search_rounds", no_solve)
+    for rounds, want in (("4", (4, False)), ("auto", (6, True)), (None, (3, False))):
+        with pytest.raises(_Stop):
+            main(["run", "parallel-wall-steps", "--emulate", "--lockstep", "--yes"] + (["--rounds", rounds] if rounds else []))
+        assert seen.pop() == want
+    assert main(["run", str(wall_plan_file), "--rounds", "4", "--emulate", "--yes"]) == 2
+    assert "--rounds 4 applies to a scenario target" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main(["run", "parallel-wall-steps", "--rounds", "0", "--emulate", "--yes"])
+    assert e.value.code == 2 and "--rounds must be between 1 and 20" in capsys.readouterr().err
+    bus_instances, started = recording
+    assert not started and not any(b.calls[1:] for b in bus_instances)
