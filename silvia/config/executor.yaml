@@ -47,10 +47,11 @@ contact_torque:                  # the plan's contact torques tau_c (N·m, per t
 swing:                           # swing toes between rounds (the planner plans rounds, not swing paths)
   idle_standoff_m: 0.01          # m: a toe the plan leaves unloaded at its surface through a round (landed
                                  # with zero force, still unloaded at the round's end, not carried) waits
-                                 # this far off the surface (silvia.execution.idle). Left touching it, the
-                                 # 1-2 mm by which the compliant body misses its planned pose load it with
-                                 # K x error (13.6 N in the steps 3-1-2-2's round 2); 10 mm is 5x that error
-                                 # and far below the swing clearance (0.04 m). 0: idle toes stay on it
+                                 # this far off the surface (silvia.execution.idle, docs/execution.md "Idle
+                                 # toes"). Left touching it, the body's pose error loads it (steps 3-1-2-2,
+                                 # round 2: 0.5 N nominal, up to 3.6 N with +-1 deg joint zero offsets);
+                                 # 10 mm is several times such errors at the toe and a quarter of the
+                                 # swing clearance (0.04 m). 0: idle toes stay on their surfaces
   obstacle_clearance_m: 0.02     # m: a carry passes at least this far from every obstacle volume of the
                                  # plan; the lift (motion.swing_clearance_m, 0.04) is raised until it does
                                  # (chosen: the toe is modelled as a point, and the executed spline may

@@ -2,13 +2,13 @@
 
 A plan round gives every leg a point and a force. A leg that landed with zero force at the end of
 round j-1 and is still unloaded (``state: swing``) at the end of round j, without being carried to
-a new point, is *idle* in round j: the planner's equilibrium of round j does not count on it. Left
-touching its surface while the body moves, such a toe is a knife edge: the compliant robot misses
-its planned pose by a millimetre or two (the loaded legs' springs), and the idle leg's spring turns
-that into an unplanned contact force K·Δ (several N per mm) in whatever direction the error has,
-often outside the friction cone. In the steps 3-1-2-2 (round 2, the body moving 22 mm towards the
-right wall) RM, placed on the wall in round 1 and idle in round 2, ended carrying 13.6 N that the
-plan had given to RF and RR (29 % short of plan) and its toe 16 mm from its point.
+a new point, is *idle* in round j: the plan has it out of contact and round j's equilibrium does
+not count on it. Left touching its surface while the body moves, its spring turns every error of
+the compliant body's pose into an unplanned contact force. In the steps 3-1-2-2 (RM on the right
+wall, idle in round 2 while the body moves 22 mm towards that wall) that is 0.5 N in the lockstep
+emulation and 0 to 3.6 N with +-1 deg joint zero-offset errors (docs/execution.md, "Idle toes";
+the 13.6 N and the round-3 fall seen on main 1364ed9 were the body sim's slide model, fixed on
+branch ``slide``).
 
 So the executor holds an idle toe ``standoff`` off its surface along the surface normal: it leaves
 in a ``clear`` phase before the round's transfer (body still at round j-1's pose), stays at that

@@ -3,10 +3,11 @@ recommends (stored: data/parallel_wall_steps_3122.plan.yaml; LF LR RM / LM / LF 
 end to end on the emulated servos with the simulated robot body (lockstep).
 
 RM lands on the right wall in round 1 with zero force and stays unloaded through round 2 while the
-body moves 22 mm towards that wall. Left touching the wall (before silvia.execution.idle), the 1-2 mm
-by which the compliant body missed its pose loaded it: RM ended round 2 carrying 13.6 N with its toe
-16 mm up the wall, RF and RR 29 % short of their planned load, and round 3 fell (LF's toe slid
-20.1 mm along brick_front_top). Now it waits 10 mm off the wall and touches down in round 3."""
+body moves 22 mm towards that wall; it waits 10 mm off the wall (silvia.execution.idle) and touches
+down in round 3. On main 1364ed9 this run fell in round 3 (LF's toe slid 20.1 mm along
+brick_front_top) after RM's light toe had slid 16 mm up the wall along its own friction in round 2
+(13.6 N on RM, RF and RR 29 % short): the body sim's slide model, replaced on branch ``slide``
+(merged here). With that model the run completes with the idle toe on the wall or off it."""
 
 from __future__ import annotations
 
