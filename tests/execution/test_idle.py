@@ -104,3 +104,24 @@ def test_executor_yaml_standoff_reaches_the_build(plan, tmp_path):
     for bad in (-0.001, 0.2):
         with pytest.raises(ConfigError, match=r"x.yaml: swing\.idle_standoff_m"):
             executor_config_from_dict(dict(data, swing=dict(data["swing"], idle_standoff_m=bad)), source="x.yaml")
+
+
+def test_an_idle_toe_carried_next_lifts_from_where_it_waits(plan, stiffness, robot, servo_map):
+    """The steps plan cut after round 3, with RM carried 5 cm along its wall in round 3 instead of
+    being loaded (its 0.2 N there is within the equilibrium tolerance): no touch phase, RM's lift
+    starts at its hover point and goes straight out along the wall's normal."""
+    r3 = plan.rounds[3]
+    moved = dataclasses.replace(r3.legs["RM"], p=r3.legs["RM"].p + np.array([0.05, 0.0, 0.0]), f=np.zeros(3),
+                                state="swing", surface=None)
+    cut = dataclasses.replace(plan, rounds=plan.rounds[:3] + [dataclasses.replace(r3, legs={**r3.legs, "RM": moved})])
+    assert hovering_legs(cut, 3, OPT) == ()
+    t3 = build_round_trajectories(cut, stiffness, robot, servo_map, OPT)[2]
+    assert [p.name for p in t3.phases] == ["transfer", "lift", "carry", "place"]
+    hover = plan.rounds[2].legs["RM"].p + STANDOFF * RIGHT_WALL_NORMAL
+    lift = t3.phases[1]
+    np.testing.assert_allclose(_toe(robot, t3, "RM", lift.t_start), hover, atol=2e-4)
+    top = _toe(robot, t3, "RM", lift.t_end)
+    np.testing.assert_allclose(top, plan.rounds[2].legs["RM"].p + robot.motion.swing_clearance_m * RIGHT_WALL_NORMAL,
+                               atol=2e-4)
+    np.testing.assert_allclose(_toe(robot, t3, "RM", t3.duration_s), moved.p - OPT.place_depth_m * RIGHT_WALL_NORMAL,
+                               atol=2e-4)

@@ -230,3 +230,13 @@ def test_rounds_plans_a_scenario_with_that_many_rounds_and_is_refused_with_a_pla
     assert e.value.code == 2 and "--rounds must be between 1 and 20" in capsys.readouterr().err
     bus_instances, started = recording
     assert not started and not any(b.calls[1:] for b in bus_instances)
+
+
+def test_the_round_description_names_the_surface_a_leg_lands_on_unloaded():
+    """The steps 3-1-2-2's RM lands on the right wall in round 1 and stays unloaded in round 2 (its
+    plan rounds say surface null there): the operator's round text names the wall, not '-'."""
+    from silvia.commands.run_cmd import _describe_round
+    from silvia.plan import load_plan
+
+    plan = load_plan(Path(__file__).parent / "data" / "parallel_wall_steps_3122.plan.yaml")
+    assert "RM: [0.0, -0.49, 0.0] (ground) -> [0.0, -0.615, 0.18] (right_wall)" in _describe_round(plan, 1)
