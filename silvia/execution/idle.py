@@ -39,15 +39,22 @@ def hovering_legs(plan: Plan, j: int, opt: TrajectoryOptions) -> tuple[str, ...]
     """The legs held ``opt.idle_standoff_m`` off their surface during round j (1..M; none outside).
 
     A leg hovers in round j when it is unloaded at the end of round j-1 and of round j (swing in
-    both), is not carried to a new point in round j, and its point is on a surface.
+    both), is not carried to a new point in round j, and its point is on a surface; unless its hover
+    point would lie within ``opt.obstacle_clearance_m`` of an obstacle (a wall toe beside a brick):
+    then it stays on its surface, as without a standoff, rather than the plan being refused.
     """
     if opt.idle_standoff_m <= 0.0 or not 1 <= j < len(plan.rounds):
         return ()
     prev, cur = plan.rounds[j - 1], plan.rounds[j]
     tol = opt.contact_tol_m
-    return tuple(leg for leg in plan.robot.leg_names
-                 if prev.legs[leg].state == "swing" and cur.legs[leg].state == "swing"
-                 and not _carried(plan, j, leg, tol) and surface_at(plan, cur.legs[leg].p, tol) is not None)
+    idle = [leg for leg in plan.robot.leg_names
+            if prev.legs[leg].state == "swing" and cur.legs[leg].state == "swing"
+            and not _carried(plan, j, leg, tol) and surface_at(plan, cur.legs[leg].p, tol) is not None]
+    return tuple(leg for leg in idle if _clear_of_obstacles(plan, hover_point(plan, j, leg, opt), opt))
+
+
+def _clear_of_obstacles(plan: Plan, p: np.ndarray, opt: TrajectoryOptions) -> bool:
+    return all(float(o.depth(p[None, :])[0]) <= -opt.obstacle_clearance_m for o in plan.obstacles)
 
 
 def hover_point(plan: Plan, j: int, leg: str, opt: TrajectoryOptions) -> np.ndarray:

@@ -125,3 +125,15 @@ def test_an_idle_toe_carried_next_lifts_from_where_it_waits(plan, stiffness, rob
                                atol=2e-4)
     np.testing.assert_allclose(_toe(robot, t3, "RM", t3.duration_s), moved.p - OPT.place_depth_m * RIGHT_WALL_NORMAL,
                                atol=2e-4)
+
+
+def test_an_idle_toe_whose_hover_point_is_near_an_obstacle_stays_on_its_surface(plan):
+    from silvia.obstacles import obstacles_from
+    from silvia.yamlio import Validator
+
+    p = plan.rounds[2].legs["RM"].p
+    near = obstacles_from(Validator([{"name": "ledge", "box": {"min": [p[0] - 0.05, p[1] + 0.02, p[2] - 0.05],
+                                                               "max": [p[0] + 0.05, p[1] + 0.06, p[2] + 0.05]}}]))[0]
+    with_ledge = dataclasses.replace(plan, obstacles=tuple(plan.obstacles) + (near,))
+    assert hovering_legs(with_ledge, 2, OPT) == ()          # 10 mm out would be 10 mm from the ledge (< 20 mm)
+    assert hovering_legs(with_ledge, 2, dataclasses.replace(OPT, obstacle_clearance_m=0.005)) == ("RM",)
