@@ -29,6 +29,7 @@ from typing import Any, Protocol, TextIO
 import numpy as np
 
 from silvia.commands.args import check_output_file, count, positive_float
+from silvia.commands.run_robot import robot_for_scenario
 from silvia.errors import ConfigError
 from silvia.exit_codes import EXIT_ABORTED, EXIT_BAD_INPUT, EXIT_NEGATIVE, EXIT_OK
 
@@ -82,8 +83,10 @@ def add_command(sub: Any) -> None:
     p.add_argument("--no-vjm", action="store_true",
                    help="send the planned joint angles without the VJM offsets (to see what they are for)")
     p.add_argument("--config", type=Path, help="executor settings (silvia-executor/1; default: bundled)")
-    p.add_argument("--robot", default="silvia", help="the robot in use (bundled name or YAML path); the plan must "
-                                                       "have been made for exactly this description")
+    p.add_argument("--robot", default=None,
+                   help="the robot in use (bundled name or YAML path; default: a scenario's own robot, for a plan "
+                        "file silvia); a plan must have been made for exactly this description, and a scenario "
+                        "for another robot is refused")
     p.add_argument("--can", metavar="CHANNEL", help="CAN safety channel (e-stop, heartbeat), e.g. can0")
     p.add_argument("--can-interface", default="socketcan", help="python-can interface of --can (default socketcan)")
     p.add_argument("--record", type=Path, metavar="FILE.rrd",
@@ -107,29 +110,37 @@ class Prepared:
     spread: Any = None               # after the last round: the load onto every contacting leg
 
 
-def _load_target(target: str) -> Any:
-    """A plan file, or a scenario planned now (then verified like any plan)."""
+def _read_target(target: str) -> tuple[str, Any]:
+    """``("plan", Plan)`` for a plan file, ``("scenario", Scenario)`` for a scenario (file or bundled name).
+
+    Cheap: nothing is planned yet, so the robot a scenario names can be checked first.
+    """
     from silvia.plan import load_plan
+    from silvia.scenario import load_scenario
     from silvia.yamlio import load_yaml_file
 
     p = Path(target)
     if p.is_file():
         data = load_yaml_file(p)
         if "format" in data and str(data.get("format", "")).startswith("silvia-plan/"):
-            return load_plan(p)
+            return "plan", load_plan(p)
         if str(data.get("schema", "")).startswith("silvia-scenario/"):
-            return _plan_scenario(target)
+            return "scenario", load_scenario(target)
         raise ConfigError("neither a plan (format: silvia-plan/1) nor a scenario (schema: silvia-scenario/1)",
                           source=str(p), field="format")
-    return _plan_scenario(target)
+    return "scenario", load_scenario(target)
 
 
-def _plan_scenario(target: str) -> Any:
+def _load_target(target: str) -> Any:
+    """A plan file, or a scenario planned now (then verified like any plan)."""
+    kind, obj = _read_target(target)
+    return obj if kind == "plan" else _plan_scenario(obj, target)
+
+
+def _plan_scenario(scenario: Any, target: str) -> Any:
     from planner.export import plan_from_candidate
     from planner.solve import plan_transition
-    from silvia.scenario import load_scenario
 
-    scenario = load_scenario(target)
     if scenario.planner.rounds_auto:
         return _plan_rounds_auto(scenario, target)
     from planner.select import select_candidates
@@ -146,10 +157,15 @@ def _plan_scenario(target: str) -> Any:
     return plan_from_candidate(scenario, result, sel.best.candidate)
 
 
-def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | None = None,
+def prepare(target: str | Any, *, robot: str | None = None, config_path: Path | None = None,
             calibration_path: Path | None = None, rate_hz: float | None = None,
             telemetry_every: int | None = None, vjm: bool = True) -> Prepared:
-    """Load and check everything; raises ConfigError (exit 2) before any bus exists."""
+    """Load and check everything; raises ConfigError (exit 2) before any bus exists.
+
+    ``robot``: the robot in use. None: a scenario's own robot (``robot:``), for a plan ``silvia``.
+    A scenario for another robot than ``robot`` is refused before it is planned
+    (:func:`silvia.commands.run_robot.robot_for_scenario`).
+    """
     from drivers.joints import TELEMETRY_LENGTH
     from drivers.servo_map import load_servo_map
     from silvia.execution.config import load_executor_config
@@ -159,13 +175,17 @@ def prepare(target: str | Any, *, robot: str = "silvia", config_path: Path | Non
     from silvia.yamlio import file_sha256
 
     config = load_executor_config(config_path)
-    robot_in_use = load_robot(robot)
+    target_kind, loaded = _read_target(str(target)) if isinstance(target, (str, Path)) else ("plan", target)
+    if target_kind == "scenario":
+        robot_in_use = robot_for_scenario(loaded, robot)
+    else:
+        robot_in_use = load_robot(robot if robot is not None else "silvia")
     servo_map = load_servo_map(robot_in_use.source)
     rate = float(rate_hz if rate_hz is not None else config.loop.rate_hz)
     every = int(telemetry_every if telemetry_every is not None else config.loop.telemetry_every)
     check_rate(rate, wire_budget(len(servo_map.servo_ids), servo_map.bus.baud_rate, servo_map.bus.return_delay_time_us,
                                  telemetry_bytes=TELEMETRY_LENGTH, budget_fraction=config.loop.wire_budget_fraction))
-    plan = _load_target(target) if isinstance(target, (str, Path)) else target
+    plan = _plan_scenario(loaded, str(target)) if target_kind == "scenario" else loaded
     check_plan_for_execution(plan, robot_in_use, servo_map,   # silvia verify's checks included
                              contact_torque_tol_nm=config.contact_torque.tolerance_nm)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}

@@ -34,6 +34,9 @@ def solve_and_check(plan_args: Sequence[str], out: Path, *, robot: str = "silvia
     """(report, pickled (plan, prepared) or None). Never raises for a negative answer."""
     from silvia.cli import main as cli
 
+    refused = _scenario_for_another_robot(plan_args, robot)
+    if refused is not None:   # the scenario names another robot than the daemon drives: not solved at all
+        return {"ok": False, "exit": 2, "refused": True, "reason": refused, "solve_s": 0.0}, None
     t0 = time.perf_counter()
     captured, errors = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(captured), contextlib.redirect_stderr(errors):
@@ -68,6 +71,29 @@ def solve_and_check(plan_args: Sequence[str], out: Path, *, robot: str = "silvia
             "solve_s": solve_s, "checks": {"verify": True, "robot_sha256": True, "gate": True,
                                            "trajectories": prep is not None, "check_s": check_s},
             "bytes": len(blob)}, blob
+
+
+def _scenario_for_another_robot(plan_args: Sequence[str], robot: str) -> str | None:
+    """Why the scenario (``plan_args[0]``) must not be planned for this daemon, or None. A scenario
+    for robot A planned by a daemon that drives robot B would only be refused by the checks after
+    the whole solve (silvia.commands.run_robot). A scenario that does not load is left to
+    ``silvia plan``, which reports it with its file and field."""
+    from silvia.commands.run_robot import check_scenario_robot
+    from silvia.errors import ConfigError
+    from silvia.robot import load_robot
+    from silvia.scenario import load_scenario
+
+    if not plan_args:
+        return None
+    try:
+        scenario = load_scenario(plan_args[0])
+    except ConfigError:
+        return None
+    try:
+        check_scenario_robot(scenario, load_robot(robot), who=f"the robot this daemon drives (--robot {robot})")
+    except ConfigError as e:
+        return str(e)
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
