@@ -178,8 +178,26 @@ def _contact_torque_reasons(plan: Plan, robot: Robot, tol_nm: float) -> list[str
     return out
 
 
+def _between_rounds_reasons(plan: Plan, robot: Robot, *, skip: bool, obstacle_clearance_m: float | None) -> list[str]:
+    """The postures the trajectory commands between the rounds (:mod:`.transfer`), checked with the
+    robot in use; skipped when the plan is already refused for another robot or has NaNs."""
+    if skip:
+        return []
+    from .path import TrajectoryOptions
+    from .transfer import transfer_reasons
+
+    if obstacle_clearance_m is None:
+        obstacle_clearance_m = load_executor_config().swing.obstacle_clearance_m
+    opt = TrajectoryOptions(obstacle_clearance_m=obstacle_clearance_m)
+    try:
+        return transfer_reasons(plan, robot, opt)
+    except Exception as e:  # a malformed in-memory plan must still be refused, not crash the gate
+        return [f"the postures between the rounds could not be checked: {type(e).__name__}: {e}"]
+
+
 def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
-                             contact_torque_tol_nm: float | None = None) -> None:
+                             contact_torque_tol_nm: float | None = None,
+                             obstacle_clearance_m: float | None = None) -> None:
     """Raise :class:`PlanRejected` listing every reason this plan must not run on ``robot``.
 
     Checks: the plan was made for this robot description and this servo map (fingerprints of
@@ -187,7 +205,11 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
     limit is not above the robot's; no NaN or infinity anywhere; every joint angle within the
     robot's limits; contact torques only where a bar toe gives them passively, within
     ``contact_torque_tol_nm`` (None: the bundled executor config's ``contact_torque.tolerance_nm``);
-    and ``silvia verify`` (exact physics, :func:`silvia.verify.verify_plan`) finds no violation.
+    ``silvia verify`` (exact physics, :func:`silvia.verify.verify_plan`) finds no violation; and
+    the postures the trajectory commands between the rounds, which no round contains (a leg that
+    is about to swing still on its old toe at the new body pose, :mod:`.transfer`), are within reach,
+    joint limits, torque limit and outside the obstacles (swing lifts raised for
+    ``obstacle_clearance_m``; None: the bundled executor config's ``swing.obstacle_clearance_m``).
     """
     if contact_torque_tol_nm is None:
         contact_torque_tol_nm = load_executor_config().contact_torque.tolerance_nm
@@ -223,6 +245,8 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
     nan = _nan_reasons(plan)
     reasons += nan
     reasons += _limit_reasons(plan, robot)
+    reasons += _between_rounds_reasons(plan, robot, skip=bool(nan) or mine != theirs,
+                                       obstacle_clearance_m=obstacle_clearance_m)
     try:
         with np.errstate(invalid="ignore", over="ignore"):  # NaNs are reported above
             reasons += [f"silvia verify: {v}" for v in verify_plan(plan)]
