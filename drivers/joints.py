@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import TypeVar
 
 from drivers.bus import ServoBus, ServoCommStats, SyncReadResult, encode_value
 from drivers.dynamixel.tables import (
@@ -47,6 +48,7 @@ from drivers.fault_text import DEFAULT_SHUTDOWN_MASK, fault_advice
 from drivers.errors import (
     BringUpError,
     CommError,
+    CommTimeout,
     DriverError,
     PairFightError,
     ServoFaultError,
@@ -81,8 +83,14 @@ TELEMETRY_LENGTH = _BLOCK.size
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 POSITION_RANGE = {3: (0, PULSES_PER_REV - 1)}       # single-turn position mode; 4 and 5: ±256 rev
 EXTENDED_RANGE = (-1_048_575, 1_048_575)
+_T = TypeVar("_T")
 BRING_UP_RETRIES = 5
 """Extra tries per bring-up transaction (at least; the map's num_retry if larger)."""
+SETUP_PATIENCE_S = 1.0
+"""A setup transaction (bring-up, enable_torque) that times out is tried again for this long [s]
+once the bus has answered at all: a loaded host can starve the reply path (an emulator on this
+host: measured 0.2 s at load 13 on 2 cores), and 6 tries x 34 ms is about that. Not on the
+control loop's clock; a servo that is really missing costs this much more at bring-up."""
 _HINT_MISSING = "check the cable / power of that servo, or run `silvia scan --port PORT` to see what answers"
 
 
@@ -303,45 +311,20 @@ class JointBus:
         bad: list[int] = []
         infos: list[ServoInfo] = []
         self.bus.status_return_level = 2          # what the servos are set to below
+        found: dict[int, tuple[ServoInfo | None, str, bool]] = {}
         for sid in self._ids:
-            j, _ = self.map.joint_of_servo(sid)
-            who = self.map.describe_servo(sid)
-            try:
-                pong = self.bus.ping(sid, num_retry=n)
-            except CommError as e:
-                problems.append(f"{who}: no reply to ping after {e.tries} tries")
+            found[sid] = self._probe_servo(sid, n, patient=any(f[0] for f in found.values()))
+        first = next((k for k, sid in enumerate(self._ids) if found[sid][0] is not None), None)
+        for sid in self._ids[:first or 0]:  # timed out before any servo had answered; now the bus has
+            if found[sid][2]:
+                found[sid] = self._probe_servo(sid, n, patient=True)
+        for sid in self._ids:
+            info, problem, _ = found[sid]
+            if info is not None:
+                infos.append(info)
+            else:
+                problems.append(problem)
                 bad.append(sid)
-                continue
-            model = pong.model_number
-            if model != self.map.model_number:
-                problems.append(f"{who}: model {model} found, expected {self.map.model_number} (MX-106(2.0))")
-                bad.append(sid)
-                continue
-            # a servo left at Status Return Level 0/1 by an earlier session answers no writes (and
-            # at 0 no reads): put it at 2 for the bring-up (RAM, harmless); it executes the write
-            # but does not acknowledge it, which costs the retries' timeouts only on such a servo. A
-            # corrupted or lost reply is retried like any other; a write that stays unacknowledged
-            # is not a problem in itself: the reads below tell whether the servo now answers.
-            try:
-                self.bus.write(sid, Reg.STATUS_RETURN_LEVEL, 2, num_retry=n)
-            except CommError as e:
-                logger.info("%s did not acknowledge Status Return Level 2 (it was below 2?): %s", who, e)
-            try:
-                fw = pong.firmware_version
-                if fw is None:
-                    fw = self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n)
-                torque = self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n)
-                self._shutdown[sid] = self.bus.read(sid, Reg.SHUTDOWN, num_retry=n)
-            except CommError as e:
-                problems.append(f"{who}: answers pings but not reads ({e})")
-                bad.append(sid)
-                continue
-            if fw < self.map.min_firmware:
-                problems.append(f"{who}: firmware {fw} found, expected >= {self.map.min_firmware} "
-                                "(update it with DYNAMIXEL Wizard)")
-                bad.append(sid)
-                continue
-            infos.append(ServoInfo(sid, j.name, model, fw, bool(torque)))
         if problems:
             raise BringUpError(self._problem_text(problems), problems=problems, servo_ids=bad)
 
@@ -369,11 +352,12 @@ class JointBus:
                                servo_ids=[s for s, x in self._samples.items() if x.hardware_error])
 
         for info in infos:
+            sid = info.servo_id
             if info.torque_was_on:
-                self._goal_raw[info.servo_id] = self.bus.read(info.servo_id, Reg.GOAL_POSITION, num_retry=n)
+                self._goal_raw[sid] = self._setup(lambda: self.bus.read(sid, Reg.GOAL_POSITION, num_retry=n))
             else:
-                raw = self._samples[info.servo_id].raw_position
-                self.bus.write(info.servo_id, Reg.GOAL_POSITION, raw, num_retry=n)
+                raw = self._samples[sid].raw_position
+                self._setup(lambda: self.bus.write(sid, Reg.GOAL_POSITION, raw, num_retry=n))
                 self._goal_raw[info.servo_id] = raw
 
         srl = self.map.bus.status_return_level
@@ -392,6 +376,40 @@ class JointBus:
         return BringUpReport(servos=tuple(infos), changed=tuple(changed), warnings=tuple(warnings),
                              positions_rad=MappingProxyType({n_: j.position_rad for n_, j in frame.joints.items()}))
 
+    def _probe_servo(self, sid: int, n: int, *, patient: bool) -> tuple[ServoInfo | None, str, bool]:
+        """Bring-up step 1 for one servo: (info, or None and the problem, whether it was a timeout).
+        ``patient``: a timeout is tried again for SETUP_PATIENCE_S (the bus has answered)."""
+        j, _ = self.map.joint_of_servo(sid)
+        who = self.map.describe_servo(sid)
+        try:
+            pong = self._setup(lambda: self.bus.ping(sid, num_retry=n), alive=patient)
+        except CommError as e:
+            return None, f"{who}: no reply to ping after {e.tries} tries", isinstance(e, CommTimeout)
+        model = pong.model_number
+        if model != self.map.model_number:
+            return None, f"{who}: model {model} found, expected {self.map.model_number} (MX-106(2.0))", False
+        # a servo left at Status Return Level 0/1 by an earlier session answers no writes (and
+        # at 0 no reads): put it at 2 for the bring-up (RAM, harmless); it executes the write
+        # but does not acknowledge it, which costs the retries' timeouts only on such a servo. A
+        # corrupted or lost reply is retried like any other; a write that stays unacknowledged
+        # is not a problem in itself: the reads below tell whether the servo now answers.
+        try:
+            self.bus.write(sid, Reg.STATUS_RETURN_LEVEL, 2, num_retry=n)
+        except CommError as e:
+            logger.info("%s did not acknowledge Status Return Level 2 (it was below 2?): %s", who, e)
+        try:
+            fw = pong.firmware_version
+            if fw is None:
+                fw = self._setup(lambda: self.bus.read(sid, Reg.FIRMWARE_VERSION, num_retry=n))
+            torque = self._setup(lambda: self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n))
+            self._shutdown[sid] = self._setup(lambda: self.bus.read(sid, Reg.SHUTDOWN, num_retry=n))
+        except CommError as e:
+            return None, f"{who}: answers pings but not reads ({e})", False
+        if fw < self.map.min_firmware:
+            return None, (f"{who}: firmware {fw} found, expected >= {self.map.min_firmware} "
+                          "(update it with DYNAMIXEL Wizard)"), False
+        return ServoInfo(sid, j.name, model, fw, bool(torque)), "", False
+
     def _problem_text(self, problems: list[str]) -> str:
         lines = "\n  - ".join(problems)
         src = f" (servo map {self.map.source})" if self.map.source else ""
@@ -409,7 +427,7 @@ class JointBus:
         eeprom = ((Reg.RETURN_DELAY_TIME, cfg.return_delay_time_counts), (Reg.DRIVE_MODE, cfg.drive_mode),
                   (Reg.OPERATING_MODE, cfg.operating_mode), (Reg.TEMPERATURE_LIMIT, cfg.temperature_limit_c))
         for reg, want in eeprom:
-            have = self.bus.read(sid, reg, num_retry=n)
+            have = self._setup(lambda: self.bus.read(sid, reg, num_retry=n))
             if have == want:
                 continue
             if info.torque_was_on:
@@ -417,20 +435,33 @@ class JointBus:
                                 "holds torque; EEPROM items change only with torque off: put the robot down "
                                 "safely, call disable_torque() explicitly, then bring up again")
                 continue
-            self.bus.write(sid, reg, want, num_retry=n)
+            self._setup(lambda: self.bus.write(sid, reg, want, num_retry=n))
             changed.append(f"id {sid}: {reg.name} {have} -> {want}")
         want_ind = indirect_address_bytes()     # RAM (address >= 64): writable with torque on
-        have_ind = self.bus.read_raw(sid, INDIRECT_ADDRESS_1, len(want_ind), num_retry=n)
+        have_ind = self._setup(lambda: self.bus.read_raw(sid, INDIRECT_ADDRESS_1, len(want_ind), num_retry=n))
         if have_ind != want_ind:
-            self.bus.write_raw(sid, INDIRECT_ADDRESS_1, want_ind, num_retry=n)
+            self._setup(lambda: self.bus.write_raw(sid, INDIRECT_ADDRESS_1, want_ind, num_retry=n))
             changed.append(f"id {sid}: indirect telemetry block")
         g = cfg.position_gains
         want_gains = b"".join(encode_value(v, 2, signed=False) for v in (g.d, g.i, g.p))   # 80 D, 82 I, 84 P
-        have_gains = self.bus.read_raw(sid, Reg.POSITION_D_GAIN.address, 6, num_retry=n)
+        have_gains = self._setup(lambda: self.bus.read_raw(sid, Reg.POSITION_D_GAIN.address, 6, num_retry=n))
         if have_gains != want_gains:
-            self.bus.write_raw(sid, Reg.POSITION_D_GAIN.address, want_gains, num_retry=n)
+            self._setup(lambda: self.bus.write_raw(sid, Reg.POSITION_D_GAIN.address, want_gains, num_retry=n))
             changed.append(f"id {sid}: position gains -> P {g.p} I {g.i} D {g.d}")
         return problems
+
+    def _setup(self, call: Callable[[], _T], *, alive: bool = True) -> _T:
+        """One setup transaction (idempotent: a ping, a read, an acknowledged write of a value),
+        tried again for :data:`SETUP_PATIENCE_S` after a CommTimeout when the bus is ``alive``
+        (has answered): a starved host, not a missing servo, is the likely cause then."""
+        deadline = time.monotonic() + SETUP_PATIENCE_S
+        while True:
+            try:
+                return call()
+            except CommTimeout as e:
+                if not alive or time.monotonic() >= deadline:
+                    raise
+                logger.info("setup transaction timed out, trying again (host load?): %s", e)
 
     # -- torque -----------------------------------------------------------------------------
     def enable_torque(self, joints: Iterable[str] | None = None) -> None:
@@ -449,17 +480,17 @@ class JointBus:
                 raise ServoLostError(f"cannot enable torque on {j.name}: {'; '.join(sub.problems())}",
                                      servo_id=next(s.servo_id for s in j.servos if not s.fresh), joint=j.name)
         sub.raise_for_faults()
-        n = self.map.monitor.num_retry
+        n = max(self.map.monitor.num_retry, BRING_UP_RETRIES)   # not on the loop's clock (as bring-up)
         for name in names:
             j = self.map.joint(name)
             for sid in j.servo_ids:
-                if self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n):
+                if self._setup(lambda sid=sid: self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n)):
                     continue
                 raw = self._samples[sid].raw_position
-                self.bus.write(sid, Reg.GOAL_POSITION, raw, num_retry=n)
+                self._setup(lambda sid=sid, raw=raw: self.bus.write(sid, Reg.GOAL_POSITION, raw, num_retry=n))
                 self._goal_raw[sid] = raw
-                self.bus.write(sid, Reg.TORQUE_ENABLE, 1, num_retry=n)
-                if not self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n):
+                self._setup(lambda sid=sid: self.bus.write(sid, Reg.TORQUE_ENABLE, 1, num_retry=n))
+                if not self._setup(lambda sid=sid: self.bus.read(sid, Reg.TORQUE_ENABLE, num_retry=n)):
                     # the firmware acknowledges the write but keeps torque off while an error is latched
                     bits = self.bus.read(sid, Reg.HARDWARE_ERROR_STATUS, num_retry=n)
                     mask = self._shutdown.get(sid, DEFAULT_SHUTDOWN_MASK)

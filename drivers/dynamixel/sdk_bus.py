@@ -52,6 +52,8 @@ SDK_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576
                   1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
 SYSFS_USB_SERIAL = "/sys/bus/usb-serial/devices"
 _READ_WAIT_S = 0.001        # longest idle wait inside one SDK read poll
+_LATE_READ_GRACE = 10.0     # bytes waiting past the timeout are still read, up to this many timeouts
+MAX_LATENCY_MS = 1000.0     # largest reply latency allowance a port accepts (lockstep emulators use it)
 PORT_HINT = ("find the adapter's port with `ls /dev/serial/by-id/` or `python -m serial.tools.list_ports`, "
              "check that you may open it (group dialout), or start `silvia emulator` and use the port it prints")
 DEFAULT_ROBOT = "silvia"
@@ -118,6 +120,26 @@ class _PortHandler(PortHandler):
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_ms * 2.0) + 2.0
 
+    def isPacketTimeout(self) -> bool:  # noqa: N802 - the SDK's name
+        """The SDK's test, but not while reply bytes wait unread in the input buffer.
+
+        The SDK reads, finds the reply incomplete, THEN tests the clock. A host that deschedules
+        this thread between the two (a loaded machine: measured up to 0.2 s at load 13 on 2 cores)
+        would declare a timeout with the reply already in the buffer, and that late reply would
+        then be read as the answer to the next request. While bytes are waiting the SDK reads them
+        first; bounded (``_LATE_READ_GRACE``), so a port that streams garbage still times out.
+        """
+        if self.getTimeSinceStart() <= self.packet_timeout:
+            return False
+        if self.getTimeSinceStart() <= self.packet_timeout * _LATE_READ_GRACE:
+            try:
+                if self.ser.in_waiting:
+                    return False
+            except (OSError, serial.SerialException):
+                pass
+        self.packet_timeout = 0
+        return True
+
     def readPort(self, length: int) -> bytes:  # noqa: N802 - the SDK's name
         data = self.ser.read(length)          # non-blocking (timeout=0)
         if not data:
@@ -160,8 +182,8 @@ class DynamixelSdkBus(ServoBus):
                  servo_names: Mapping[int, str] | None = None, status_return_level: int = 2,
                  sysfs_root: str | os.PathLike[str] = SYSFS_USB_SERIAL, latency_ms: float | None = None) -> None:
         super().__init__(num_retry=num_retry, servo_names=servo_names, status_return_level=status_return_level)
-        if latency_ms is not None and not 0 < latency_ms <= 100:
-            raise ValueError(f"latency_ms must be in (0, 100] ms, got {latency_ms}")
+        if latency_ms is not None and not 0 < latency_ms <= MAX_LATENCY_MS:
+            raise ValueError(f"latency_ms must be in (0, {MAX_LATENCY_MS:g}] ms, got {latency_ms}")
         self.latency_ms = latency_ms
         self.port_name = port
         self.baud = check_baud(int(baud))

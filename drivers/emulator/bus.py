@@ -52,12 +52,15 @@ from drivers.emulator.params import ServoParams
 from drivers.emulator.physics import Shaft
 from drivers.emulator.servo import EmulatedServo
 
-__all__ = ["BAUD_TO_CODE", "BusEmulator", "BusStats"]
+__all__ = ["BAUD_TO_CODE", "LOCKSTEP_REPLY_LATENCY_MS", "BusEmulator", "BusStats"]
 
 logger = logging.getLogger(__name__)
 
 _READS = (Instruction.READ, Instruction.SYNC_READ, Instruction.BULK_READ,
           Instruction.FAST_SYNC_READ, Instruction.FAST_BULK_READ)
+#: Reply latency allowance [ms per direction] for a client of a LOCKSTEP emulator (see
+#: :attr:`BusEmulator.reply_latency_ms`): its timeouts are then about 2 s.
+LOCKSTEP_REPLY_LATENCY_MS = 1000.0
 #: bit/s -> Baud Rate(8) code.
 BAUD_TO_CODE = {bps: code for code, bps in BAUD_CODES.items()}
 
@@ -307,6 +310,19 @@ class BusEmulator:
     def running(self) -> bool:
         return self._master is not None
 
+    @property
+    def reply_latency_ms(self) -> float | None:
+        """The ``latency_ms`` a client's DynamixelSdkBus should use on this emulator's port.
+
+        Lockstep (``realtime=False``): simulated time does not move while a reply is late, so a
+        reply timeout measures only the host: the serve thread of an in-process emulator can be
+        starved for 0.2 s on a loaded machine (measured at load 13 on 2 cores), and the SDK's
+        34 ms timeout then fails a healthy servo. Lockstep clients wait up to about 2 s
+        (:data:`LOCKSTEP_REPLY_LATENCY_MS`); a servo that never answers (a silence fault) costs
+        that much per try. Realtime: None, the port's own latency (the loop's timing is real).
+        """
+        return None if self.realtime else LOCKSTEP_REPLY_LATENCY_MS
+
     def __enter__(self) -> "BusEmulator":
         if not self.running:
             self.start()
@@ -321,12 +337,26 @@ class BusEmulator:
         while not self._stop.wait(self.clock_period_s):
             now = time.monotonic()
             try:
-                with self._lock:
-                    self._step(now - last)
+                self._catch_up(now - last)
             except Exception:  # noqa: BLE001 - a frozen clock would serve frozen values: log, go on
                 self.stats.clock_errors += 1
                 logger.exception("emulated bus %s: physics step failed at t=%.3f s", self.port, self.sim_time_s)
             last = now
+
+    def _catch_up(self, dt_s: float) -> None:
+        """Step ``dt_s`` of wall time in steps of at most ``max_step_s``, taking the bus lock for
+        ONE step at a time and yielding between them. On a loaded host a step (with the robot body
+        behind it) takes longer and the clock falls behind; holding the lock for the whole catch-up
+        kept the serve thread from answering for that long (measured: daemon bring-up pings lost
+        after 6 tries on 17 of 36 servos at load 17). The same steps as one ``_step(dt_s)``."""
+        remaining = dt_s
+        while remaining > 1e-12 and not self._stop.is_set():
+            h = min(self.max_step_s, remaining)
+            with self._lock:
+                self._step(h)
+            remaining -= h
+            if remaining > 1e-12:
+                time.sleep(0)   # let a waiting serve thread take the lock (and the GIL) between steps
 
     def _serve(self) -> None:
         master, wake = self._master, self._wake_r

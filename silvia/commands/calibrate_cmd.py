@@ -215,7 +215,8 @@ def _open(args: argparse.Namespace, robot: Robot, base: Calibration, names: Sequ
     else:
         port = args.port
         rig = OperatorRig(robot.gravity, settings.torque_constant.lever_m, out)
-    bus = DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=smap.monitor.num_retry)
+    bus = DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=smap.monitor.num_retry,   # lockstep emulator: patient
+                          latency_ms=emu.reply_latency_ms if emu is not None else None)
     bus.open()
     stack.callback(bus.close)
     joints = JointBus(bus, smap)

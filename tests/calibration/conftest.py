@@ -54,7 +54,8 @@ def joint_bus(emulator, robot, calibration=None, torque_joints=None):
     port = emulator.start() if not emulator.running else emulator.port
     try:
         smap = load_servo_map(robot.source, calibration)
-        with DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=1) as bus:
+        # a lockstep emulator's reply latency: host load cannot time out a healthy servo
+        with DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=1, latency_ms=emulator.reply_latency_ms) as bus:
             j = JointBus(bus, smap)
             j.bring_up()
             j.enable_torque(torque_joints)

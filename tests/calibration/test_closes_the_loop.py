@@ -93,7 +93,7 @@ def test_calibrated_stiffness_brings_the_contact_forces_back_to_the_plan(tmp_pat
     er = emulated_stand(robot, overrides=hidden)
     port = er.start()
     try:
-        with DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=1) as bus:
+        with DynamixelSdkBus(port, smap.bus.baud_rate, num_retry=1, latency_ms=er.emulator.reply_latency_ms) as bus:
             jb = JointBus(bus, smap)
             jb.bring_up()
             jb.enable_torque(names)

@@ -211,7 +211,8 @@ def test_a_pair_too_far_apart_for_torque_gets_provisional_offsets_first(robot):
     emu = emulated_free(robot, overrides={17: {"zero_offset_error_rad": 0.05}, 18: {"zero_offset_error_rad": 0.04}})
     port = emu.start()
     try:
-        with DynamixelSdkBus(port, load_servo_map(robot.source).bus.baud_rate, num_retry=1) as bus:
+        with DynamixelSdkBus(port, load_servo_map(robot.source).bus.baud_rate, num_retry=1,
+                             latency_ms=emu.reply_latency_ms) as bus:
             j = JointBus(bus, load_servo_map(robot.source))
             j.bring_up()
             with pytest.raises(PairFightError):

@@ -1,12 +1,16 @@
 """The bus emulator driven by the REAL dynamixel-sdk over a pseudo-terminal.
 
 Every test gets a fresh emulator with a manual clock (realtime=False): physics only moves on
-``emu.advance``. Each missed reply costs the SDK ~34 ms, so timeouts are budgeted (about ten).
+``emu.advance``. The port waits for an expected reply as long as the emulator's
+``reply_latency_ms`` allows (about 2 s): the serve thread shares this process and a loaded host
+can starve it for 0.2 s, past the SDK's 34 ms. Where a test expects NO reply it says so with
+``expect_silence(bus)`` (the SDK's own 34 ms, so each costs only that).
 """
 
 from __future__ import annotations
 
 import struct
+from contextlib import contextmanager
 from types import SimpleNamespace
 
 import pytest
@@ -21,6 +25,7 @@ from dynamixel_sdk import (
     PacketHandler,
     PortHandler,
 )
+from dynamixel_sdk.port_handler import LATENCY_TIMER
 
 from drivers.dynamixel.protocol import ALERT_BIT, ErrorNumber, Instruction, encode_instruction
 from drivers.dynamixel.tables import (
@@ -43,9 +48,30 @@ def emu():
     e.stop()
 
 
+class PatientPort(PortHandler):
+    """The SDK's PortHandler with its reply timeout formula at ``latency_ms`` per direction."""
+
+    latency_ms: float = float(LATENCY_TIMER)
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = (self.tx_time_per_byte * packet_length) + (self.latency_ms * 2.0) + 2.0
+
+
+@contextmanager
+def expect_silence(bus):
+    """No reply is expected: wait the SDK's own timeout for it, not the patient one."""
+    bus.port.latency_ms = float(LATENCY_TIMER)
+    try:
+        yield
+    finally:
+        bus.port.latency_ms = bus.emu.reply_latency_ms
+
+
 @pytest.fixture
 def bus(emu):
-    port = PortHandler(emu.port)
+    port = PatientPort(emu.port)
+    port.latency_ms = emu.reply_latency_ms
     assert port.openPort()
     assert port.setBaudRate(1_000_000)
     yield SimpleNamespace(port=port, ph=PacketHandler(2.0), emu=emu)
@@ -73,7 +99,8 @@ def test_ping_finds_all_36_servos_of_the_servo_map(bus):
     for i in ALL_IDS:
         model, result, error = bus.ph.ping(bus.port, i)
         assert (model, result, error) == (MX106_MODEL_NUMBER, COMM_SUCCESS, 0), i
-    _, result, _ = bus.ph.ping(bus.port, 37)
+    with expect_silence(bus):
+        _, result, _ = bus.ph.ping(bus.port, 37)
     assert result == COMM_RX_TIMEOUT
 
 
@@ -192,7 +219,8 @@ def test_status_return_level(bus):
     ph, port = bus.ph, bus.port
     assert ph.write1ByteTxRx(port, 9, Reg.STATUS_RETURN_LEVEL.address, 1) == (COMM_SUCCESS, 0)
     # Level 1: writes are executed but not answered; reads and pings are.
-    assert ph.write1ByteTxRx(port, 9, Reg.LED.address, 1)[0] == COMM_RX_TIMEOUT
+    with expect_silence(bus):
+        assert ph.write1ByteTxRx(port, 9, Reg.LED.address, 1)[0] == COMM_RX_TIMEOUT
     assert bus.emu.servo(9).read(Reg.LED) == 1
     assert ph.read1ByteTxRx(port, 9, Reg.LED.address) == (1, COMM_SUCCESS, 0)
     ph.write1ByteTxOnly(port, 9, Reg.STATUS_RETURN_LEVEL.address, 0)
@@ -261,13 +289,15 @@ def test_reg_write_then_action(bus):
 
 def test_dropped_reply_times_out_then_the_bus_recovers(bus):
     bus.emu.faults.drop_next(5)
-    assert bus.ph.ping(bus.port, 5)[1] == COMM_RX_TIMEOUT
+    with expect_silence(bus):
+        assert bus.ph.ping(bus.port, 5)[1] == COMM_RX_TIMEOUT
     assert bus.ph.ping(bus.port, 5)[1:] == (COMM_SUCCESS, 0)
     bus.emu.faults.drop_replies(1.0, ids=[20])
     gsr = GroupSyncRead(bus.port, bus.ph, 132, 4)
     for i in ALL_IDS:
         gsr.addParam(i)
-    assert gsr.txRxPacket() != COMM_SUCCESS
+    with expect_silence(bus):
+        assert gsr.txRxPacket() != COMM_SUCCESS
     bus.emu.faults.drop_replies(0.0)
     assert gsr.txRxPacket() == COMM_SUCCESS
 
@@ -294,7 +324,8 @@ def test_corrupted_crc_is_reported_by_the_sdk(bus):
 
 def test_silenced_servo_stops_answering_until_unsilenced(bus):
     bus.emu.faults.silence(9)
-    assert bus.ph.ping(bus.port, 9)[1] == COMM_RX_TIMEOUT
+    with expect_silence(bus):
+        assert bus.ph.ping(bus.port, 9)[1] == COMM_RX_TIMEOUT
     # It hears nothing either: a write to it is lost.
     bus.ph.write1ByteTxOnly(bus.port, 9, Reg.LED.address, 1)
     assert bus.ph.ping(bus.port, 8)[1] == COMM_SUCCESS  # the write has been processed
@@ -367,7 +398,8 @@ def test_wire_timing_delays_replies_by_at_least_the_wire_time():
     import time
 
     with emulator_for_robot("silvia", baud=57_600, realtime=False) as emu:
-        port = PortHandler(emu.port)
+        port = PatientPort(emu.port)
+        port.latency_ms = emu.reply_latency_ms
         assert port.openPort() and port.setBaudRate(57_600)
         ph = PacketHandler(2.0)
         rtts = []
