@@ -86,11 +86,12 @@ EXTENDED_RANGE = (-1_048_575, 1_048_575)
 _T = TypeVar("_T")
 BRING_UP_RETRIES = 5
 """Extra tries per bring-up transaction (at least; the map's num_retry if larger)."""
-SETUP_PATIENCE_S = 1.0
+SETUP_PATIENCE_S = 2.0
 """A setup transaction (bring-up, enable_torque) that times out is tried again for this long [s]
 once the bus has answered at all: a loaded host can starve the reply path (an emulator on this
-host: measured 0.2 s at load 13 on 2 cores), and 6 tries x 34 ms is about that. Not on the
-control loop's clock; a servo that is really missing costs this much more at bring-up."""
+host: round trips up to 0.2 s at load 13 and 0.87 s at load 15 on 2 cores), far beyond 6 tries
+x 34 ms. Not on the control loop's clock; a servo that is really missing costs this much more at
+bring-up (a chain broken halfway, 18 servos: 36 s more before the refusal lists them)."""
 _HINT_MISSING = "check the cable / power of that servo, or run `silvia scan --port PORT` to see what answers"
 
 
