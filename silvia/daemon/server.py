@@ -105,13 +105,19 @@ class DaemonServer:
     def start(self) -> None:
         prepare_socket_path(self.path)
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        # bound under a temporary name and renamed once listening: the socket file appears only
+        # when connects succeed (a client that waited for the file and connected between bind and
+        # listen got "connection refused", seen in the daemon tests on a loaded machine)
+        tmp = self.path.parent / f".{os.getpid()}.sock-tmp"
+        tmp.unlink(missing_ok=True)
         old = os.umask(0o177)
         try:
-            sock.bind(str(self.path))
+            sock.bind(str(tmp))
         finally:
             os.umask(old)
-        os.chmod(self.path, 0o600)
+        os.chmod(tmp, 0o600)
         sock.listen(8)
+        os.replace(tmp, self.path)
         sock.settimeout(0.2)
         self._sock = sock
         self._thread = threading.Thread(target=self._accept_loop, name="silvia-daemon-accept", daemon=True)
