@@ -58,7 +58,7 @@ def test_a_scenario_file_with_a_robot_path_accepts_a_copy_of_that_robot(tmp_path
     seen = []
     import silvia.commands.run_cmd as run_cmd
 
-    def stop_after_robot(scenario, target):
+    def stop_after_robot(scenario, target, rounds=None):
         seen.append(scenario.robot.name)
         raise RuntimeError("stop here")
 
