@@ -41,7 +41,11 @@ def test_steps_3122_executes_without_a_fall(steps_run):
     plan, run, _ = steps_run
     assert plan.sequence == "3-1-2-2"
     assert_completed_without_a_fall(run, 4)
-    assert_toes_where_the_last_round_put_them(plan, run.states["after hold"])
+    end = run.states["after hold"]
+    assert_toes_where_the_last_round_put_them(plan, end)
+    for leg, lr in plan.rounds[-1].legs.items():       # each on the surface the plan puts it on
+        if lr.state != "swing":
+            assert end.surfaces[leg] == lr.surface, (leg, end.surfaces[leg])
     # LF and LR's 1.1 N on the wall in round 4 (placed in round 3 with zero force) is within the
     # noise of a placed toe (one count of goal rounding ~0.5 N, the 0.5 mm press): reached 2.1 N
     assert_planned_loads_reached(run, 0.15, min_force_n=2.0)
@@ -61,3 +65,13 @@ def test_the_idle_wall_toe_stays_off_the_wall_and_the_load_stays_where_planned(s
     assert st3.modes["RM"] != "swing" and st3.surfaces["RM"] == "right_wall"
     assert np.linalg.norm(np.asarray(st3.toes["RM"]) - plan.rounds[3].legs["RM"].p) < 0.002
     assert max(max(st.slip_m.values()) for _, st in ticks) < 0.005  # no toe slid more than 5 mm anywhere
+
+
+def test_the_brick_toes_hold_on_the_bricks_while_they_carry_the_robot(steps_run):
+    """Round 2 (LF, LR on the bricks carrying the robot with RF, RR): the brick toes carry their
+    planned load and slide less than a millimetre while they do."""
+    plan, run, _ = steps_run
+    st = run.states["round 2"]
+    for leg in ("LF", "LR"):
+        assert st.surfaces[leg].startswith("brick_") and st.slip_m[leg] < 0.001, (leg, st.surfaces[leg], st.slip_m[leg])
+        assert st.forces[leg][2] > 10.0, (leg, st.forces[leg])
