@@ -41,6 +41,7 @@ import numpy as np
 import planner.bar_toes as bar_toes
 from planner.landing import LandingTerms
 from planner.obstacles import ObstacleTerms, pin_still_legs
+from planner.pin_steps import keep_pinned_steps
 from planner.pinned import pinned_toe_rows
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.scenario import PlannerSettings, Scenario, Surface
@@ -50,7 +51,8 @@ __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProbl
 
 # Smoothing constants: large enough to keep the Hessian's curvature moderate (2/eps), see _smooth_norm.
 _EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
-_EPS_STEP = 1e-3  # smoothing of ||dp|| in the norm step cost, m (a split move gains about this; see docs/planner.md "Step cost")
+_EPS_STEP = 1e-3  # smoothing of ||dp|| in the no-slip products, m
+_EPS_STEP_COST = 1e-4  # smoothing of ||dp|| in the norm step cost (_smooth_norm), m; docs/planner.md "Step cost"
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
@@ -441,7 +443,7 @@ class TransitionProblem:
         body_cost = sum(ca.sumsqr(com[j] - com[j - 1]) for j in range(1, M + 1))
         rot_cost = sum(ca.sumsqr(rpy[j] - rpy[j - 1]) for j in range(1, M + 1))
         if structure.foot_step_cost == "norm":
-            foot_cost = sum(ca.sqrt(ca.sumsqr(p[j][i] - p[j - 1][i]) + _EPS_STEP ** 2) - _EPS_STEP
+            foot_cost = sum(_smooth_norm(ca.sumsqr(p[j][i] - p[j - 1][i]), _EPS_STEP_COST)
                             for j in range(1, M + 1) for i in range(N))
         else:
             foot_cost = sum(ca.sumsqr(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
@@ -450,6 +452,7 @@ class TransitionProblem:
         force_sq = sum(ca.sumsqr(F[j][i][s]) for j in range(M + 1) for i in range(N) for s in range(S))
         self.cost_terms = dict(terminal=terminal, body_step=body_cost, rotation_step=rot_cost,
                                foot_step=foot_cost, force_l1=force_cost, force_l2=force_sq)
+        self.report_terms = _exact_terms(self.cost_terms, p, F, structure.foot_step_cost, M, N, S)
         self.complementarity_products = ca.vertcat(*penalty)
         self.complementarity_residual = sum(penalty)
         self.f = (w[0] * terminal + w[1] * body_cost + w[2] * rot_cost + w[3] * foot_cost + w[4] * force_cost
@@ -579,6 +582,7 @@ class TransitionProblem:
         if self.structure.landing:
             pin_still_legs(self, settings, x, lbx, ubx)
             self.landing_terms.polish(self, settings, x, lbx, ubx)
+        keep_pinned_steps(self, settings, loaded, lbx, ubx)  # a slip undone must not lengthen a step past its limit
         return lbx, ubx, lbg, ubg
 
     def group(self, name: str) -> ConstraintGroup:
@@ -682,13 +686,18 @@ class TransitionProblem:
         return self._row_cols
 
     def evaluate(self, x: np.ndarray, P: np.ndarray) -> dict[str, Any]:
-        """Cost terms and constraint values at a point (for reports)."""
+        """Cost terms and constraint values at a point (for reports). ``cost`` and the terms use the
+        exact norms (``report_terms``), what a plan reports and sequences are ranked by;
+        ``objective`` is what IPOPT minimised (the smoothed norms)."""
         if self._eval is None:
-            terms = list(self.cost_terms.values())
-            self._eval = ca.Function("eval", [self.x, self.P], [self.g, self.f] + terms)
+            terms = list(self.report_terms.values())
+            smooth = {k: v for k, v in self.cost_terms.items() if v is not self.report_terms[k]}
+            w = [self.P[int(self.par.index["w"][k])] for k in range(6)]
+            exact = self.f + sum(w[_TERM_WEIGHT[k]] * (self.report_terms[k] - v) for k, v in smooth.items())
+            self._eval = ca.Function("eval", [self.x, self.P], [self.g, exact, self.f] + terms)
         out = self._eval(x, P)
-        res = {"g": np.asarray(out[0]).ravel(), "cost": float(out[1])}
-        for name, val in zip(self.cost_terms, out[2:]):
+        res = {"g": np.asarray(out[0]).ravel(), "cost": float(out[1]), "objective": float(out[2])}
+        for name, val in zip(self.report_terms, out[3:]):
             res[name] = float(val)
         return res
 
@@ -709,6 +718,21 @@ class TransitionProblem:
         return {name: np.asarray(x)[idx] for name, idx in self.var.index.items()}
 
 
+_TERM_WEIGHT = {"terminal": 0, "body_step": 1, "rotation_step": 2, "foot_step": 3, "force_l1": 4, "force_l2": 5}
+
+
+def _exact_terms(terms: dict[str, Any], p: Any, F: Any, foot_form: str, M: int, N: int,
+                 S: int) -> dict[str, Any]:
+    """The cost terms with the exact norms (foot step ||dp||, friction ||F_t||) in place of the
+    smoothed ones: what a plan's cost is reported as (``TransitionProblem.evaluate``)."""
+    out = dict(terms)
+    if foot_form == "norm":
+        out["foot_step"] = sum(ca.norm_2(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
+    out["force_l1"] = sum(F[j][i][s][2] + ca.sqrt(F[j][i][s][0] ** 2 + F[j][i][s][1] ** 2)
+                          for j in range(M + 1) for i in range(N) for s in range(S))
+    return out
+
+
 def _smooth_norm(sq: Any, eps: float) -> Any:
     """A smooth ||v|| from sq = ||v||^2: s - eps^2/s with s = sqrt(sq + eps^2); 0 at v = 0 and
     ||v|| - O(eps^2/||v||) away from it.
@@ -718,7 +742,10 @@ def _smooth_norm(sq: Any, eps: float) -> Any:
     by 2 w_f eps although their L1 costs are equal). That offset (1e-3 of the cost) was as large as
     every real difference between the parallel wall's sequences (docs/planner.md, "Phase
     structure"). This form keeps the same curvature scale at 0 (2/eps) and removes the offset.
-    (The step cost keeps sqrt(x^2+eps^2) - eps: this form there stalled a 3-round stepping search.)"""
+    The step cost uses it too (eps 0.1 mm): a move split in two pieces a + b = L then costs
+    eps^2/2·(1/a + 1/b - 1/L) less than the straight one, at most 1.5e-6 for pieces longer than a
+    5 mm ``move_threshold``, and at most 0.30 eps = 3e-5 for a piece shorter than eps (not a move).
+    Plans report the exact norms (TransitionProblem.evaluate)."""
     s = ca.sqrt(sq + eps ** 2)
     return s - eps ** 2 / s
 

@@ -66,7 +66,8 @@ def test_raw_guess_schedule_keeps_m2_and_skips_the_first_penalty_beyond():
 def test_m4_presolved_starts_settle_at_or_below_the_presolved_cost_and_verify(m4, monkeypatch):
     """Starts 1..4: each gives a verified, switchable plan; the settle stage settles in some of them
     (4 of the first 6 since the offset-free force cost, every one before it), and where it does, its
-    plan costs no more than the presolved point it started from; the old path (the capped
+    plan costs no more than the presolved point it started from (its objective; its exact cost to the
+    smoothing's error); the old path (the capped
     "presolved" stage) still runs."""
     sc, pr = m4
     new = {k: solve_start(pr, sc.planner, k) for k in range(1, 5)}
@@ -80,7 +81,11 @@ def test_m4_presolved_starts_settle_at_or_below_the_presolved_cost_and_verify(m4
             x0, iters, informed = homotopy._sequence_informed_guess(pr, sc.planner, k, frozenset())
             assert informed
             presolved = _verified(sc, pr, StartResult(k, True, "presolved mode kept", iters, 0.0, x0))
-            assert cost <= presolved + 1e-9, k
+            # downhill in what the stage minimises (the smoothed norms); the reported cost uses the
+            # exact norms, which the smoothing misses by up to about 1e-5 here
+            P = pr.parameters(sc.planner, 1.0, 0.0)
+            assert pr.evaluate(res.x, P)["objective"] <= pr.evaluate(x0, P)["objective"] + 1e-9, k
+            assert cost <= presolved + 2e-5, k
     monkeypatch.setattr(homotopy, "POST_PRESOLVE_BY_ROUNDS", False)
     old = solve_start(pr, sc.planner, settled[0])
     assert old.success and old.status in ("presolved mode kept", "Solve_Succeeded")

@@ -44,8 +44,9 @@ def test_with_strong_motors_every_sequence_costs_the_same(wall) -> None:  # type
     assert all(c.feasible for c in costs.values()), {k: c.status for k, c in costs.items()}
     values = [costs[k].cost for k in ("3-3", "4-2", "2-4")]
     assert max(values) - min(values) < 1e-4, {k: c.cost for k, c in costs.items()}
-    # the 4-4 is the 2-4 with LF's and RR's moves split: the step smoothing pays eps_step (1 mm) per split
-    assert costs["2-4"].cost - costs["4-4"].cost < 2 * 1e-3 + 1e-4, {k: c.cost for k, c in costs.items()}
+    # the 4-4 is the 2-4 with LF's and RR's moves split: a split move costs at least the straight one
+    # (the old step smoothing paid 1e-3 per split: the 4-4 was 2e-3 below the tie on that alone)
+    assert costs["4-4"].cost > costs["2-4"].cost - 1e-5, {k: c.cost for k, c in costs.items()}
     for c in costs.values():
         assert c.torque_use < 0.9 and c.terms is not None and c.terms["body_step"] < 1e-6  # nothing binds, body still
 
