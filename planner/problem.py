@@ -53,6 +53,8 @@ __all__ = ["ConstraintGroup", "NlpOutcome", "ProblemStructure", "TransitionProbl
 _EPS_ABS = 1e-2  # smoothing of |F_t| in the force cost, units of m·g (about 1 N on SiLVIA)
 _EPS_STEP = 1e-3  # smoothing of ||dp|| in the no-slip products, m
 _EPS_STEP_COST = 1e-4  # smoothing of ||dp|| in the norm step cost (_smooth_norm), m; docs/planner.md "Step cost"
+_EPS_STEP_COARSE = 1e-3  # ... in the first penalty stages from a raw guess (step_cost_eps), m
+_FINE_FROM = 1000.0  # x the first penalty: where the fine smoothing starts (the first stage after a presolve)
 _CONE_FACETS = 8  # friction pyramid inscribed in the circular cone
 _BIG_FORCE = 5.0  # upper bound on any scaled force component (5 m·g)
 QUICK_MAX_ITER = 100  # iteration cap of the presolve solver (see TransitionProblem.solver)
@@ -248,6 +250,7 @@ class TransitionProblem:
         par.add("w", (6,))
         par.add("rho", (1,))
         par.add("support_force", (1,))
+        par.add("eps_step", (1,))  # the step cost's smoothing (step_cost_eps: coarser in the first penalty stages)
         P = ca.SX.sym("P", par.n)
         self.P = P
 
@@ -443,7 +446,7 @@ class TransitionProblem:
         body_cost = sum(ca.sumsqr(com[j] - com[j - 1]) for j in range(1, M + 1))
         rot_cost = sum(ca.sumsqr(rpy[j] - rpy[j - 1]) for j in range(1, M + 1))
         if structure.foot_step_cost == "norm":
-            foot_cost = sum(_smooth_norm(ca.sumsqr(p[j][i] - p[j - 1][i]), _EPS_STEP_COST)
+            foot_cost = sum(_smooth_norm(ca.sumsqr(p[j][i] - p[j - 1][i]), Par("eps_step", 0))
                             for j in range(1, M + 1) for i in range(N))
         else:
             foot_cost = sum(ca.sumsqr(p[j][i] - p[j - 1][i]) for j in range(1, M + 1) for i in range(N))
@@ -477,6 +480,7 @@ class TransitionProblem:
         P[ix["w"]] = [w.terminal, w.body_step, w.rotation_step, w.foot_step, w.force_l1, w.force_l2]
         P[ix["rho"]] = rho
         P[ix["support_force"]] = settings.min_support_force
+        P[ix["eps_step"]] = step_cost_eps(settings, rho)
         return P
 
     def max_jt(self, settings: PlannerSettings) -> float:
@@ -716,6 +720,16 @@ class TransitionProblem:
     def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Variables by name, in their documented shapes."""
         return {name: np.asarray(x)[idx] for name, idx in self.var.index.items()}
+
+
+def step_cost_eps(settings: PlannerSettings, rho: float) -> float:
+    """The norm step cost's smoothing at penalty ``rho``: ``_EPS_STEP_COARSE`` in the penalty stages
+    below ``_FINE_FROM`` x the first penalty (those a raw guess runs first, far from complementary),
+    ``_EPS_STEP_COST`` from there on and in every smooth solve (rho = 0: presolves, the polish)."""
+    c = settings.complementarity
+    if c.method == "penalty" and 0.0 < rho < _FINE_FROM * c.start:
+        return _EPS_STEP_COARSE
+    return _EPS_STEP_COST
 
 
 _TERM_WEIGHT = {"terminal": 0, "body_step": 1, "rotation_step": 2, "foot_step": 3, "force_l1": 4, "force_l2": 5}

@@ -3,6 +3,7 @@ and the polish keeps a pinned toe's step within its limit (planner.problem, plan
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import casadi as ca
@@ -114,3 +115,19 @@ def test_the_polish_keeps_a_pinned_step_within_its_limit(tmp_path):
     assert np.linalg.norm(p1 - np.array(pr.scenario.initial_feet["LM"].p)) <= lim
     # without the repair that step was too long: projecting the air point onto the ground
     assert np.linalg.norm(goal - np.array([air[0], air[1], 0.0])) > lim
+
+
+def test_the_step_smoothing_is_coarse_only_in_the_first_penalty_stages():
+    """A raw guess's first penalty stages (rho below 1000 x the first penalty) see the 1 mm smoothing,
+    every stage a presolved start runs, every smooth solve (rho = 0) and the Scholtes method the
+    0.1 mm one (the split reward is then below 1.5e-6 for pieces longer than move_threshold)."""
+    from planner.problem import _EPS_STEP_COARSE, _EPS_STEP_COST, step_cost_eps
+
+    st = load_scenario("parallel-wall").planner
+    start = st.complementarity.start
+    assert step_cost_eps(st, 0.0) == _EPS_STEP_COST
+    assert step_cost_eps(st, start) == step_cost_eps(st, 100 * start) == _EPS_STEP_COARSE
+    assert step_cost_eps(st, 1000 * start) == step_cost_eps(st, 1e5 * start) == _EPS_STEP_COST
+    scholtes = dataclasses.replace(st, complementarity=dataclasses.replace(st.complementarity, method="scholtes"))
+    assert step_cost_eps(scholtes, start) == _EPS_STEP_COST
+    assert _EPS_STEP_COST < st.move_threshold / 10
