@@ -278,8 +278,8 @@ def test_warm_start_from_other_limits_finds_the_same_best_plan(nominal, scenario
     cold = plan_transition(s, diagnose=False)
     warm = plan_transition(s, diagnose=False, warm_start=nominal)
     assert warm.status == cold.status == "solved"
-    # up to the step smoothing's reward for split moves: a plan that splits two legs' moves (a "4-4")
-    # is up to 2 eps_step (1 mm each) cheaper than the same plan unsplit; which one a start reaches is local
-    assert warm.best.cost <= cold.best.cost + 2e-3
+    # to the tie band (1e-4): the reported cost is exact and a split move no cheaper (it was 2e-3 when
+    # the step smoothing paid eps per split move; measured now: the same 4-2 to 4e-8)
+    assert warm.best.cost <= cold.best.cost + 1e-4
     plan = plan_from_candidate(s, warm, warm.best)
     assert verify_plan(dataclasses.replace(plan, parameters=dataclasses.replace(plan.parameters, min_margin=0.0))) == []
