@@ -33,6 +33,9 @@ def _other_settings(s: object) -> dict:  # type: ignore[type-arg]
         if dataclasses.is_dataclass(v):
             v = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
         out[f.name] = list(v) if isinstance(v, tuple) else v
+    radii = out.pop("reach_radius_per_leg", ())
+    if radii:  # a mapping in the file, as in the scenario (silvia verify reads it); absent when none
+        out["reach_radius_per_leg"] = {leg: float(r) for leg, r in radii}
     return out
 
 

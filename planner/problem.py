@@ -39,6 +39,7 @@ import casadi as ca
 import numpy as np
 
 import planner.bar_toes as bar_toes
+import planner.leg_reach as leg_reach
 from planner.landing import LandingTerms
 from planner.obstacles import ObstacleTerms, pin_still_legs
 from planner.pinned import pinned_toe_rows
@@ -96,6 +97,7 @@ class ProblemStructure:
     complementarity_rows: bool = True
     goal_fixed: bool = True  # the last round's toes are the goal (no rows for what that fixes)
     landing: bool = False  # a leg that moves again has stood since its last move (planner.landing)
+    reach_legs: tuple[str, ...] = ()  # legs with their own reach sphere (planner.leg_reach; radii are data)
 
     @property
     def kinematics(self) -> bool:
@@ -106,7 +108,7 @@ class ProblemStructure:
     def from_settings(cls, s: PlannerSettings) -> "ProblemStructure":
         return cls(s.rounds, s.switchability, s.torque_model, s.reach_model, s.foot_step_cost,
                    s.min_support_legs > 0, s.complementarity.method == "scholtes", s.goal_constraint,
-                   landing=s.land_between_moves)
+                   landing=s.land_between_moves, reach_legs=tuple(leg for leg, _ in s.reach_radius_per_leg))
 
 
 @dataclass
@@ -319,6 +321,7 @@ class TransitionProblem:
                     v = p[j][i] - com[j] - ca.mtimes(rot[j], hip - com_b)
                     rows.append((ca.sumsqr(v), j, leg, "|toe - hip|^2", "reach_sq"))
             add("reach_sphere", "reach", rows)
+        add(leg_reach.GROUP, "reach", leg_reach.rows(self, p, com, rot, com_b))  # a leg's own sphere
 
         # contact: non-penetration, complementarity, bounded regions
         dist = [[[ca.dot(normals[s], p[j][i] - origins[s]) for s in range(S)] for i in range(N)] for j in range(M + 1)]
@@ -543,6 +546,7 @@ class TransitionProblem:
             grp = self.group("friction")
             ubg[grp.start:grp.stop] = np.inf
         bar_toes.bounds(self, lbx, ubx, ubg, relax)
+        leg_reach.bounds(self, settings, ubg, relax)
         return lbx, ubx, lbg, ubg
 
     def polish_bounds(self, settings: PlannerSettings, loaded: np.ndarray, x: np.ndarray, *,

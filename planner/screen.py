@@ -16,7 +16,8 @@ guess puts it (at its initial position before its move round, at its goal from t
   up, the moment balance sum (p_i - c) x f_i = 0 is linear in (f, c);
 - the COM within the body step limits of the round before (round 0 is the initial COM);
 - every toe within reach of the COM, whatever the body rotation: |p_i - c| <= |hip_i - com_b| +
-  (sum of leg i's link lengths), applied along 14 directions (an outer polytope of the ball).
+  (sum of leg i's link lengths), applied along 14 directions (an outer polytope of the ball); for
+  a leg with its own reach sphere (``reach_radius_per_leg``) the smaller |mount_i - com_b| + r_i.
 
 Every row is implied by the NLP with the same contacts imposed (the torque limits are left out:
 they depend on the joint angles; a round that loads a bar toe, which carries a contact torque,
@@ -104,6 +105,19 @@ def _reach_limits(problem: TransitionProblem) -> np.ndarray:
     return np.array(out)
 
 
+def _with_own_spheres(problem: TransitionProblem, settings: PlannerSettings, reach: np.ndarray) -> np.ndarray:
+    """The reach limits, lowered for the legs with their own sphere: |p - c| <= |mount - com_b| + r."""
+    radii = dict(settings.reach_radius_per_leg)
+    if not radii:
+        return reach
+    out = reach.copy()
+    for i, leg in enumerate(problem.legs):
+        if leg in radii:
+            mount = np.asarray(problem.robot.leg(leg).mount_xyz) - np.asarray(problem.robot.com)
+            out[i] = min(out[i], float(np.linalg.norm(mount)) + radii[leg])
+    return out
+
+
 def _constants(problem: TransitionProblem) -> tuple[list[np.ndarray], np.ndarray]:
     """Surface rotations and reach limits of a problem, computed once (problem.memo)."""
     if "screen_constants" not in problem.memo:
@@ -120,7 +134,7 @@ def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_
     start screens it again before its presolve (about 2 to 8 ms of HiGHS set-up each time)."""
     mr, ld = np.asarray(move_round, dtype=int), np.asarray(loaded, dtype=bool)
     key = ("screen", mr.tobytes(), ld.shape, ld.tobytes(), relax, steps, settings.s_mu,
-           settings.step_limits.body, settings.min_support_legs)
+           settings.step_limits.body, settings.min_support_legs, settings.reach_radius_per_leg)
     if key not in problem.memo:
         problem.memo[key] = _screen(problem, settings, mr, ld, relax=relax, steps=steps)
     return problem.memo[key]
@@ -131,6 +145,7 @@ def _screen(problem: TransitionProblem, settings: PlannerSettings, move_round: n
     sc = problem.scenario
     M, N, S = problem.M, problem.N, problem.S
     rots, reach = _constants(problem)
+    reach = _with_own_spheres(problem, settings, reach)
     names = [s.name for s in problem.surfaces]
     p0 = np.array([sc.initial_feet[leg].p for leg in problem.legs])
     pg = np.array([sc.goal_feet[leg].p for leg in problem.legs])

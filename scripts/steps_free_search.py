@@ -60,6 +60,14 @@ def _describe(sel) -> str:
             f"{len(sel.rejected)} failed verify")
 
 
+def _every_plan(sel) -> str:
+    """Every verified plan: safe ones, then those below the margin limit (sequence = lifted legs, least margin, cost)."""
+    def one(r) -> str:
+        return f"{r.candidate.sequence.name} ({_lifted(r.candidate)}; {r.min_margin:.3f}; {r.candidate.cost:.5f})"
+    return ("safe: " + ("; ".join(one(r) for r in sel.ranked) or "none")
+            + " | below: " + ("; ".join(one(r) for r in sel.below) or "none"))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated, of " + ", ".join(CASES))
@@ -90,6 +98,7 @@ def main() -> int:
                       + (f", {t.sequence}" if t.sequence else ""))
             if found.selection is not None:
                 print(f"         {_describe(found.selection)}")
+                print(f"         {_every_plan(found.selection)}")
         else:
             sc = sc.with_settings(rounds=rounds)
             res = plan_transition(sc, workers=args.workers, diagnose=False)
@@ -100,6 +109,7 @@ def main() -> int:
             print(f"{name:8s} {scn} M = {rounds}: {ok}/{len(res.starts)} converged, {its} iterations, "
                   f"{wall:.1f} s wall, {cpu:.1f} s CPU")
             print(f"         {_describe(sel)}")
+            print(f"         {_every_plan(sel)}")
             if args.verbose:
                 for r in res.starts:
                     print(f"         start {r.start}: {'converged' if r.success else r.status}, {r.iterations} it, {r.time_s:.1f} s")

@@ -204,6 +204,19 @@ _PARAMETER_FIELDS = {
 }
 
 
+def _check_reach_radii(pv: Validator, robot: Robot, settings: dict[str, Any]) -> None:
+    """``parameters.reach_radius_per_leg`` (silvia.leg_reach), when recorded: robot legs, radii in m
+    (``silvia verify`` checks every round's toes against them). Stored back as {leg: float}."""
+    if "reach_radius_per_leg" not in settings:
+        return
+    rv = pv.child("reach_radius_per_leg")
+    radii = {leg: rv.number(leg, positive=True) for leg in rv.mapping()}
+    unknown = [leg for leg in radii if leg not in robot.leg_names]
+    if unknown:
+        raise rv.error(f"unknown leg(s) {unknown}; the robot's legs are {list(robot.leg_names)}")
+    settings["reach_radius_per_leg"] = radii
+
+
 def load_plan(path: str | Path) -> Plan:
     """Read and validate a plan file; every error names the field (``rounds[2].legs.LF.f``)."""
     p = Path(path)
@@ -245,6 +258,7 @@ def load_plan(path: str | Path) -> Plan:
         margin_length=pv.number("margin_length", positive=True),
         settings={k: val for k, val in pv.mapping().items() if k not in _PARAMETER_FIELDS},
     )
+    _check_reach_radii(pv, robot, params.settings)
     for key, expect in (("mass", robot.mass), ("gravity", robot.gravity)):
         got = pv.number(key, positive=True)
         if not math.isclose(got, expect, rel_tol=1e-9):

@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from silvia.errors import ConfigError
+from silvia.leg_reach import reach_violations
 from silvia.obstacles import Obstacle, obstacles_from
 from silvia.robot import MAX_LENGTH_M, Robot, load_robot, resolve_robot_path
 from silvia.yamlio import Validator, file_sha256, load_yaml_file
@@ -182,6 +183,9 @@ class PlannerSettings:
     rounds_auto: bool = False  # rounds: auto: planner.rounds searches M = 1..max_rounds (``rounds`` is then the limit)
     max_rounds: int = DEFAULT_MAX_ROUNDS  # upper limit of that search
     land_between_moves: bool = False  # a leg never moves in two consecutive rounds (each move ends in a landing)
+    # (leg, m): a leg's own reach sphere, toe within r of its hip in every round (silvia.leg_reach; the
+    # paper's Delta_FK lowered for the left legs in Section III-B), on top of the reach model
+    reach_radius_per_leg: tuple[tuple[str, float], ...] = ()
 
     def margin_limit(self, robot: Robot) -> float:
         """The support margin every round of a plan must keep (these settings, else the robot's)."""
@@ -253,6 +257,7 @@ _PLANNER_KEYS = [
     "goal_tolerance", "force_threshold", "move_threshold", "min_support", "goal_constraint", "min_margin",
     "max_rounds",
     "land_between_moves",
+    "reach_radius_per_leg",
 ]
 
 
@@ -300,6 +305,7 @@ def planner_settings_from(v: Validator) -> PlannerSettings:
         min_margin=v.number("min_margin", nonnegative=True) if v.has("min_margin") else None,
         rounds_auto=rounds_auto, max_rounds=max_rounds,
         land_between_moves=v.boolean("land_between_moves", False),
+        reach_radius_per_leg=_reach_radius_per_leg(v),
     )
     return settings
 
@@ -319,6 +325,14 @@ def _foot_per_leg(sl: Validator) -> tuple[tuple[str, float], ...]:
         return ()
     fv = sl.child("foot_per_leg")
     return tuple((leg, fv.number(leg, positive=True)) for leg in fv.mapping())
+
+
+def _reach_radius_per_leg(v: Validator) -> tuple[tuple[str, float], ...]:
+    """``reach_radius_per_leg: {LF: 0.4, ...}``: per-leg reach spheres [m] (optional; silvia.leg_reach)."""
+    if not v.has("reach_radius_per_leg"):
+        return ()
+    rv = v.child("reach_radius_per_leg")
+    return tuple((leg, rv.number(leg, positive=True, maximum=MAX_LENGTH_M)) for leg in rv.mapping())
 
 
 def _schedule_from(v: Validator) -> ComplementaritySchedule:
@@ -489,6 +503,7 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
     if unknown_legs:
         raise v.child("planner").child("step_limits").child("foot_per_leg").error(
             f"unknown leg(s) {unknown_legs}; the robot's legs are {list(robot.leg_names)}")
+    _check_reach_radii(v.child("planner"), robot, com, rpy, initial_feet, settings)
     problems = _geometry_problems(robot, surfaces, com, rpy, initial_feet, goal_feet, settings)
     problems += _obstacle_problems(obstacles, initial_feet, goal_feet)
     if problems:
@@ -502,6 +517,24 @@ def scenario_from_dict(data: dict[str, Any], robot: Robot, *, source: str | None
         planner=settings, data=copy.deepcopy(data), source=source, sha256=sha256, obstacles=obstacles,
         goal_com=None if goal_com is None else (goal_com[0], goal_com[1], goal_com[2]),
     )
+
+
+def _check_reach_radii(pv: Validator, robot: Robot, com: Any, rpy: Any, initial: dict[str, FootState],
+                       settings: PlannerSettings, tol: float = 1e-6) -> None:
+    """``planner.reach_radius_per_leg``: robot legs only, and the initial stance (a given body pose)
+    must keep every such toe within its radius: else no plan can start (round 0 is not planned)."""
+    radii = dict(settings.reach_radius_per_leg)
+    if not radii:
+        return
+    rv = pv.child("reach_radius_per_leg")
+    unknown = [leg for leg in radii if leg not in robot.leg_names]
+    if unknown:
+        raise rv.error(f"unknown leg(s) {unknown}; the robot's legs are {list(robot.leg_names)}")
+    bad = reach_violations(robot, radii, com, rpy, {leg: fs.p for leg, fs in initial.items()}, tol)
+    if bad:
+        b = bad[0]
+        raise rv.error(f"the initial stance already breaks it: {b.describe()} in the initial body pose; raise "
+                       f"the radius to at least {b.distance:.4f} m or move initial.feet.{b.leg}.p", b.leg)
 
 
 def _obstacle_problems(obstacles: tuple[Obstacle, ...], initial: dict[str, FootState], goal: dict[str, FootState],

@@ -15,6 +15,7 @@ import numpy as np
 from silvia.bartoe import angular_jacobian_world, bar_axis_world, bar_frame, bar_toe_of, check_bar_contact
 from silvia.errors import KinematicsError
 from silvia.kinematics import RobotKinematics, toe_world
+from silvia.leg_reach import reach_violations
 from silvia.margin import MarginResult, round_margin
 from silvia.obstacles import leg_link_segments
 from silvia.plan import Plan
@@ -73,6 +74,7 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
         out.append(Violation(j, leg, check, detail, float(amount)))
 
     gravity = np.array([0.0, 0.0, -mg])
+    own_radii = dict(prm.settings.get("reach_radius_per_leg") or {})  # a leg's own reach sphere (silvia.leg_reach)
     for r in plan.rounds:
         j = r.index
         # equilibrium about the centre of mass
@@ -113,6 +115,8 @@ def verify_plan(plan: Plan, tol: Tolerances = Tolerances(), *, kin: RobotKinemat
                     if d < -tol.position_m:
                         bad(j, leg, "penetration", f"toe is {-d * 1000:.2f} mm inside {s.name}", -d)
             _check_obstacles(plan, kin, r, leg, q, tol, bad)
+            for v in reach_violations(robot, own_radii, r.com, r.rpy, {leg: lr.p}, tol.position_m):
+                bad(j, leg, "reach", v.describe(), v.distance - v.radius)
             if lr.state == "stance":
                 s = plan.surface(lr.surface)  # type: ignore[arg-type]
                 d = float(s.distance(lr.p))

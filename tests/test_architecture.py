@@ -3,7 +3,7 @@
 Layers, bottom to top (README "Layout"):
 
 0. core data and physics: ``silvia.{errors, exit_codes, yamlio, robot, scenario, kinematics, plan,
-   verify, margin, calibration_data, bartoe, obstacles}``;
+   verify, margin, calibration_data, bartoe, obstacles, leg_reach}``;
 1. ``planner`` and ``drivers``, each on the core only (never on each other);
 2. ``silvia.sim`` (the robot body behind the emulator), ``silvia.execution`` (a plan becomes
    monitored motion), ``calibration`` (routines), ``silvia.recording`` and ``silvia.sweep`` (the
@@ -29,7 +29,7 @@ PACKAGES = ("silvia", "planner", "drivers", "calibration")
 
 CORE = {"silvia", "silvia.errors", "silvia.exit_codes", "silvia.yamlio", "silvia.robot", "silvia.scenario",
         "silvia.kinematics", "silvia.plan", "silvia.verify", "silvia.margin", "silvia.calibration_data",
-        "silvia.bartoe", "silvia.obstacles"}
+        "silvia.bartoe", "silvia.obstacles", "silvia.leg_reach"}
 LAYER2_PREFIXES = ("silvia.sim", "silvia.execution", "calibration", "silvia.recording", "silvia.sweep")
 TOP_PREFIXES = ("silvia.cli", "silvia.commands", "silvia.daemon")
 FORBIDDEN = [  # (importer prefix, imported prefix, why)

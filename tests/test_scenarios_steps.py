@@ -7,6 +7,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import yaml
 import pytest
 
 from silvia.errors import ConfigError
@@ -81,6 +82,10 @@ def robot():
     (lambda d: d["planner"]["step_limits"]["foot_per_leg"].update(LF=-0.1), "planner.step_limits.foot_per_leg.LF", ">"),
     (lambda d: d["planner"]["weights"].update(force_l2=-1), "planner.weights.force_l2", ">= 0"),
     (lambda d: d["planner"].update(land_between_moves="yes"), "planner.land_between_moves", ""),
+    (lambda d: d["planner"]["reach_radius_per_leg"].update(XX=0.4), "planner.reach_radius_per_leg", "XX"),
+    (lambda d: d["planner"]["reach_radius_per_leg"].update(LM=0.0), "planner.reach_radius_per_leg.LM", ">"),
+    (lambda d: d["planner"]["reach_radius_per_leg"].update(LF=0.35), "planner.reach_radius_per_leg.LF",
+     "the initial stance already breaks it: LF toe is 0.3669 m from its hip, beyond its reach radius 0.3500 m"),
 ])
 def test_schema_errors_name_the_field(steps_data, robot, mutate, field, words):
     data = copy.deepcopy(steps_data)
@@ -392,3 +397,104 @@ def test_the_planner_moves_a_leg_around_an_obstacle(base_plan):
     assert res.best is not None, res.diagnosis
     plan = plan_from_candidate(sc, res, res.best)
     assert plan.obstacles == (post,) and not verify_plan(plan)
+
+
+# -- a leg's own reach sphere (planner.reach_radius_per_leg; silvia.leg_reach) ---------------------
+def test_the_steps_scenarios_give_the_left_legs_the_measured_reach_radius():
+    """0.415 m: in the ground stance's body pose no left wall goal lies inside its leg's sphere
+    (LM's is 0.4161 m from its hip, LF's and LR's 0.4460 m), and every initial toe does."""
+    from silvia.leg_reach import reach_violations
+
+    for name in ("parallel-wall-steps", "parallel-wall-steps-equal-friction"):
+        sc = load_scenario(name)
+        radii = dict(sc.planner.reach_radius_per_leg)
+        assert radii == {"LF": 0.415, "LM": 0.415, "LR": 0.415}
+        pose = (sc.initial_com, sc.initial_rpy)
+        assert not reach_violations(sc.robot, radii, *pose, {leg: f.p for leg, f in sc.initial_feet.items()})
+        outside = reach_violations(sc.robot, radii, *pose, {leg: f.p for leg, f in sc.goal_feet.items()})
+        assert sorted(v.leg for v in outside) == ["LF", "LM", "LR"]
+        assert min(v.distance for v in outside) == pytest.approx(0.4161, abs=1e-4)
+
+
+def test_nlp_reach_sphere_rows_bound_each_left_toe_by_its_own_radius(steps_problem):
+    pr = steps_problem
+    settings = pr.scenario.planner
+    grp = pr.group("reach_leg")
+    assert sorted({(j, leg) for j, leg, _ in grp.rows}) == [(j, leg) for j in range(1, pr.M + 1) for leg in ("LF", "LM", "LR")]
+    _, _, lbg, ubg = pr.bounds(settings)
+    assert np.all(ubg[grp.start:grp.stop] == pytest.approx(0.415 ** 2)) and np.all(lbg[grp.start:grp.stop] == -np.inf)
+    _, _, _, relaxed = pr.bounds(settings, relax=frozenset({"reach"}))
+    assert np.all(relaxed[grp.start:grp.stop] == pytest.approx(4.15 ** 2))
+    # a body pose in round 2 (turned by yaw 0.3) and LM's toe 0.41 m / 0.42 m from its hip
+    ix = pr.var.index
+    com, rpy = np.array([0.02, 0.05, 0.2]), np.array([0.0, 0.0, 0.3])
+    from silvia.leg_reach import hip_world
+
+    hip = hip_world(pr.robot, "LM", com, rpy)
+    row = grp.start + next(k for k, (j, leg, _) in enumerate(grp.rows) if (j, leg) == (2, "LM"))
+    P = pr.parameters(settings, 1.0)
+    for dist, ok in ((0.41, True), (0.42, False)):
+        x = np.zeros(pr.var.n)
+        x[ix["com"][1]], x[ix["rpy"][1]] = com, rpy
+        x[ix["p"][1, pr.legs.index("LM")]] = hip + dist * np.array([0.0, 0.6, -0.8])
+        g = pr.evaluate(x, P)["g"][row]
+        assert g == pytest.approx(dist ** 2) and (g <= ubg[row]) == ok
+    # the radii are data: another value fits the same NLP, no rebuild
+    from planner.problem import fits
+
+    assert fits(pr, pr.scenario.with_settings(reach_radius_per_leg=(("LF", 0.44), ("LM", 0.42), ("LR", 0.44))))
+    assert not fits(pr, pr.scenario.with_settings(reach_radius_per_leg=()))
+
+
+def test_verify_refuses_a_toe_outside_its_reach_radius_from_the_plan_file(base_plan, tmp_path):
+    from silvia.leg_reach import hip_world
+
+    dist = [float(np.linalg.norm(r.legs["LF"].p - hip_world(base_plan.robot, "LF", r.com, r.rpy))) for r in base_plan.rounds]
+    far = (max(dist),)
+    params = base_plan.parameters
+    out = [(j, "LF") for j, d in enumerate(dist) if d > far[0] - 0.005 + 1e-4]
+    assert 0 < len(out) < len(dist)
+    for radius, expect in ((far[0] + 0.005, []), (far[0] - 0.005, out)):
+        plan = dataclasses.replace(base_plan, parameters=dataclasses.replace(
+            params, settings=dict(params.settings, reach_radius_per_leg={"LF": radius})))
+        back = load_plan(write_plan(plan, tmp_path / "p.yaml"))  # the radii travel in the file
+        assert back.parameters.settings["reach_radius_per_leg"] == {"LF": radius}
+        bad = [v for v in verify_plan(back) if v.check == "reach"]
+        assert [(v.round, v.leg) for v in bad] == expect
+    assert any(f"LF toe is {far[0]:.4f} m from its hip, beyond its reach radius {far[0] - 0.005:.4f} m" in v.detail
+               for v in bad)
+    assert "planner.reach_radius_per_leg.LF" in bad[0].detail
+    data = yaml.safe_load((tmp_path / "p.yaml").read_text())
+    data["parameters"]["reach_radius_per_leg"] = {"XX": 0.4}
+    (tmp_path / "q.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"parameters\.reach_radius_per_leg.*unknown leg\(s\) \['XX'\]"):
+        load_plan(tmp_path / "q.yaml")
+
+
+def test_an_imposed_steps_plan_keeps_the_left_toes_within_their_radius():
+    """The 2-3-3 with its footholds imposed (planner.stepped), bricks mu 0.5: with the radius the
+    plan verifies and every left toe stays within 0.415 m of its hip in every round, the body
+    moving towards the left wall for it; without the radius the same solve ends with LM 0.418 m out."""
+    from planner.export import plan_from_candidate
+    from planner.problem import ProblemStructure, build_problem
+    from planner.results import PlanResult, to_candidate
+    from planner.stepped import solve_stepping_sequence
+    from silvia.leg_reach import hip_world
+
+    seq = [["LF", "LR"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]
+    out = {}
+    base = load_scenario("parallel-wall-steps").with_settings(starts=1)
+    pr = build_problem(base)
+    for tag, r in (("radius", 0.415), ("none", 5.0)):  # 5 m: no limit (the same NLP, other bounds)
+        sc = base.with_settings(reach_radius_per_leg=tuple((leg, r) for leg in ("LF", "LM", "LR")))
+        res = solve_stepping_sequence(pr, sc.planner, seq)
+        assert res.success, (tag, res.status)
+        cand = to_candidate(pr, sc.planner, res)
+        plan = plan_from_candidate(sc, PlanResult("solved", [cand], [res], sc.planner,
+                                                  ProblemStructure.from_settings(sc.planner), 0.0, 0.0), cand)
+        assert not verify_plan(plan), tag
+        out[tag] = max(float(np.linalg.norm(r.legs[leg].p - hip_world(plan.robot, leg, r.com, r.rpy)))
+                       for r in plan.rounds for leg in ("LF", "LM", "LR"))
+        out[tag + " y"] = float(plan.rounds[-1].com[1])
+    assert out["radius"] <= 0.415 + 1e-4 < out["none"]
+    assert out["radius y"] > out["none y"] + 0.005
