@@ -50,12 +50,32 @@ def _scenario(name: str):
     return sc
 
 
+def _trajectories(plan) -> str:
+    """Whether the executor can build every round's trajectory of ``plan`` (the reason if not)."""
+    from drivers.servo_map import load_servo_map
+    from silvia.execution import build_round_trajectories, joint_stiffness
+    from silvia.execution.config import load_executor_config
+    from silvia.execution.path import TrajectoryOptions
+    from silvia.robot import resolve_robot_path
+
+    sm = load_servo_map(resolve_robot_path("silvia"))
+    opt = TrajectoryOptions(obstacle_clearance_m=load_executor_config().swing.obstacle_clearance_m)
+    try:
+        return f"{len(build_round_trajectories(plan, joint_stiffness(sm), plan.robot, sm, opt))} rounds built"
+    except Exception as e:  # the executor's refusal, reported (a measurement script)
+        return "refused: " + " ".join(str(e).split())[:300]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", type=Path, help="folder for the plans (default: none written)")
     ap.add_argument("--brick-mu", type=float, action="append", default=[],
                     help="also parallel-wall-steps with this brick friction (repeatable)")
     ap.add_argument("--sequences", default=",".join(SEQUENCES), help="comma-separated, of " + ", ".join(SEQUENCES))
+    ap.add_argument("--radii", help="left legs' reach radii instead of the scenario's, e.g. LF=0.445,LM=0.415,LR=0.445 "
+                    "(none: no per-leg radius)")
+    ap.add_argument("--trajectories", action="store_true",
+                    help="also build the executor's round trajectories of each plan (silvia.execution)")
     args = ap.parse_args()
     if args.output:
         args.output.mkdir(parents=True, exist_ok=True)
@@ -64,6 +84,9 @@ def main() -> int:
         for name in args.sequences.split(","):
             seq = SEQUENCES[name]
             sc = _scenario(scn).with_settings(rounds=len(seq), starts=1)
+            if args.radii:
+                sc = sc.with_settings(reach_radius_per_leg=() if args.radii == "none" else tuple(
+                    (k, float(v)) for k, v in (x.split("=") for x in args.radii.split(","))))
             t0 = time.perf_counter()
             pr = build_problem(sc)
             res = solve_stepping_sequence(pr, sc.planner, seq)
@@ -82,6 +105,8 @@ def main() -> int:
             print(f"{scn:38s} {name:8s} {verdict:40s} {margins} ({res.iterations} it, {dt:.1f} s)")
             for v in bad[:5]:
                 print(f"    {v}")
+            if args.trajectories:
+                print(f"    trajectories: {_trajectories(plan)}")
             if args.output:
                 write_plan(plan, args.output / f"{scn}-{name}.yaml")
     return 0

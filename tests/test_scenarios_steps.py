@@ -401,19 +401,20 @@ def test_the_planner_moves_a_leg_around_an_obstacle(base_plan):
 
 # -- a leg's own reach sphere (planner.reach_radius_per_leg; silvia.leg_reach) ---------------------
 def test_the_steps_scenarios_give_the_left_legs_the_measured_reach_radius():
-    """0.415 m: in the ground stance's body pose no left wall goal lies inside its leg's sphere
-    (LM's is 0.4161 m from its hip, LF's and LR's 0.4460 m), and every initial toe does."""
-    from silvia.leg_reach import reach_violations
+    """Each left leg's radius: 1 mm (rounded down to the mm) inside the distance of its wall goal
+    from its hip in the ground stance's body pose (LF, LR 0.4460 m, LM 0.4161 m), so that from
+    that pose none reaches its goal; every initial toe is within its radius."""
+    from silvia.leg_reach import hip_world, reach_violations
 
     for name in ("parallel-wall-steps", "parallel-wall-steps-equal-friction"):
         sc = load_scenario(name)
         radii = dict(sc.planner.reach_radius_per_leg)
-        assert radii == {"LF": 0.415, "LM": 0.415, "LR": 0.415}
+        assert radii == {"LF": 0.445, "LM": 0.415, "LR": 0.445}
         pose = (sc.initial_com, sc.initial_rpy)
         assert not reach_violations(sc.robot, radii, *pose, {leg: f.p for leg, f in sc.initial_feet.items()})
-        outside = reach_violations(sc.robot, radii, *pose, {leg: f.p for leg, f in sc.goal_feet.items()})
-        assert sorted(v.leg for v in outside) == ["LF", "LM", "LR"]
-        assert min(v.distance for v in outside) == pytest.approx(0.4161, abs=1e-4)
+        for leg, r in radii.items():
+            d = float(np.linalg.norm(np.asarray(sc.goal_feet[leg].p) - hip_world(sc.robot, leg, *pose)))
+            assert 1e-3 <= d - r < 2e-3, (leg, d, r)
 
 
 def test_nlp_reach_sphere_rows_bound_each_left_toe_by_its_own_radius(steps_problem):
@@ -422,9 +423,11 @@ def test_nlp_reach_sphere_rows_bound_each_left_toe_by_its_own_radius(steps_probl
     grp = pr.group("reach_leg")
     assert sorted({(j, leg) for j, leg, _ in grp.rows}) == [(j, leg) for j in range(1, pr.M + 1) for leg in ("LF", "LM", "LR")]
     _, _, lbg, ubg = pr.bounds(settings)
-    assert np.all(ubg[grp.start:grp.stop] == pytest.approx(0.415 ** 2)) and np.all(lbg[grp.start:grp.stop] == -np.inf)
+    radii = {"LF": 0.445, "LM": 0.415, "LR": 0.445}
+    assert list(ubg[grp.start:grp.stop]) == pytest.approx([radii[leg] ** 2 for _, leg, _ in grp.rows])
+    assert np.all(lbg[grp.start:grp.stop] == -np.inf)
     _, _, _, relaxed = pr.bounds(settings, relax=frozenset({"reach"}))
-    assert np.all(relaxed[grp.start:grp.stop] == pytest.approx(4.15 ** 2))
+    assert list(relaxed[grp.start:grp.stop]) == pytest.approx([(10 * radii[leg]) ** 2 for _, leg, _ in grp.rows])
     # a body pose in round 2 (turned by yaw 0.3) and LM's toe 0.41 m / 0.42 m from its hip
     ix = pr.var.index
     com, rpy = np.array([0.02, 0.05, 0.2]), np.array([0.0, 0.0, 0.3])
@@ -472,9 +475,9 @@ def test_verify_refuses_a_toe_outside_its_reach_radius_from_the_plan_file(base_p
 
 
 def test_an_imposed_steps_plan_keeps_the_left_toes_within_their_radius():
-    """The 2-3-3 with its footholds imposed (planner.stepped), bricks mu 0.5: with the radius the
-    plan verifies and every left toe stays within 0.415 m of its hip in every round, the body
-    moving towards the left wall for it; without the radius the same solve ends with LM 0.418 m out."""
+    """The 2-3-3 with its footholds imposed (planner.stepped), bricks mu 0.5: with the scenario's
+    radii the plan verifies and every left toe stays within its radius in every round; without
+    them (5 m: the same NLP, other bounds) the same solve puts some left toe beyond its radius."""
     from planner.export import plan_from_candidate
     from planner.problem import ProblemStructure, build_problem
     from planner.results import PlanResult, to_candidate
@@ -482,19 +485,17 @@ def test_an_imposed_steps_plan_keeps_the_left_toes_within_their_radius():
     from silvia.leg_reach import hip_world
 
     seq = [["LF", "LR"], ["LM", "RF", "RR"], ["LF", "LR", "RM"]]
-    out = {}
     base = load_scenario("parallel-wall-steps").with_settings(starts=1)
+    radii = dict(base.planner.reach_radius_per_leg)
     pr = build_problem(base)
-    for tag, r in (("radius", 0.415), ("none", 5.0)):  # 5 m: no limit (the same NLP, other bounds)
-        sc = base.with_settings(reach_radius_per_leg=tuple((leg, r) for leg in ("LF", "LM", "LR")))
+    excess = {}
+    for tag, sc in (("radii", base), ("none", base.with_settings(reach_radius_per_leg=tuple((leg, 5.0) for leg in radii)))):
         res = solve_stepping_sequence(pr, sc.planner, seq)
         assert res.success, (tag, res.status)
         cand = to_candidate(pr, sc.planner, res)
         plan = plan_from_candidate(sc, PlanResult("solved", [cand], [res], sc.planner,
                                                   ProblemStructure.from_settings(sc.planner), 0.0, 0.0), cand)
         assert not verify_plan(plan), tag
-        out[tag] = max(float(np.linalg.norm(r.legs[leg].p - hip_world(plan.robot, leg, r.com, r.rpy)))
-                       for r in plan.rounds for leg in ("LF", "LM", "LR"))
-        out[tag + " y"] = float(plan.rounds[-1].com[1])
-    assert out["radius"] <= 0.415 + 1e-4 < out["none"]
-    assert out["radius y"] > out["none y"] + 0.005
+        excess[tag] = max(float(np.linalg.norm(r.legs[leg].p - hip_world(plan.robot, leg, r.com, r.rpy))) - radii[leg]
+                          for r in plan.rounds for leg in radii)
+    assert excess["radii"] <= 1e-4 and excess["none"] > 1e-3, excess

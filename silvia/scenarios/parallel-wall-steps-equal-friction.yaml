@@ -81,13 +81,13 @@ planner:
                                  # Kept beside the reach radius below because that radius alone does
                                  # not stop a one-step move here (measured, docs/planner.md "The left
                                  # legs' reach sphere"): without this limit M = 2 gives the 3-3 tripod.
-  reach_radius_per_leg: {LF: 0.415, LM: 0.415, LR: 0.415}  # m: the paper's lowered Delta_FK of the
+  reach_radius_per_leg: {LF: 0.445, LM: 0.415, LR: 0.445}  # m: the paper's lowered Delta_FK of the
                                  # left legs, a sphere about each hip (its mount) at every round's body
-                                 # pose, on top of the full kinematics. 0.415 m: the largest radius (to
-                                 # the mm) at which, in the body pose of the ground stance (round 0),
-                                 # none of LF, LM, LR has its wall goal inside its sphere (LM's goal is
-                                 # 0.4161 m from its hip there, LF's and LR's 0.4460 m; the initial
-                                 # toes 0.3581 / 0.3669 m). scripts/steps_reach_radius.py measures it.
+                                 # pose, on top of the full kinematics. Each leg's value: the largest
+                                 # whole mm at least 1 mm below the distance of its wall goal from its
+                                 # hip in the body pose of the ground stance (round 0): LF, LR 0.4460 m,
+                                 # LM 0.4161 m; so from that pose no left leg reaches its goal (the
+                                 # initial toes: 0.3669 / 0.3581 m). scripts/steps_reach_radius.py.
   goal_constraint: true          # true: the last round's toes are exactly the goal; false: the
                                  # paper's terminal cost (weights.terminal) pulls them there
   weights:
