@@ -235,3 +235,29 @@ def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
     assert min(r.margin for r in plan.rounds) >= 0.1
     assert sum(leg == "LM" for legs in plan.lifted for leg in legs) == 2  # LM stops halfway
     assert plan.parameters.settings["rounds_search"]["chosen"] == 3
+
+
+def test_the_steps_scenario_needs_three_rounds_by_its_foot_step_limit_not_by_its_reach_radii():
+    """parallel-wall-steps: M = 1 and 2 are impossible by counting because LF and LR step at most
+    0.2 m towards goals 0.25 m away (move, stand, move). Its left legs' reach radii (the paper's
+    lowered Delta_FK) add no such count, and without the foot step limit they do not stop a
+    one-step move either: the 3-3 tripod at M = 2 solves with the radii, verifies and keeps the
+    margin (docs/planner.md, "The left legs' reach sphere")."""
+    import dataclasses
+
+    from planner.export import plan_from_candidate
+    from planner.fixed import plan_sequence
+
+    sc = load_scenario("parallel-wall-steps")
+    bound, why = rounds_lower_bound(sc)
+    assert bound == 3 and "LF 2" in why and "LR 2" in why and "a leg lands between two moves" in why
+    free = sc.with_settings(step_limits=dataclasses.replace(sc.planner.step_limits, foot_per_leg=()))
+    assert dict(free.planner.reach_radius_per_leg) == {"LF": 0.445, "LM": 0.415, "LR": 0.445}
+    assert rounds_lower_bound(free)[0] == 2
+    res = plan_sequence(free, [["LF", "LR", "RM"], ["LM", "RF", "RR"]])
+    assert res.candidates, res.diagnosis
+    plan = plan_from_candidate(free, res, res.candidates[0])
+    assert plan.parameters.settings["reach_radius_per_leg"] == {"LF": 0.445, "LM": 0.415, "LR": 0.445}
+    assert verify_plan(plan) == [] and min(r.margin for r in plan.rounds) >= 0.1
+    for leg in ("LF", "LR"):  # from the ground to the wall goal in one step (round 1)
+        assert np.linalg.norm(plan.rounds[1].legs[leg].p - plan.goal[leg]) < 1e-6
