@@ -1,6 +1,9 @@
 # Parallel walls with steps, with the bricks' friction taken equal to the walls' (mu 1.0): the
 # setting under which the paper's planner found 3-3-3 and the hardware then slipped off the bricks.
-# Otherwise identical to parallel-wall-steps.yaml (see its comments).
+# Otherwise identical to parallel-wall-steps.yaml (see its comments). Measured here: `silvia plan
+# parallel-wall-steps-equal-friction` recommends 2-3-3 (least margin 0.266) and finds the paper's
+# 3-3-3 (named 3-3-2: RM's first move already reaches its goal) safe as an alternative (0.211),
+# cost 2.035 against 1.949 (docs/planner.md, "The left legs' reach sphere").
 #
 # Units: m, rad. World frame: z up, x forward, y left.
 schema: silvia-scenario/1

@@ -1,17 +1,23 @@
 # Parallel walls with steps (the paper, Section III-B): two bricks on the ground beside the left
 # wall, under LF and LR, whose tops the robot may step on. The bricks' toe friction is lower than
-# the walls' (mu 0.5 against 1.0: chosen, the paper says only "much smaller"), and LF and LR step
-# at most 0.2 m per round, so they cannot reach their wall goals (0.25 m away) in one step.
+# the walls' (mu 0.5 against 1.0: chosen before any solve, the paper says only "much smaller"; a
+# rubber toe on dry concrete is 0.6 to 0.85 in the usual tables). The paper lowers the left legs'
+# reach sphere (Delta_FK) until they cannot reach the wall in one step: reach_radius_per_leg below
+# (0.445 / 0.415 / 0.445 m, measured). In this geometry that sphere alone does not stop a one-step
+# move (the body moves closer between rounds: M = 2 gives the 3-3 tripod at every admissible
+# radius), so LF and LR also step at most 0.2 m per round towards wall goals 0.25 m away.
 # Otherwise the parallel wall (parallel-wall.yaml). The paper: with the walls' friction on the
-# bricks, 3-3-3; with the real one, 3 rounds are infeasible and 4 rounds give 3-1-2-2. Here
-# `silvia plan parallel-wall-steps --rounds 4` recommends a 3-1-2-2; at M = 3 it finds 2-3-3 (RM
-# moves last: the bricks then carry only vertical loads), so 3 rounds are not infeasible in this
-# model (docs/planner.md, "Free search of the steps scenario").
+# bricks, 3-3-3; with the real one, 3 rounds are infeasible and 4 rounds give 3-1-2-2. Measured
+# here (docs/planner.md, "The left legs' reach sphere"): the paper's 3-3-3 is safe only above a
+# brick mu of about 0.86 and has no solution at 0.5; but M = 3 finds 2-3-3 (RM moves last: the
+# bricks carry only vertical loads), safe down to a brick mu of about 0.11, so `--rounds auto`
+# returns 3. `silvia plan parallel-wall-steps --rounds 4` recommends 2-2-2-2, with the paper's
+# 3-1-2-2 (its last two rounds swapped) safe and 2.6e-4 dearer, within the step cost's smoothing.
 #
 # Units: m, rad. World frame: z up, x forward, y left.
 schema: silvia-scenario/1
 name: parallel-wall-steps
-description: Ground to parallel walls, two bricks (mu 0.5) beside the left wall; LF and LR step at most 0.2 m
+description: Ground to parallel walls, two bricks (mu 0.5) beside the left wall; LF and LR step at most 0.2 m, the left legs reach less (the paper's Delta_FK)
 robot: silvia                    # a bundled robot name, or a path relative to this file
 
 surfaces:                        # normal points out of the material, into free space
