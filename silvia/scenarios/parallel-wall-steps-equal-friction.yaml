@@ -1,6 +1,9 @@
 # Parallel walls with steps, with the bricks' friction taken equal to the walls' (mu 1.0): the
 # setting under which the paper's planner found 3-3-3 and the hardware then slipped off the bricks.
-# Otherwise identical to parallel-wall-steps.yaml (see its comments).
+# Otherwise identical to parallel-wall-steps.yaml (see its comments). Measured here: `silvia plan
+# parallel-wall-steps-equal-friction` recommends 2-3-3 (least margin 0.266) and finds the paper's
+# 3-3-3 (named 3-3-2: RM's first move already reaches its goal) safe as an alternative (0.211),
+# cost 2.035 against 1.949 (docs/planner.md, "The left legs' reach sphere").
 #
 # Units: m, rad. World frame: z up, x forward, y left.
 schema: silvia-scenario/1
@@ -77,8 +80,17 @@ planner:
     foot: 0.6                    # m per round (toe travel)
     foot_per_leg: {LF: 0.2, LR: 0.2}  # m: the legs beside the bricks step at most 0.2 m: their
                                  # wall goals are 0.25 m away, so they cannot reach the wall in one
-                                 # step (the paper shrinks their reach Delta_FK instead). LM keeps 0.6:
-                                 # it has no brick, and in the paper it moves once.
+                                 # step. LM keeps 0.6: it has no brick, and in the paper it moves once.
+                                 # Kept beside the reach radius below because that radius alone does
+                                 # not stop a one-step move here (measured, docs/planner.md "The left
+                                 # legs' reach sphere"): without this limit M = 2 gives the 3-3 tripod.
+  reach_radius_per_leg: {LF: 0.445, LM: 0.415, LR: 0.445}  # m: the paper's lowered Delta_FK of the
+                                 # left legs, a sphere about each hip (its mount) at every round's body
+                                 # pose, on top of the full kinematics. Each leg's value: the largest
+                                 # whole mm at least 1 mm below the distance of its wall goal from its
+                                 # hip in the body pose of the ground stance (round 0): LF, LR 0.4460 m,
+                                 # LM 0.4161 m; so from that pose no left leg reaches its goal (the
+                                 # initial toes: 0.3669 / 0.3581 m). scripts/steps_reach_radius.py.
   goal_constraint: true          # true: the last round's toes are exactly the goal; false: the
                                  # paper's terminal cost (weights.terminal) pulls them there
   weights:
