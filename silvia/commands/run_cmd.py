@@ -206,7 +206,8 @@ def prepare(target: str | Any, *, robot: str | None = None, config_path: Path | 
     plan = _plan_scenario(loaded, str(target), rounds) if target_kind == "scenario" else loaded
     check_plan_for_execution(plan, robot_in_use, servo_map,   # silvia verify's checks included
                              contact_torque_tol_nm=config.contact_torque.tolerance_nm,
-                             obstacle_clearance_m=config.swing.obstacle_clearance_m)
+                             obstacle_clearance_m=config.swing.obstacle_clearance_m,
+                             idle_standoff_m=config.swing.idle_standoff_m)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     cal = None
     if calibration_path is not None:

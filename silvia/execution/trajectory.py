@@ -40,10 +40,11 @@ from silvia.scenario import Surface
 
 from .checks import BuildContext, ToesOfS, angular_jacobians, check_path, surface_at
 from .gate import PlanRejected
-from .idle import hover_point, hovering_legs
+from .idle import hovering_legs
 from .path import Phase, PhasePath, RoundTrajectory, TimedPhase, TrajectoryOptions, TrajectorySample, min_jerk, scale_time
+from .phases import forces_of, line, round_phase_geometry, torques_of
+from .phases import placed_toes as _placed_toes
 from .stiffness import JointStiffness
-from .swing import swing_lift
 from .vjm import vjm_offsets
 
 __all__ = [
@@ -144,124 +145,27 @@ def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, 
     return PhasePath(u, np.hstack([q, goal]), forces, com, rpy, ctx.robot.leg_names, torques), q[-1]
 
 
-def _contacts_at_start(ctx: BuildContext, prev: Round) -> dict[str, Surface]:
-    out = {}
-    for leg, lr in prev.legs.items():
-        if lr.state == "stance":
-            out[leg] = ctx.plan.surface(lr.surface)  # type: ignore[arg-type]
-        else:
-            s = surface_at(ctx.plan, lr.p, ctx.opt.contact_tol_m)
-            if s is not None:
-                out[leg] = s
-    return out
-
-
-def _forces(plan: Plan, r: Round) -> np.ndarray:
-    return np.array([r.legs[leg].f if r.legs[leg].state == "stance" else np.zeros(3) for leg in plan.robot.leg_names])
-
-
-def _torques(plan: Plan, r: Round) -> np.ndarray:
-    """Contact torques (L, 3) of the stance bar toes (zero elsewhere: the gate refused any other)."""
-    return np.array([r.legs[leg].tau if r.legs[leg].state == "stance" and bar_toe_of(plan.robot, leg) is not None
-                     else np.zeros(3) for leg in plan.robot.leg_names])
-
-
-def _idle_moves(ctx: BuildContext, j: int, start: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], list[str], list[str]]:
-    """Before round j's transfer (:mod:`.idle`): the toes that touch down (they hovered in round j-1
-    and round j loads them: to ``place_depth_m`` into their surface) and the toes that clear (idle in
-    round j, on their surface now: to their hover point). Returns (toes after, touching, clearing)."""
-    plan, opt = ctx.plan, ctx.opt
-    before, now = hovering_legs(plan, j - 1, opt), hovering_legs(plan, j, opt)
-    after = dict(start)
-    touching = [leg for leg in before if plan.rounds[j].legs[leg].state == "stance"]
-    clearing = [leg for leg in now if leg not in before]
-    for leg in touching:
-        srf = surface_at(plan, plan.rounds[j].legs[leg].p, opt.contact_tol_m)
-        after[leg] = plan.rounds[j].legs[leg].p - opt.place_depth_m * np.asarray(srf.normal)  # type: ignore[union-attr]
-    for leg in clearing:
-        after[leg] = hover_point(plan, j, leg, opt)
-    return after, touching, clearing
-
-
 def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[TimedPhase], np.ndarray]:
-    plan = ctx.plan
-    prev, cur = plan.rounds[j - 1], plan.rounds[j]
-    surfaces0 = _contacts_at_start(ctx, prev)      # every toe on a surface at its planned point of round j-1
-    f_prev, f_cur = _forces(plan, prev), _forces(plan, cur)
-    t_prev, t_cur = _torques(plan, prev), _torques(plan, cur)
-    hover_before, hover_now = hovering_legs(plan, j - 1, ctx.opt), hovering_legs(plan, j, ctx.opt)
-    start = placed_toes(ctx, j)        # the toes placed in round j-1 start pressed in, the idle ones off their surface
-    pressed, touching, clearing = _idle_moves(ctx, j, start)
-    in_air = (set(hover_before) | set(hover_now)) - set(touching)   # idle toes, off their surfaces in the transfer
-    contacts = {leg: s for leg, s in surfaces0.items() if leg not in in_air}
-    # where the transfer takes each toe: its planned point (pressed toes go back to it with the load), an idle
-    # toe's hover point
-    toes0 = {leg: (hover_point(plan, j, leg, ctx.opt) if leg in hover_now else
-                   pressed[leg] if leg in in_air else prev.legs[leg].p) for leg in plan.robot.leg_names}
+    """Round j's phases: the geometry of :func:`.phases.round_phase_geometry` (the same the gate's
+    :mod:`.transfer` check samples), waypoints by inverse kinematics, splines, checked at samples."""
     out: list[TimedPhase] = []
     t_acc = 0.0
-
-    def add(name: str, why: str, path: PhasePath, contacts_here: dict[str, Surface], toes_of_s: ToesOfS) -> None:
-        nonlocal t_acc
-        tp = TimedPhase(name, why, path, 0.0, 1.0, False)
+    q = q_start
+    for ph in round_phase_geometry(ctx.plan, j, ctx.opt, swing_clearance_m=ctx.limits.swing_clearance_m):
+        where = f"round {j} phase {ph.name!r}"
+        path, q = _make_path(ctx, where, ph.waypoints, ph.com, ph.rpy, ph.forces, ph.torques, ph.toes_of_s, q)
+        tp = TimedPhase(ph.name, ph.why_safe, path, 0.0, 1.0, False)
         d = scale_time(tp, ctx.limits, ctx.opt)
         tp.t_end = d  # duration; RoundTrajectory assigns absolute times
-        check_path(ctx, f"round {j} phase {name!r}", tp, contacts_here, d, t_acc, toes_of_s)
+        check_path(ctx, where, tp, ph.contacts, d, t_acc, ph.toes_of_s)
         t_acc += d
         out.append(tp)
-
-    if touching or clearing:
-        moving = set(touching) | set(clearing)
-        still = {leg: s for leg, s in contacts.items() if leg not in moving}
-        idle_path = _line(start, pressed)
-        name = ", ".join(n for n, legs in (("touch", touching), ("clear", clearing)) if legs)
-        path, q_start = _make_path(ctx, f"round {j} phase {name!r}", ctx.opt.waypoints_swing, (prev.com, prev.com),
-                                   (prev.rpy, prev.rpy), (f_prev, f_prev), (t_prev, t_prev), idle_path, q_start)
-        what = "; ".join(x for x in (f"{' '.join(touching)} touch down before round {j} loads them" if touching else "",
-                                     f"{' '.join(clearing)} clear their surfaces: unloaded through round {j}"
-                                     if clearing else "") if x)
-        add(name, f"{what}. The body stays at round {j - 1}'s pose on its loaded legs with their forces (the "
-            "equilibrium silvia verify checked); the idle toes carry no force in the plan, so only their reach, "
-            "joint limits and clearance change, and those are checked at samples", path, still, idle_path)
-    path, q = _make_path(ctx, f"round {j} phase 'transfer'", ctx.opt.waypoints_transfer, (prev.com, cur.com),
-                         (prev.rpy, cur.rpy), (f_prev, f_cur), (t_prev, t_cur), _unpress(pressed, toes0), q_start)
-    add("transfer", "every contacting toe is fixed while the body pose and the contact forces move linearly in s from "
-        "round j-1 to round j: the sum of the forces and their moment about the COM are then linear in s too, so both "
-        "rounds' equilibrium gives equilibrium at every s, and a convex combination of forces inside the convex "
-        "friction cones stays inside them; joint torques, limits and contact drift are checked at samples", path, contacts,
-        _unpress(pressed, toes0))
-
-    movers = [leg for leg in plan.robot.leg_names
-              if cur.legs[leg].state == "swing" and np.linalg.norm(cur.legs[leg].p - prev.legs[leg].p) > ctx.opt.contact_tol_m]
-    if movers:
-        h = ctx.limits.swing_clearance_m
-        stance_now = {leg: s for leg, s in contacts.items() if leg not in movers}
-        start_pt, lift_pt, above_pt, end_pt = dict(toes0), dict(toes0), dict(toes0), dict(toes0)
-        for leg in movers:
-            p0, p1 = prev.legs[leg].p, cur.legs[leg].p     # a toe that hovered lifts from its hover point
-            s0 = surfaces0.get(leg)
-            s1 = surface_at(plan, p1, ctx.opt.contact_tol_m)
-            lift_pt[leg], above_pt[leg], _ = swing_lift(
-                f"round {j} phase 'carry'", leg, p0, None if s0 is None else np.asarray(s0.normal), p1,
-                None if s1 is None else np.asarray(s1.normal), h, plan.obstacles, ctx.opt, plan.source)
-            end_pt[leg] = p1 - ctx.opt.place_depth_m * np.asarray(s1.normal) if s1 is not None else p1
-        hold = (cur.com, cur.com), (cur.rpy, cur.rpy), (f_cur, f_cur), (t_cur, t_cur)
-
-        why_swing = ("the body stays at the round's planned pose on the round's loaded legs with their planned forces "
-                     "(the equilibrium silvia verify checked); the swing legs carry no force, so only their reach, "
-                     "joint limits and clearance from the surfaces change, and those are checked at samples")
-        for name, a, b, nwp in (("lift", start_pt, lift_pt, ctx.opt.waypoints_swing),
-                                ("carry", lift_pt, above_pt, 2 * ctx.opt.waypoints_swing - 1),
-                                ("place", above_pt, end_pt, ctx.opt.waypoints_swing)):
-            if max(np.linalg.norm(b[leg] - a[leg]) for leg in movers) <= 1e-9:
-                continue
-            path, q = _make_path(ctx, f"round {j} phase {name!r}", nwp, *hold, _line(a, b), q)
-            add(name, f"{name}: {why_swing}", path, stance_now, _line(a, b))
     return out, q
 
 
-def _line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> ToesOfS:
-    return lambda s: {leg: a[leg] + s * (b[leg] - a[leg]) for leg in a}
+_line = line
+_forces = forces_of
+_torques = torques_of
 
 
 def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
@@ -285,28 +189,9 @@ def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: Ser
     return ctx
 
 
-def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
-    """``leg`` is carried to a new toe position in round j (swing there, and its toe changes)."""
-    a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
-    return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
-
-
 def placed_toes(ctx: BuildContext, j: int) -> dict[str, np.ndarray]:
-    """Where each toe is at the start of round j (j = M + 1: after the last): round j-1's planned
-    point, ``place_depth_m`` into its surface for a toe that round's place phase put down, an idle
-    toe's hover point for one that hovered through round j-1 (:mod:`.idle`)."""
-    plan, tol = ctx.plan, ctx.opt.contact_tol_m
-    prev = plan.rounds[j - 1]
-    toes = {leg: prev.legs[leg].p for leg in plan.robot.leg_names}
-    hovered = hovering_legs(plan, j - 1, ctx.opt)
-    for leg in plan.robot.leg_names:
-        if leg in hovered:
-            toes[leg] = hover_point(plan, j - 1, leg, ctx.opt)
-        elif j - 1 >= 1 and _moves(plan, j - 1, leg, tol):
-            srf = surface_at(plan, toes[leg], tol)
-            if srf is not None:
-                toes[leg] = toes[leg] - ctx.opt.place_depth_m * np.asarray(srf.normal)
-    return toes
+    """Where each toe is at the start of round j (:func:`.phases.placed_toes`)."""
+    return _placed_toes(ctx.plan, ctx.opt, j)
 
 
 def _unpress(pressed: dict[str, np.ndarray], planned: dict[str, np.ndarray]) -> ToesOfS:

@@ -12,9 +12,13 @@ round j-1 and round j the executor (:mod:`.trajectory`) commands, per phase:
               (unloaded): the same unverified posture, higher.
 ``carry``     round j's pose; the toe goes straight to above its target (unloaded, unverified).
 ``place``     round j's pose; the toe comes down onto its target, where round j verified it.
+``clear``, ``touch``  (with ``idle_standoff_m`` > 0, :mod:`.idle`) round j-1's pose; a toe unloaded at its
+              surface through round j leaves it to its hover point (and waits there through the
+              transfer, unverified), and comes back down before the round that loads it.
 
-:func:`transfer_reasons` samples those (leg, body pose, toe, load) tuples exactly as the
-trajectory builds them and checks inverse kinematics within the robot description's joint
+:func:`transfer_reasons` samples those (leg, body pose, toe, load) tuples from the one description
+of the phases that the trajectory is built on (:func:`.phases.round_phase_geometry`, before any
+inverse kinematics or spline) and checks inverse kinematics within the robot description's joint
 limits, the joint torque J^T f (+ J_w^T tau for a bar toe) against tau_max/S_tau with the load the
 leg carries there, and the toe, femur and tibia against the plan's obstacles.
 :func:`transfer_margins` reports how far the plan stays from each limit (docs/execution.md,
@@ -27,7 +31,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -38,6 +41,7 @@ from silvia.robot import Robot
 from silvia.scenario import chain_reach
 
 from .path import TrajectoryOptions
+from .phases import PhaseGeometry
 
 __all__ = ["PostureMargins", "Segment", "transfer_margins", "transfer_reasons", "unverified_segments"]
 
@@ -77,72 +81,52 @@ class PostureMargins:
     reach_at: str
 
 
-def _pressed(plan: Plan, opt: TrajectoryOptions, j: int) -> dict[str, np.ndarray]:
-    from .trajectory import placed_toes
-
-    return placed_toes(SimpleNamespace(plan=plan, opt=opt), j)  # type: ignore[arg-type]
-
-
 def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
-    a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
-    return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
+    from .phases import carried
 
-
-def _load(plan: Plan, j: int, leg: str) -> tuple[np.ndarray, np.ndarray]:
-    from silvia.bartoe import bar_toe_of
-
-    lr = plan.rounds[j].legs[leg]
-    if lr.state != "stance":
-        return np.zeros(3), np.zeros(3)
-    return np.asarray(lr.f, dtype=float), (np.asarray(lr.tau, dtype=float) if bar_toe_of(plan.robot, leg) is not None
-                                           else np.zeros(3))
+    return carried(plan, j, leg, tol)
 
 
 def unverified_segments(plan: Plan, opt: TrajectoryOptions = TrajectoryOptions(), n: int = SAMPLES) -> Iterator[Segment]:
     """Every (round, phase, leg) the trajectory commands at body poses or toe points no round has.
 
-    Transfer: every leg (all are between the two rounds' poses; the movers on their old toes).
-    Lift and carry: the moving legs, at round j's pose (the place ends where round j checked it, and
-    is sampled with them). Raises :class:`.gate.PlanRejected` when no swing lift clears the obstacles
-    (as the trajectory build would)."""
-    from .checks import surface_at
-    from .swing import swing_lift
+    Sampled from :func:`.phases.round_phase_geometry`, the geometry the trajectory itself is built on
+    (idle toes' ``clear``/``touch`` phases and hover points included when ``opt.idle_standoff_m`` > 0).
+    Transfer: every leg (all are between the two rounds' poses; the movers on their old toes, the
+    idle toes at their hover points). The other phases: the legs whose toe moves in it, at the
+    phase's body pose (the place ends where round j checked it, and is sampled with them). Raises
+    :class:`.gate.PlanRejected` when no swing lift clears the obstacles (as the trajectory build would)."""
+    from .idle import hovering_legs
+    from .phases import round_phase_geometry
 
     robot = plan.robot
     s = np.linspace(0.0, 1.0, n)
+
+    def sampled(ph: PhaseGeometry, legs: tuple[str, ...], hover: tuple[str, ...]) -> Iterator[Segment]:
+        com, rpy = ph.pose(s)
+        j = ph.round
+        for leg in legs:
+            new = s > 0.0      # s = 0 is the previous phase's end (round j-1's posture for the first)
+            if ph.name == "transfer" and not _moves(plan, j, leg, opt.contact_tol_m) and leg not in hover:
+                new = new & (s < 1.0)    # s = 1: round j's pose on the same toe, verified there
+            elif ph.name == "place":
+                new = new & (s < 1.0)    # the place ends on round j's toe
+            force, torque = ph.load(robot.leg_names.index(leg), s)
+            yield Segment(j, ph.name, leg, s, com, rpy, ph.toe(leg, s), force, torque,
+                          np.asarray(plan.rounds[j - 1].legs[leg].q), new)
+
     for j in range(1, len(plan.rounds)):
-        prev, cur = plan.rounds[j - 1], plan.rounds[j]
-        com = prev.com + s[:, None] * (cur.com - prev.com)
-        rpy = prev.rpy + s[:, None] * (cur.rpy - prev.rpy)
-        pressed = _pressed(plan, opt, j)
-        for leg in robot.leg_names:
-            p0 = np.asarray(prev.legs[leg].p, dtype=float)
-            f0, t0 = _load(plan, j - 1, leg)
-            f1, t1 = _load(plan, j, leg)
-            new = s > 0.0
-            if not _moves(plan, j, leg, opt.contact_tol_m):
-                new = new & (s < 1.0)        # s = 1: round j's pose on the same toe, verified there
-            yield Segment(j, "transfer", leg, s, com, rpy, pressed[leg] + s[:, None] * (p0 - pressed[leg]),
-                          f0 + s[:, None] * (f1 - f0), t0 + s[:, None] * (t1 - t0), np.asarray(prev.legs[leg].q), new)
-        for leg in robot.leg_names:
-            if not _moves(plan, j, leg, opt.contact_tol_m):
-                continue
-            p0, p1 = np.asarray(prev.legs[leg].p, dtype=float), np.asarray(cur.legs[leg].p, dtype=float)
-            s0, s1 = surface_at(plan, p0, opt.contact_tol_m), surface_at(plan, p1, opt.contact_tol_m)
-            lift, above, _ = swing_lift(f"round {j} phase 'carry'", leg, p0, None if s0 is None else np.asarray(s0.normal),
-                                        p1, None if s1 is None else np.asarray(s1.normal),
-                                        robot.motion.swing_clearance_m if robot.motion else 0.0, plan.obstacles, opt,
-                                        plan.source)
-            end = p1 - opt.place_depth_m * np.asarray(s1.normal) if s1 is not None else p1
-            hold_c, hold_r = np.broadcast_to(cur.com, (n, 3)), np.broadcast_to(cur.rpy, (n, 3))
-            zero = np.zeros((n, 3))
-            for phase, a, b in (("lift", p0, lift), ("carry", lift, above), ("place", above, end)):
-                if np.linalg.norm(b - a) <= 1e-9:
-                    continue
-                # s = 0 is the previous phase's end (the transfer's for the lift); the place ends on round j's toe
-                new = (s > 0.0) & (s < 1.0) if phase == "place" else s > 0.0
-                yield Segment(j, phase, leg, s, hold_c, hold_r, a + s[:, None] * (b - a), zero, zero,
-                              np.asarray(prev.legs[leg].q), new)
+        hover = hovering_legs(plan, j, opt)
+        phases = round_phase_geometry(plan, j, opt)
+        for ph in phases:                      # the idle toes' clear/touch, then the transfer (every leg)
+            yield from sampled(ph, tuple(robot.leg_names) if ph.name == "transfer" else ph.moving, hover)
+            if ph.name == "transfer":
+                break
+        swings = list(phases)                  # lift, carry, place (raises when no lift clears)
+        for leg in robot.leg_names:            # leg by leg, as the reasons have always been listed
+            for ph in swings:
+                if leg in ph.moving:
+                    yield from sampled(ph, (leg,), hover)
 
 
 @dataclass(frozen=True)
@@ -195,26 +179,49 @@ def _where(c: _Checked, i: int) -> str:
     return f"round {seg.round} {seg.leg}, phase '{seg.phase}' at s = {seg.s[i]:.2f}"
 
 
-def _what(seg: Segment) -> str:
+def _idle(plan: Plan, seg: Segment, opt: TrajectoryOptions) -> bool:
+    """``seg``'s leg hovers off its surface in round ``seg.round`` or touches down from its hover point."""
+    from .idle import hovering_legs
+
+    return seg.leg in hovering_legs(plan, seg.round, opt) or seg.leg in hovering_legs(plan, seg.round - 1, opt)
+
+
+def _what(seg: Segment, plan: Plan, opt: TrajectoryOptions) -> str:
     j = seg.round
+    sd = opt.idle_standoff_m * 1000
     if seg.phase == "transfer":
+        if _idle(plan, seg, opt) and not _moves(plan, j, seg.leg, opt.contact_tol_m) \
+                and plan.rounds[j].legs[seg.leg].state != "stance":
+            return (f"the body moves from round {j - 1}'s pose to round {j}'s with {seg.leg}'s idle toe held {sd:.0f} mm "
+                    "off its surface (executor.yaml swing.idle_standoff_m), a posture no plan round contains")
         return (f"the body moves from round {j - 1}'s pose to round {j}'s with {seg.leg}'s toe on its round-{j - 1} "
                 "point, a posture no plan round contains")
+    if seg.phase not in ("lift", "carry", "place"):     # an idle toe's 'clear' or 'touch' (or both at once)
+        if plan.rounds[j].legs[seg.leg].state == "stance":
+            return (f"{seg.leg}'s idle toe comes down from {sd:.0f} mm off its surface before round {j} loads it, at "
+                    f"round {j - 1}'s body pose, a posture no plan round contains")
+        return (f"{seg.leg}'s idle toe leaves its surface to wait {sd:.0f} mm off it (executor.yaml "
+                f"swing.idle_standoff_m) at round {j - 1}'s body pose, a posture no plan round contains")
     return {"lift": f"{seg.leg}'s toe lifts off its round-{j - 1} point at round {j}'s body pose",
             "carry": f"{seg.leg}'s toe is carried from above its round-{j - 1} point to above its round-{j} point at "
                      f"round {j}'s body pose",
             "place": f"{seg.leg}'s toe comes down onto its round-{j} point"}[seg.phase] + ", a posture no plan round contains"
 
 
-def _fix(seg: Segment, robot: Robot) -> str:
+def _fix(seg: Segment, robot: Robot, plan: Plan, opt: TrajectoryOptions) -> str:
     j = seg.round
+    idle = ("; or set executor.yaml swing.idle_standoff_m to 0 (idle toes then stay on their surfaces)"
+            if _idle(plan, seg, opt) else "")
     if seg.phase == "transfer":
         return (f"plan again (silvia plan) with a smaller body step between rounds {j - 1} and {j} (the scenario's "
-                "planner step_limits body/rotation), or another sequence")
+                f"planner step_limits body/rotation), or another sequence{idle}")
+    if seg.phase not in ("lift", "carry", "place"):
+        return (f"lower executor.yaml swing.idle_standoff_m ({opt.idle_standoff_m * 1000:.0f} mm; 0 keeps idle toes on "
+                "their surfaces), or plan again (silvia plan) with another sequence")
     h = robot.motion.swing_clearance_m * 1000 if robot.motion else 0.0
     return (f"the swing rises {h:.0f} mm (or more over an obstacle) above the surfaces: plan again (silvia plan) with "
             f"a smaller body or foot step in round {j} (step_limits) or another sequence, or lower the robot "
-            "description's motion.swing_clearance_m")
+            f"description's motion.swing_clearance_m{idle}")
 
 
 def transfer_reasons(plan: Plan, robot: Robot, opt: TrajectoryOptions = TrajectoryOptions()) -> list[str]:
@@ -243,20 +250,20 @@ def transfer_reasons(plan: Plan, robot: Robot, opt: TrajectoryOptions = Trajecto
                       for k in range(len(names)) if gap[k] <= 1e-6]
                 out.append(f"{_where(c, i)}: out of reach within the robot description's joint limits: the closest "
                            f"posture within them ({', '.join(at) if at else 'no joint at a limit: past the leg length'}) "
-                           f"leaves the toe {short * 1000:.1f} mm from its point; {_what(seg)}; {_fix(seg, robot)}")
+                           f"leaves the toe {short * 1000:.1f} mm from its point; {_what(seg, plan, opt)}; {_fix(seg, robot, plan, opt)}")
             use = np.abs(c.torque) / tau_lim
             over = (c.reached & new)[:, None] & (np.abs(c.torque) > tau_lim + opt.torque_tol_nm)
             if over.any():
                 i, k = np.unravel_index(int(np.argmax(np.where(over, use, -1.0))), use.shape)
                 out.append(f"{_where(c, int(i))}: {names[k]} needs {c.torque[i, k]:+.2f} N·m with the "
                            f"{np.linalg.norm(seg.force[i]):.1f} N the leg still carries there, above tau_max/S_tau = "
-                           f"{tau_lim:.2f} N·m; {_what(seg)}; {_fix(seg, robot)}")
+                           f"{tau_lim:.2f} N·m; {_what(seg, plan, opt)}; {_fix(seg, robot, plan, opt)}")
             for link, name, depth in c.obstacle:
                 inside = c.reached & new & (depth > opt.obstacle_tol_m)
                 if inside.any():
                     i = int(np.argmax(np.where(inside, depth, -np.inf)))
                     out.append(f"{_where(c, i)}: {seg.leg}'s {link} is {depth[i] * 1000:.1f} mm inside obstacle "
-                               f"{name!r} (tolerance {opt.obstacle_tol_m * 1000:.1f} mm); {_what(seg)}; {_fix(seg, robot)}")
+                               f"{name!r} (tolerance {opt.obstacle_tol_m * 1000:.1f} mm); {_what(seg, plan, opt)}; {_fix(seg, robot, plan, opt)}")
     except PlanRejected as e:   # no swing lift clears the obstacles
         out.extend(e.reasons)
     return out

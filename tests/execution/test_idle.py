@@ -137,3 +137,68 @@ def test_an_idle_toe_whose_hover_point_is_near_an_obstacle_stays_on_its_surface(
     with_ledge = dataclasses.replace(plan, obstacles=tuple(plan.obstacles) + (near,))
     assert hovering_legs(with_ledge, 2, OPT) == ()          # 10 mm out would be 10 mm from the ledge (< 20 mm)
     assert hovering_legs(with_ledge, 2, dataclasses.replace(OPT, obstacle_clearance_m=0.005)) == ("RM",)
+
+
+def test_the_gate_checks_the_idle_toes_hover_postures(plan, robot, servo_map):
+    """The gate's check of the postures between the rounds samples the same phases the trajectory is
+    built from (silvia.execution.phases): RM's clear (round 2), its wait at the hover point through
+    round 2's transfer (round 2's pose there too: no round has it) and its touch (round 3)."""
+    from silvia.execution import PlanRejected, check_plan_for_execution
+    from silvia.execution.transfer import transfer_reasons, unverified_segments
+
+    segs = {(g.round, g.phase, g.leg): g for g in unverified_segments(plan, OPT)}
+    hover = hover_point(plan, 2, "RM", OPT)
+    clear, wait, touch = segs[(2, "clear", "RM")], segs[(2, "transfer", "RM")], segs[(3, "touch", "RM")]
+    np.testing.assert_allclose(clear.toe[-1], hover, atol=1e-12)
+    np.testing.assert_allclose(wait.toe, np.broadcast_to(hover, wait.toe.shape), atol=1e-12)
+    assert wait.new[1:].all()                              # s = 1 (round 2's pose, toe off the wall) is checked
+    np.testing.assert_allclose(touch.toe[0], hover, atol=1e-12)
+    no_standoff = {g.phase for g in unverified_segments(plan, TrajectoryOptions(obstacle_clearance_m=0.02))}
+    assert no_standoff == {"transfer", "lift", "carry", "place"}
+    assert transfer_reasons(plan, robot, OPT) == []
+    # a standoff the leg cannot reach is refused before motion, naming the phase and the setting
+    far = dataclasses.replace(OPT, idle_standoff_m=0.3)
+    reasons = transfer_reasons(plan, robot, far)
+    assert any(r.startswith("round 2 RM, phase 'clear' at s = ") and "out of reach" in r
+               and "swing.idle_standoff_m" in r for r in reasons), reasons
+    with pytest.raises(PlanRejected, match=r"round 2 RM, phase 'clear'"):
+        check_plan_for_execution(plan, robot, servo_map, obstacle_clearance_m=0.02, idle_standoff_m=0.3)
+
+
+def test_the_checked_segments_are_the_built_trajectory(plan, trajs, robot):
+    """Every phase of every round trajectory, sampled at its IK waypoints: the toe targets its inverse
+    kinematics was given (silvia.execution.phases) are the gate's segments' (1e-9 m), the body pose
+    and loads are the segments' (1e-9), and the commanded posture puts each toe on them to the IK
+    tolerance (1e-7 m); and the gate samples a segment for every phase the trajectory has."""
+    from silvia.execution.path import min_jerk
+    from silvia.execution.phases import round_phase_geometry
+    from silvia.execution.transfer import unverified_segments
+
+    segs = {(g.round, g.phase, g.leg): g for g in unverified_segments(plan, OPT)}
+    kin = RobotKinematics(robot)
+    checked, worst = 0, 0.0
+    for traj in trajs:
+        j = traj.round
+        assert {ph for (r, ph, _) in segs if r == j} == {p.name for p in traj.phases}
+        built = {ph.name: ph for ph in round_phase_geometry(plan, j, OPT, swing_clearance_m=robot.motion.swing_clearance_m)}
+        assert list(built) == [p.name for p in traj.phases]
+        for p in traj.phases:
+            n_wp = OPT.waypoints_transfer if p.name == "transfer" else (
+                2 * OPT.waypoints_swing - 1 if p.name == "carry" else OPT.waypoints_swing)
+            legs = [leg for (r, ph, leg) in segs if r == j and ph == p.name]
+            for u in np.linspace(0.0, 1.0, n_wp)[1::3]:
+                smp = traj.sample(p.t_start + u * (p.t_end - p.t_start))
+                s = float(min_jerk(u))
+                for leg in legs:
+                    g = segs[(j, p.name, leg)]
+                    lin = lambda x: x[0] + s * (x[-1] - x[0])    # noqa: E731  (every segment is linear in s)
+                    np.testing.assert_allclose(built[p.name].toes_of_s(s)[leg], lin(g.toe), atol=1e-9)
+                    np.testing.assert_allclose(smp.com, lin(g.com), atol=1e-9)
+                    np.testing.assert_allclose(smp.rpy, lin(g.rpy), atol=1e-9)
+                    np.testing.assert_allclose(smp.expected_forces[leg], lin(g.force), atol=1e-9)
+                    sl = slice(3 * robot.leg_names.index(leg), 3 * robot.leg_names.index(leg) + 3)
+                    toe = kin.fk_world(leg, smp.com, smp.rpy, smp.expected_rad[sl])
+                    worst = max(worst, float(np.linalg.norm(toe - lin(g.toe))))
+                    checked += 1
+    assert checked > 100
+    assert worst < 2e-7
