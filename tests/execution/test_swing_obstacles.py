@@ -90,12 +90,12 @@ def test_the_sampled_path_is_checked_even_where_the_lift_is_not_raised(base_plan
                                                                         monkeypatch):
     """The per-sample check stands on its own: with the lift search switched off (the nominal swing),
     the build refuses the plan naming the phase, the leg, the obstacle and the depth."""
-    import silvia.execution.trajectory as trajectory
+    import silvia.execution.phases as phases      # the swing heights of the trajectory's phases
 
     def nominal(where, leg, p0, n0, p1, n1, h, obstacles, opt, source=None):
         return p0 + h * (0 if n0 is None else n0), p1 + h * (0 if n1 is None else n1), h
 
-    monkeypatch.setattr(trajectory, "swing_lift", nominal)
+    monkeypatch.setattr(phases, "swing_lift", nominal)
     with pytest.raises(PlanRejected) as e:
         build_round_trajectories(_with(base_plan, _box("post", *POST)), stiffness, robot, servo_map, CLEAR)
     hits = [r for r in e.value.reasons if "inside obstacle 'post'" in r]
