@@ -12,6 +12,10 @@ that keep it in static equilibrium at every instant (docs/execution.md, "Phases"
 ``carry``     the swing toes move in a straight line to above their targets.
 ``place``     the swing toes come down along the target normals and touch with zero force.
 
+The phases' geometry (body pose, toe targets and loads at both ends of each phase, idle toes'
+``clear``/``touch`` included) comes from :func:`.phases.round_phase_geometry`, which the gate's
+check of the postures between the rounds (:mod:`.transfer`) samples too.
+
 Joint trajectories are quintic interpolating B-splines (:func:`scipy.interpolate.make_interp_spline`)
 through waypoints computed by inverse kinematics (each seeded with the previous one), with zero
 velocity and acceleration at both ends of every phase. Within a phase the geometric parameter is
@@ -31,7 +35,6 @@ import math
 import numpy as np
 
 from drivers.servo_map import ServoMap
-from silvia.bartoe import bar_toe_of
 from silvia.errors import ConfigError, KinematicsError
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan, Round
@@ -163,11 +166,6 @@ def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[
     return out, q
 
 
-_line = line
-_forces = forces_of
-_torques = torques_of
-
-
 def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
              options: TrajectoryOptions) -> BuildContext:
     if robot.motion is None:
@@ -252,7 +250,7 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
         q0 = _round_posture(ctx, 0)
     except KinematicsError as e:
         raise PlanRejected([f"round 0: {e}"], source=plan.source) from e
-    g0 = _goal(ctx, r0.rpy, q0, _forces(plan, r0), _torques(plan, r0))
+    g0 = _goal(ctx, r0.rpy, q0, forces_of(plan, r0), torques_of(plan, r0))
     dev = np.abs(present - q0)
     far = [f"{ctx.joint_names[i]} is {math.degrees(dev[i]):.1f} deg from the plan's initial stance"
            for i in np.nonzero(dev > options.settle_max_deviation_rad)[0]]
@@ -263,8 +261,8 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
     u = np.linspace(0.0, 1.0, n_wp)
     s = min_jerk(u)[:, None]
     rows = np.hstack([present + s * (q0 - present), present + s * (g0 - present)])
-    f0 = _forces(plan, r0)
-    t0 = _torques(plan, r0)
+    f0 = forces_of(plan, r0)
+    t0 = torques_of(plan, r0)
     path = PhasePath(u, rows, (f0, f0), (r0.com, r0.com), (r0.rpy, r0.rpy), robot.leg_names, (t0, t0))
     tp = TimedPhase("settle", "the planned round-0 stance with its planned forces (checked by silvia verify); the goals "
                 "move from the adopted posture to the round-0 VJM goals so the springs take up the planned load",
@@ -370,7 +368,7 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
         srf = plan.surface(lr.surface) if lr.state == "stance" and lr.surface else surface_at(plan, lr.p, options.contact_tol_m)
         if srf is not None:
             contacts[leg] = srf
-    f_end = _forces(plan, last)
+    f_end = forces_of(plan, last)
     toes = {leg: last.legs[leg].p for leg in robot.leg_names}
     end_posture = (_round_posture(ctx, len(plan.rounds) - 1) if start_rad is None
                    else _ik_all(ctx, last.com, last.rpy, toes, q))      # at the planned toes, on q's branches
@@ -381,10 +379,10 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
         down = dict(pressed)
         for leg in hovered:
             down[leg] = toes[leg] - options.place_depth_m * np.asarray(contacts[leg].normal)
-        touch = _line(pressed, down)
+        touch = line(pressed, down)
         path, q = _make_path(ctx, f"after round {last.index} phase 'touch'", options.waypoints_swing,
                              (last.com, last.com), (last.rpy, last.rpy), (f_end, f_end),
-                             (_torques(plan, last), _torques(plan, last)), touch, q)
+                             (torques_of(plan, last), torques_of(plan, last)), touch, q)
         tp = TimedPhase("touch", f"{' '.join(hovered)} touch down before the spread loads them; the body stays on the last "
                         "round's loaded legs with their forces (the equilibrium silvia verify checked)", path, 0.0, 1.0,
                         False)
@@ -395,7 +393,7 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
         pressed = down
     path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
                          (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
-                         (_torques(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)
+                         (torques_of(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)
     tp = TimedPhase("spread", "body and toes fixed, so the posture and J are constant: the torques J^T f are linear in s "
                 "and the forces move linearly between two distributions that both balance gravity inside the "
                 "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)
