@@ -237,7 +237,8 @@ def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
 
     stiffness = stiffness_from_calibration(servo_map, calibration)
     options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m,
-                                idle_standoff_m=config.swing.idle_standoff_m)
+                                idle_standoff_m=config.swing.idle_standoff_m,
+                                contact_torque_tol_nm=config.contact_torque.tolerance_nm)
     trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map, options))
     end = trajectories[-1].sample(trajectories[-1].duration_s).expected_rad if trajectories else None
     spread: Any = spread_trajectory(plan, stiffness, robot, servo_map, options, start_rad=end)

@@ -252,7 +252,8 @@ def _bar_samples(ctx: BuildContext, leg: str, bar: BarToe, srf: Surface, rot: np
     flat = loaded & (tilt > bar.max_tilt + 1e-6)
     bad(f"bar tilt {leg}", flat, lambda i: f"{leg}'s bar is {math.degrees(tilt[i]):.2f} deg out of {srf.name}'s plane "
         f"(max_tilt {math.degrees(bar.max_tilt):.2f} deg): it stands on one end")
-    over = (np.abs(roll) > opt.torque_tol_nm) | (np.abs(tip) > 0.5 * bar.length * np.maximum(fn, 0.0) + opt.torque_tol_nm)
+    tol = opt.contact_torque_tol_nm
+    over = (np.abs(roll) > tol) | (np.abs(tip) > 0.5 * bar.length * np.maximum(fn, 0.0) + tol)
     bad(f"bar torque {leg}", over, lambda i: f"{leg}'s bar would have to give {roll[i]:+.3f} N·m about its own axis and "
         f"{tip[i]:+.3f} N·m across it, limits 0 and (L/2)·f_n = {0.5 * bar.length * max(fn[i], 0.0):.3f} N·m")
     held = loaded & ~flat & (fn > opt.friction_tol_n)

@@ -55,6 +55,9 @@ class TrajectoryOptions:
     contact_drift_m: float = 1e-3  # a contacting toe may move this much between waypoints
     contact_tol_m: float = 1e-4  # a toe this close to a surface is on it
     torque_tol_nm: float = 1e-3  # as silvia verify
+    contact_torque_tol_nm: float = 1e-3  # N·m, a bar toe's torque beyond what it gives passively (about its own
+    #                                      axis, (L/2)·f_n across it) by more than this is refused; silvia run and
+    #                                      the daemon pass executor.yaml's contact_torque.tolerance_nm, as the gate
     friction_tol_n: float = 1e-3
     joint_tol_rad: float = 1e-6
     settle_max_deviation_rad: float = 0.35  # the settle refuses to start farther from round 0

@@ -28,9 +28,13 @@ def no_planning(monkeypatch):
     monkeypatch.setattr(run_cmd, "_plan_scenario", refuse)
 
 
-def test_the_bar_toe_scenario_runs_on_its_own_robot(tmp_path, capsys):
-    """Before: exit 2, "made for another robot description" (planned for silvia-bar-toes, run on silvia)."""
-    rc = main(["run", "parallel-wall-bar-toes", "--emulate", "--lockstep", "--yes"])
+@pytest.mark.parametrize("name", ["parallel-wall-bar-toes", "ground-walk-bar-toes"])
+def test_the_bar_toe_scenario_runs_on_its_own_robot(name, tmp_path, capsys):
+    """Before: exit 2, "made for another robot description" (planned for silvia-bar-toes, run on silvia).
+    ground-walk-bar-toes then also needed the trajectory's bar check to use executor.yaml's
+    contact_torque.tolerance_nm, as the gate does: its transfers ask a bar for 1 mN·m about its own
+    axis (interpolated between two rounds that verify), which the 1e-3 N·m default refused."""
+    rc = main(["run", name, "--emulate", "--lockstep", "--yes"])
     out = capsys.readouterr().out
     assert rc == 0, out[-2000:]
     assert "robot silvia-bar-toes" in out and "transition completed" in out
