@@ -16,6 +16,7 @@ import itertools
 
 import numpy as np
 
+import planner.leg_reach as leg_reach
 from planner.stepping import route_through_stones
 from planner.problem import TransitionProblem
 from planner.screen import guess_steps, load_pattern, screen_sequence, step_fraction
@@ -244,6 +245,7 @@ def initial_guess(problem: TransitionProblem, settings: PlannerSettings, start: 
         com[1:] += rng.normal(0.0, 0.02, size=(M, 3))
         rpy[1:] += rng.normal(0.0, 0.03, size=(M, 3))
         p[1:] += rng.normal(0.0, 0.005, size=(M, N, 3)) * (frac[1:, :, None] * (1 - frac[1:, :, None]) > 0)
+    com = leg_reach.into_spheres(problem, settings, com, rpy, p)  # a leg's own reach sphere holds at the guess
 
     x = np.zeros(problem.var.n)
     ix = problem.var.index

@@ -13,11 +13,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from silvia.kinematics import rpy_to_matrix
 from silvia.scenario import PlannerSettings
 
-__all__ = ["GROUP", "bounds", "rows"]
+__all__ = ["GROUP", "bounds", "into_spheres", "rows"]
 
 GROUP = "reach_leg"
+_DYKSTRA_SWEEPS = 200  # alternating projections onto the spheres (a few legs: microseconds each)
 
 
 def rows(problem: Any, p: list, com: list, rot: list, com_b: Any) -> list[tuple[Any, int, str, str, str]]:
@@ -41,3 +43,38 @@ def bounds(problem: Any, settings: PlannerSettings, ubg: np.ndarray, relax: froz
     grp = problem.group(GROUP)
     scale = 10.0 if "reach" in relax else 1.0
     ubg[grp.start:grp.stop] = [(radii[leg] * scale) ** 2 for _, leg, _ in grp.rows]
+
+
+def into_spheres(problem: Any, settings: PlannerSettings, com: np.ndarray, rpy: np.ndarray,
+                 p: np.ndarray) -> np.ndarray:
+    """The guessed COM of rounds 1..M moved the least distance that puts every leg with its own
+    sphere inside it (its projection onto the spheres), the body rotation and toes kept (Dykstra's
+    alternating projections onto the balls ||c - (p_ij - R_j (v_i - com_b))|| <= r_i; when they do
+    not intersect, a point between them). Why: the guesses put the body at the feet's mean, and
+    with the steps scenario's left radii that left the left goals up to 27 mm outside the sphere;
+    the presolve from there ran to its cap and the start's homotopy to 500 iterations
+    (docs/planner.md, "The left legs' reach sphere"). ``com`` (M+1, 3), ``rpy`` (M+1, 3), ``p``
+    (M+1, N, 3); round 0 is the given stance and is left alone."""
+    radii = dict(settings.reach_radius_per_leg)
+    legs = [(i, leg) for i, leg in enumerate(problem.legs) if leg in radii and leg in problem.structure.reach_legs]
+    if not legs:
+        return com
+    com_b = np.asarray(problem.robot.com, dtype=float)
+    out = np.array(com, dtype=float)
+    for j in range(1, out.shape[0]):
+        rot = np.asarray(rpy_to_matrix(rpy[j]), dtype=float)
+        centres = np.array([p[j, i] - rot @ (np.asarray(problem.robot.leg(leg).mount_xyz) - com_b) for i, leg in legs])
+        r = np.array([radii[leg] for _, leg in legs])
+        if np.all(np.linalg.norm(out[j] - centres, axis=1) <= r):
+            continue
+        c, incr = out[j].copy(), np.zeros_like(centres)
+        for _ in range(_DYKSTRA_SWEEPS):
+            for k in range(len(legs)):
+                y = c + incr[k]
+                d = y - centres[k]
+                n = float(np.linalg.norm(d))
+                proj = y if n <= r[k] else centres[k] + d * (r[k] / n)
+                incr[k] = y - proj
+                c = proj
+        out[j] = c
+    return out

@@ -449,6 +449,32 @@ def test_nlp_reach_sphere_rows_bound_each_left_toe_by_its_own_radius(steps_probl
     assert not fits(pr, pr.scenario.with_settings(reach_radius_per_leg=()))
 
 
+def test_the_starts_guesses_put_every_left_toe_inside_its_reach_sphere(steps_problem):
+    """The guesses place the body at the feet's mean; with the left radii that left the left goals
+    up to 27 mm outside their spheres, and the presolve and homotopy of such starts ran to their
+    iteration caps. Every stepping-stone start's guess now satisfies the NLP's reach rows, and a
+    body that is already inside every sphere is not moved."""
+    import planner.leg_reach as leg_reach
+    from planner.guess import initial_guess
+    from planner.stepping_starts import _toes, stone_moves
+
+    pr = steps_problem
+    settings = pr.scenario.planner
+    grp = pr.group("reach_leg")
+    _, _, _, ubg = pr.bounds(settings)
+    P = pr.parameters(settings, 1.0)
+    for start in range(settings.starts):
+        p, moving = _toes(pr, stone_moves(pr, settings, start))
+        x = initial_guess(pr, settings, start, jitter=False, loaded=~moving, toes=p)
+        g = pr.evaluate(x, P)["g"][grp.start:grp.stop]
+        assert np.all(g <= ubg[grp.start:grp.stop] + 1e-9), start
+    v = pr.unpack(x)
+    com = np.vstack([pr.scenario.initial_com, v["com"]])
+    rpy = np.vstack([pr.scenario.initial_rpy, v["rpy"]])
+    toes = np.concatenate([np.array([[pr.scenario.initial_feet[leg].p for leg in pr.legs]]), v["p"]])
+    assert np.array_equal(leg_reach.into_spheres(pr, settings, com, rpy, toes), com)
+
+
 def test_verify_refuses_a_toe_outside_its_reach_radius_from_the_plan_file(base_plan, tmp_path):
     from silvia.leg_reach import hip_world
 
