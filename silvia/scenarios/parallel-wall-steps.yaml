@@ -11,8 +11,8 @@
 # here (docs/planner.md, "The left legs' reach sphere"): the paper's 3-3-3 is safe only above a
 # brick mu of about 0.86 and has no solution at 0.5; but M = 3 finds 2-3-3 (RM moves last: the
 # bricks carry only vertical loads), safe down to a brick mu of about 0.11, so `--rounds auto`
-# returns 3. `silvia plan parallel-wall-steps --rounds 4` recommends 2-2-2-2, with the paper's
-# 3-1-2-2 (its last two rounds swapped) safe and 2.6e-4 dearer, within the step cost's smoothing.
+# returns 3. `silvia plan parallel-wall-steps --rounds 4` recommends 3-2-3 (LF, LR step onto the
+# wall low, 0.116 m, and climb; the bricks unused), with the paper's 3-1-2-2 safe and 1.2 % dearer.
 #
 # Units: m, rad. World frame: z up, x forward, y left.
 schema: silvia-scenario/1
