@@ -27,10 +27,11 @@ from silvia.plan import Plan
 from .checks import surface_at
 from .path import TrajectoryOptions
 
-__all__ = ["hover_point", "hovering_legs"]
+__all__ = ["carried", "hover_point", "hovering_legs"]
 
 
-def _carried(plan: Plan, j: int, leg: str, tol: float) -> bool:
+def carried(plan: Plan, j: int, leg: str, tol: float) -> bool:
+    """``leg`` is carried to a new toe position in round j (swing there, and its toe changes)."""
     a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
     return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
 
@@ -49,7 +50,7 @@ def hovering_legs(plan: Plan, j: int, opt: TrajectoryOptions) -> tuple[str, ...]
     tol = opt.contact_tol_m
     idle = [leg for leg in plan.robot.leg_names
             if prev.legs[leg].state == "swing" and cur.legs[leg].state == "swing"
-            and not _carried(plan, j, leg, tol) and surface_at(plan, cur.legs[leg].p, tol) is not None]
+            and not carried(plan, j, leg, tol) and surface_at(plan, cur.legs[leg].p, tol) is not None]
     return tuple(leg for leg in idle if _clear_of_obstacles(plan, hover_point(plan, j, leg, opt), opt))
 
 

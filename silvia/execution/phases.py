@@ -19,7 +19,7 @@ from silvia.plan import Plan, Round
 from silvia.scenario import Surface
 
 from .checks import ToesOfS, surface_at
-from .idle import hover_point, hovering_legs
+from .idle import carried, hover_point, hovering_legs
 from .path import TrajectoryOptions
 from .swing import swing_lift
 
@@ -76,12 +76,6 @@ class PhaseGeometry:
 def line(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> ToesOfS:
     """Toes linear in s from ``a`` to ``b``."""
     return lambda s: {leg: a[leg] + s * (b[leg] - a[leg]) for leg in a}
-
-
-def carried(plan: Plan, j: int, leg: str, tol: float) -> bool:
-    """``leg`` is carried to a new toe position in round j (swing there, and its toe changes)."""
-    a, b = plan.rounds[j - 1].legs[leg], plan.rounds[j].legs[leg]
-    return b.state == "swing" and float(np.linalg.norm(b.p - a.p)) > tol
 
 
 def forces_of(plan: Plan, r: Round) -> np.ndarray:

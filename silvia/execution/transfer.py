@@ -40,8 +40,11 @@ from silvia.plan import Plan
 from silvia.robot import Robot
 from silvia.scenario import chain_reach
 
+from .checks import angular_jacobians
+from .gate import PlanRejected
+from .idle import carried, hovering_legs
 from .path import TrajectoryOptions
-from .phases import PhaseGeometry
+from .phases import PhaseGeometry, round_phase_geometry
 
 __all__ = ["PostureMargins", "Segment", "transfer_margins", "transfer_reasons", "unverified_segments"]
 
@@ -81,12 +84,6 @@ class PostureMargins:
     reach_at: str
 
 
-def _moves(plan: Plan, j: int, leg: str, tol: float) -> bool:
-    from .phases import carried
-
-    return carried(plan, j, leg, tol)
-
-
 def unverified_segments(plan: Plan, opt: TrajectoryOptions = TrajectoryOptions(), n: int = SAMPLES) -> Iterator[Segment]:
     """Every (round, phase, leg) the trajectory commands at body poses or toe points no round has.
 
@@ -96,9 +93,6 @@ def unverified_segments(plan: Plan, opt: TrajectoryOptions = TrajectoryOptions()
     idle toes at their hover points). The other phases: the legs whose toe moves in it, at the
     phase's body pose (the place ends where round j checked it, and is sampled with them). Raises
     :class:`.gate.PlanRejected` when no swing lift clears the obstacles (as the trajectory build would)."""
-    from .idle import hovering_legs
-    from .phases import round_phase_geometry
-
     robot = plan.robot
     s = np.linspace(0.0, 1.0, n)
 
@@ -107,7 +101,7 @@ def unverified_segments(plan: Plan, opt: TrajectoryOptions = TrajectoryOptions()
         j = ph.round
         for leg in legs:
             new = s > 0.0      # s = 0 is the previous phase's end (round j-1's posture for the first)
-            if ph.name == "transfer" and not _moves(plan, j, leg, opt.contact_tol_m) and leg not in hover:
+            if ph.name == "transfer" and not carried(plan, j, leg, opt.contact_tol_m) and leg not in hover:
                 new = new & (s < 1.0)    # s = 1: round j's pose on the same toe, verified there
             elif ph.name == "place":
                 new = new & (s < 1.0)    # the place ends on round j's toe
@@ -142,8 +136,6 @@ class _Checked:
 
 
 def _check(seg: Segment, robot: Robot, kin: RobotKinematics, obstacles: tuple) -> _Checked:
-    from .checks import angular_jacobians
-
     lk = kin[seg.leg]
     rot = rpy_to_matrix(seg.rpy)
     p_body = np.einsum("nji,nj->ni", rot, seg.toe - seg.com) + np.asarray(robot.com)
@@ -169,7 +161,7 @@ def _check(seg: Segment, robot: Robot, kin: RobotKinematics, obstacles: tuple) -
 def _checked(plan: Plan, robot: Robot, opt: TrajectoryOptions, movers_only: bool = False) -> Iterator[_Checked]:
     kin = RobotKinematics(robot)
     for seg in unverified_segments(plan, opt):
-        if movers_only and not _moves(plan, seg.round, seg.leg, opt.contact_tol_m):
+        if movers_only and not carried(plan, seg.round, seg.leg, opt.contact_tol_m):
             continue
         yield _check(seg, robot, kin, tuple(plan.obstacles))
 
@@ -181,8 +173,6 @@ def _where(c: _Checked, i: int) -> str:
 
 def _idle(plan: Plan, seg: Segment, opt: TrajectoryOptions) -> bool:
     """``seg``'s leg hovers off its surface in round ``seg.round`` or touches down from its hover point."""
-    from .idle import hovering_legs
-
     return seg.leg in hovering_legs(plan, seg.round, opt) or seg.leg in hovering_legs(plan, seg.round - 1, opt)
 
 
@@ -190,7 +180,7 @@ def _what(seg: Segment, plan: Plan, opt: TrajectoryOptions) -> str:
     j = seg.round
     sd = opt.idle_standoff_m * 1000
     if seg.phase == "transfer":
-        if _idle(plan, seg, opt) and not _moves(plan, j, seg.leg, opt.contact_tol_m) \
+        if _idle(plan, seg, opt) and not carried(plan, j, seg.leg, opt.contact_tol_m) \
                 and plan.rounds[j].legs[seg.leg].state != "stance":
             return (f"the body moves from round {j - 1}'s pose to round {j}'s with {seg.leg}'s idle toe held {sd:.0f} mm "
                     "off its surface (executor.yaml swing.idle_standoff_m), a posture no plan round contains")
@@ -229,8 +219,6 @@ def transfer_reasons(plan: Plan, robot: Robot, opt: TrajectoryOptions = Trajecto
 
     One reason per (round, leg, phase, kind): out of reach within the joint limits, a joint torque
     above tau_max/S_tau with the load the leg carries there, a toe or link inside an obstacle."""
-    from .gate import PlanRejected
-
     prm = plan.parameters
     tau_lim = prm.tau_max / prm.s_tau
     out: list[str] = []
