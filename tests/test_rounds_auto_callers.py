@@ -14,11 +14,11 @@ def test_run_plans_an_auto_scenario_at_its_smallest_safe_m_and_a_fixed_one_at_it
     """Before, `silvia run` planned an auto file at max_rounds (here 3) and ran the cheapest
     converged plan, which for the parallel wall is the 4-2 below the margin (the gate then refused
     it): now the plan is the one `silvia plan` would write."""
-    from silvia.commands.run_cmd import _load_target
+    from silvia.commands.run_cmd import prepare
 
     auto = _scenario_file(tmp_path, "auto", rounds="auto", max_rounds=3, starts=4)
     with contextlib.redirect_stdout(io.StringIO()):
-        plan = _load_target(str(auto))
+        plan = prepare(str(auto)).plan
     assert len(plan.rounds) - 1 == 2 and plan.sequence == "3-3"
     rs = plan.parameters.settings["rounds_search"]
     assert rs["chosen"] == 2 and rs["max_rounds"] == 3
@@ -26,7 +26,7 @@ def test_run_plans_an_auto_scenario_at_its_smallest_safe_m_and_a_fixed_one_at_it
 
     fixed = _scenario_file(tmp_path, "fixed", starts=4)
     with contextlib.redirect_stdout(io.StringIO()):
-        plan = _load_target(str(fixed))
+        plan = prepare(str(fixed)).plan
     assert plan.sequence == "3-3" and min(r.margin for r in plan.rounds) >= plan.parameters.min_margin
 
 

@@ -139,12 +139,6 @@ def _read_target(target: str, rounds: int | str | None = None) -> tuple[str, Any
     return "scenario", load_scenario(target)
 
 
-def _load_target(target: str, rounds: int | str | None = None) -> Any:
-    """A plan file, or a scenario planned now (then verified like any plan); ``rounds``: --rounds."""
-    kind, obj = _read_target(target, rounds)
-    return obj if kind == "plan" else _plan_scenario(obj, target, rounds)
-
-
 def _rounds_arg(text: str) -> int | str:
     """--rounds: a whole number of rounds 1..20, or 'auto' (as silvia plan)."""
     return "auto" if text.strip().lower() == "auto" else count("--rounds", 1, 20)(text)
