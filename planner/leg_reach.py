@@ -13,7 +13,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from silvia.kinematics import rpy_to_matrix
+from silvia.leg_reach import hip_world
 from silvia.scenario import PlannerSettings
 
 __all__ = ["GROUP", "bounds", "into_spheres", "rows"]
@@ -59,11 +59,9 @@ def into_spheres(problem: Any, settings: PlannerSettings, com: np.ndarray, rpy: 
     legs = [(i, leg) for i, leg in enumerate(problem.legs) if leg in radii and leg in problem.structure.reach_legs]
     if not legs:
         return com
-    com_b = np.asarray(problem.robot.com, dtype=float)
     out = np.array(com, dtype=float)
-    for j in range(1, out.shape[0]):
-        rot = np.asarray(rpy_to_matrix(rpy[j]), dtype=float)
-        centres = np.array([p[j, i] - rot @ (np.asarray(problem.robot.leg(leg).mount_xyz) - com_b) for i, leg in legs])
+    for j in range(1, out.shape[0]):   # the COM that puts leg i's hip (silvia.leg_reach.hip_world) on p_ij
+        centres = np.array([p[j, i] - hip_world(problem.robot, leg, np.zeros(3), rpy[j]) for i, leg in legs])
         r = np.array([radii[leg] for _, leg in legs])
         if np.all(np.linalg.norm(out[j] - centres, axis=1) <= r):
             continue
