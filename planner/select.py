@@ -14,7 +14,9 @@ solver), and given the support margin of each round (:mod:`silvia.margin`). Then
   infeasible (local search). Then sequences whose every round keeps at least three supports are
   tried directly with their contacts imposed (:func:`planner.fixed.solve_fixed_sequence`), the
   most promising first (the support margin of their stances, torque limits left out, body at a
-  guessed pose), at most ``fallback_tries`` of them, until one is safe;
+  guessed pose), at most ``fallback_tries`` of them, until one is safe; with switchability at
+  M >= 3 a round's supports are the legs its alternating load pattern loads (the pattern the
+  imposed solve enforces), and a sequence whose pattern leaves too few is not tried;
 - mirror images (the same sequence reflected left-right or front-back at the same cost, which a
   symmetric site produces) are merged into one entry that lists them; only the first of them is
   exported and verified (the others are the same plan reflected; ``--sequence`` writes them).
@@ -35,6 +37,7 @@ import numpy as np
 from planner.export import plan_from_candidate
 from planner.problem import TransitionProblem
 from planner.results import Candidate, Diagnosis, PlanResult
+from planner.screen import load_pattern
 from silvia.kinematics import RobotKinematics
 from silvia.margin import Contact, characteristic_length, support_margin
 from silvia.plan import Plan
@@ -173,9 +176,17 @@ def _verified(scenario: Scenario, result: PlanResult, kin: RobotKinematics, work
 def supported_sequences(scenario: Scenario, rounds: int, min_legs: int = 3) -> list[tuple[float, list[list[str]]]]:
     """Every way to move each leg once in ``rounds`` rounds that keeps ``min_legs`` supports in each
     round, with a score (the least support margin of its stances, no torque limits, body at a
-    guessed pose: the initial COM shifted by the feet's mean travel so far), best first."""
+    guessed pose: the initial COM shifted by the feet's mean travel so far), best first.
+
+    With switchability and M >= 3 a round's supports are the legs the alternating load pattern
+    loads (:func:`planner.screen.load_pattern`, which :func:`planner.fixed.solve_fixed_sequence`
+    imposes): with 2K = N it is the only pattern that keeps K supports in every round. None when
+    some leg's goal is beyond its foot step limit (no sequence that moves each leg once keeps it)."""
     robot = scenario.robot
     legs = list(robot.leg_names)
+    if _needs_two_steps(scenario):
+        return []
+    alternate = scenario.planner.switchability and rounds >= 3
     by_name = {s.name: s for s in scenario.surfaces}
     p0 = {leg: np.asarray(scenario.initial_feet[leg].p) for leg in legs}
     pg = {leg: np.asarray(scenario.goal_feet[leg].p) for leg in legs}
@@ -184,26 +195,37 @@ def supported_sequences(scenario: Scenario, rounds: int, min_legs: int = 3) -> l
     s = scenario.planner
     length = characteristic_length([leg.mount_xyz for leg in robot.legs], robot.com)
     out = []
+    memo: dict[tuple[int, tuple[tuple[str, bool], ...]], float] = {}  # a round's stance recurs across sequences
     for assign in itertools.product(range(1, rounds + 1), repeat=len(legs)):
         lifted = [[leg for leg, r in zip(legs, assign) if r == j] for j in range(1, rounds + 1)]
-        if any(not x or len(legs) - len(x) < min_legs for x in lifted):
+        loaded = load_pattern(np.array(assign), rounds, alternate=alternate)  # (M+1, N)
+        if any(not x for x in lifted) or loaded[1:].sum(axis=1).min() < min_legs:
             continue
         score = np.inf
         for j in range(1, rounds + 1):
-            contacts = []
-            for leg, r in zip(legs, assign):
-                if r == j:
-                    continue
-                fs = scenario.initial_feet[leg] if r > j else scenario.goal_feet[leg]
-                if fs.surface is None:
-                    continue
-                surf = by_name[fs.surface]
-                contacts.append(Contact(np.asarray(fs.p), surf.rotation, surf.mu / s.s_mu))
-            com = c0 + shift * (j / rounds)
-            score = min(score, support_margin(contacts, com, robot.mass, robot.gravity, length).margin)
+            # its loaded legs (not moving in round j; with switchability also unloaded where the pattern says)
+            stance = tuple((leg, r < j) for leg, r, on in zip(legs, assign, loaded[j]) if on)
+            if (j, stance) not in memo:
+                contacts = []
+                for leg, arrived in stance:
+                    fs = scenario.goal_feet[leg] if arrived else scenario.initial_feet[leg]
+                    if fs.surface is None:
+                        continue
+                    surf = by_name[fs.surface]
+                    contacts.append(Contact(np.asarray(fs.p), surf.rotation, surf.mu / s.s_mu))
+                com = c0 + shift * (j / rounds)
+                memo[(j, stance)] = support_margin(contacts, com, robot.mass, robot.gravity, length).margin
+            score = min(score, memo[(j, stance)])
         out.append((float(score), lifted))
     out.sort(key=lambda x: -x[0])
     return out
+
+
+def _needs_two_steps(scenario: Scenario) -> bool:
+    """Some leg's goal lies beyond its foot step limit: it cannot get there in one move."""
+    lim = scenario.planner.step_limits
+    return any(np.linalg.norm(np.subtract(scenario.goal_feet[leg].p, scenario.initial_feet[leg].p)) > lim.foot_of(leg)
+               for leg in scenario.robot.leg_names)
 
 
 def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
@@ -214,8 +236,9 @@ def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
     from planner.solve import to_candidate
 
     s = result.settings
-    if s.switchability and s.rounds >= 3:
-        return [], ["(not tried: a fixed-sequence solve does not enforce switchability for M >= 3)"]
+    if _needs_two_steps(scenario):
+        return [], ["(not tried: a leg's goal is beyond its foot step limit, and the fallback's sequences move "
+                    "each leg once)"]
     seen = {_key(c.sequence.lifted) for c in result.candidates}
     maps = mirror_maps(scenario.robot)
     if problem is None or not fits(problem, scenario):  # the search's solver when given (a sweep's cell)
