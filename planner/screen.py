@@ -126,22 +126,33 @@ def _constants(problem: TransitionProblem) -> tuple[list[np.ndarray], np.ndarray
 
 
 def screen_sequence(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
-                    loaded: np.ndarray, *, relax: frozenset[str] = frozenset(), steps: int = 1) -> ScreenResult:
+                    loaded: np.ndarray, *, relax: frozenset[str] = frozenset(), steps: int = 1,
+                    toes: np.ndarray | None = None) -> ScreenResult:
     """Can the guessed sequence (move round per leg, loaded (M+1, N)) hold the robot in every round
     1..M, with the toes where the guess puts them? See the module docstring for what is checked.
+    ``toes`` (M+1, N, 3): the toe path itself (a leg that moves twice, :mod:`planner.stepping_starts`);
+    each loaded toe then loads the surface it lies on.
 
     Memoised on the problem: the ranking of the guesses screens each start's sequence and the
     start screens it again before its presolve (about 2 to 8 ms of HiGHS set-up each time)."""
     mr, ld = np.asarray(move_round, dtype=int), np.asarray(loaded, dtype=bool)
     key = ("screen", mr.tobytes(), ld.shape, ld.tobytes(), relax, steps, settings.s_mu,
-           settings.step_limits.body, settings.min_support_legs, settings.reach_radius_per_leg)
+           settings.step_limits.body, settings.min_support_legs, settings.reach_radius_per_leg,
+           None if toes is None else np.asarray(toes, dtype=float).tobytes())
     if key not in problem.memo:
-        problem.memo[key] = _screen(problem, settings, mr, ld, relax=relax, steps=steps)
+        problem.memo[key] = _screen(problem, settings, mr, ld, relax=relax, steps=steps, path=toes)
     return problem.memo[key]
 
 
+def _surface_at(problem: TransitionProblem, p: np.ndarray, tol: float = 1e-6) -> int | None:
+    for s, surf in enumerate(problem.surfaces):
+        if abs(float(surf.distance(p))) < tol and surf.contains(p, tol=tol):
+            return s
+    return None
+
+
 def _screen(problem: TransitionProblem, settings: PlannerSettings, move_round: np.ndarray,
-            loaded: np.ndarray, *, relax: frozenset[str], steps: int) -> ScreenResult:
+            loaded: np.ndarray, *, relax: frozenset[str], steps: int, path: np.ndarray | None = None) -> ScreenResult:
     sc = problem.scenario
     M, N, S = problem.M, problem.N, problem.S
     rots, reach = _constants(problem)
@@ -158,7 +169,7 @@ def _screen(problem: TransitionProblem, settings: PlannerSettings, move_round: n
     if (counts == 0).any() or (K > 0 and (counts < K).any()):
         return ScreenResult(False)
     frac = step_fraction(mr, M, steps)[0][1:]  # (M, N)
-    toes = p0[None] + frac[..., None] * (pg - p0)[None]  # (M, N, 3)
+    toes = p0[None] + frac[..., None] * (pg - p0)[None] if path is None else np.asarray(path, dtype=float)[1:]
 
     # variables: c_j (3 per round 1..M), then F (3, contact frame) per loaded (j, i)
     slots: list[tuple[int, int, int]] = []  # (round, leg, surface)
@@ -167,6 +178,8 @@ def _screen(problem: TransitionProblem, settings: PlannerSettings, move_round: n
             if loaded[j, i]:
                 f = frac[j - 1, i]
                 s = surf0[i] if f == 0 or (f < 1 and surf0[i] == surfg[i]) else surfg[i] if f == 1 else None
+                if path is not None:
+                    s = _surface_at(problem, toes[j - 1, i])
                 if s is None:
                     return ScreenResult(False)
                 slots.append((j, i, s))

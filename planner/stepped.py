@@ -19,18 +19,20 @@ from planner.stepping import stepping_stone
 __all__ = ["solve_stepping_sequence", "solve_stone_routed", "stepping_sequence_bounds", "stone_routed_moves"]
 
 
-def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[int]]) -> tuple[np.ndarray, ...]:
+def stepping_sequence_bounds(problem: Any, settings: Any, moves: dict[str, list[int]],
+                             stones: dict[str, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
     """Bounds that impose a sequence in which a leg may move twice (``moves``: leg -> its move
     rounds). Before its first move a leg stands at its initial toe, after its last at its goal; in
     a move round it carries nothing; between two moves its toe is free but may load only the
     surface of its stepping stone (or of its goal, when it has none). Every toe is pinned: at its
     stepping stone (``planner.stepping.stepping_stone``) between two moves (a leg without one
-    waits at its goal). The NLP chooses the body poses, joint angles and forces."""
+    waits at its goal); ``stones`` (leg -> point of a surface) replaces that default stone.
+    The NLP chooses the body poses, joint angles and forces."""
     sc = problem.scenario
     lbx, ubx, lbg, ubg = problem.bounds(settings)
     for i, leg in enumerate(problem.legs):
         mv = sorted(moves[leg])
-        stone = stepping_stone(sc, leg)
+        stone = stones[leg] if stones and leg in stones else stepping_stone(sc, leg)
         via = sc.goal_feet[leg].surface
         if stone is not None:
             via = next(s.name for s in problem.surfaces if abs(float(s.distance(stone))) < 1e-6 and s.contains(stone, 1e-6))

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["route_through_stones", "stepping_stone"]
+__all__ = ["route_through_stones", "stepping_stone", "stepping_stones"]
 
 log = logging.getLogger(__name__)
 
@@ -40,12 +40,20 @@ def _into_polygon(surf: Any, pt: np.ndarray) -> np.ndarray:
 def stepping_stone(scenario: Any, leg: str) -> np.ndarray | None:
     """The foothold on the way from ``leg``'s initial toe to its goal, or None when the direct move
     is within its step limit (or no surface point keeps both moves within it)."""
+    stones = stepping_stones(scenario, leg)
+    return stones[0] if stones else None
+
+
+def stepping_stones(scenario: Any, leg: str) -> list[np.ndarray]:
+    """Every surface's foothold on the way from ``leg``'s initial toe to its goal (the point of the
+    surface nearest the midpoint, inside its polygon, outside every obstacle) that keeps both moves
+    within the leg's step limit, the shortest path first; [] when the direct move is within it."""
     p0, g = np.asarray(scenario.initial_feet[leg].p), np.asarray(scenario.goal_feet[leg].p)
     limit = scenario.planner.step_limits.foot_of(leg)
     if np.linalg.norm(g - p0) <= limit:
-        return None
+        return []
     mid = 0.5 * (p0 + g)
-    best, best_len = None, np.inf
+    found = []
     for s in scenario.surfaces:
         w = mid - float(s.distance(mid)) * np.asarray(s.normal)
         if s.bounds is not None:
@@ -55,9 +63,9 @@ def stepping_stone(scenario: Any, leg: str) -> np.ndarray | None:
         if any(float(x.distance(w)) < -1e-6 for x in scenario.surfaces if x.bounds is None):
             continue
         a, b = np.linalg.norm(w - p0), np.linalg.norm(g - w)
-        if a <= limit and b <= limit and a + b < best_len:
-            best, best_len = w, a + b
-    return best
+        if a <= limit and b <= limit:
+            found.append((a + b, len(found), w))
+    return [w for _, _, w in sorted(found, key=lambda t: t[:2])]
 
 
 def route_through_stones(problem: Any, p: np.ndarray, frac: np.ndarray) -> np.ndarray:

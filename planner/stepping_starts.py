@@ -30,14 +30,16 @@ import numpy as np
 
 from planner.fixed import run_stages
 from planner.guess import _support_margin_2d, initial_guess
+from planner.screen import guess_steps, screen_sequence
 from planner.stepped import stepping_sequence_bounds
-from planner.stepping import stepping_stone
+from planner.stepping import stepping_stone, stepping_stones
 
-__all__ = ["stone_moves", "stone_presolve", "stone_sequences"]
+__all__ = ["stone_loads", "stone_moves", "stone_points", "stone_presolve", "stone_sequences"]
 
 log = logging.getLogger(__name__)
 
 _BUDGET = 6000  # assignments scored; beyond this a seeded sample of them
+_SCREEN_BUDGET = 400  # screen LPs (a few ms each) spent choosing the starts' sequences and stones
 
 
 def _stones(problem: Any) -> dict[str, np.ndarray | None]:
@@ -47,16 +49,40 @@ def _stones(problem: Any) -> dict[str, np.ndarray | None]:
 
 
 def applies(problem: Any, settings: Any) -> bool:
-    """Some leg needs a stone, there are rounds for move-stand-move, and no switchability (an
-    imposed stepping sequence does not enforce it, :mod:`planner.stepped`)."""
-    return (problem.M >= 3 and not (settings.switchability and problem.M >= 3)
+    """Some leg needs a stone, there are rounds for move-stand-move, and the ordinary guesses do not
+    already step every leg within its limit (a repeated base cycle, :func:`planner.screen.guess_steps`).
+    With switchability the sequences load each leg in alternate rounds (:func:`stone_loads`)."""
+    return (problem.M >= 3 and guess_steps(problem) == 1
             and any(w is not None for w in _stones(problem).values()))
 
 
-def _toes(problem: Any, moves: dict[str, tuple[int, ...]]) -> tuple[np.ndarray, np.ndarray]:
-    """(M+1, N, 3) toe path and (M+1, N) moving flags of a stepping sequence."""
+def stone_loads(problem: Any, moves: dict[str, tuple[int, ...]], alternate: bool) -> np.ndarray:
+    """(M+1, N) bool: the rounds in which a stepping sequence loads each leg. Never in a move round;
+    round 0 loads every leg. With ``alternate`` (switchability: no leg loaded in rounds j-1 and j,
+    j >= 2) a leg is loaded in the rounds of each stretch between moves that lie an odd number of
+    rounds after the stretch's move (before its first move: an odd number before it), which for one
+    move is :func:`planner.screen.load_pattern`; so a stone leg stands on its stone the round after
+    it lands. Without it, in every round it does not move."""
+    M = problem.M
+    out = np.ones((M + 1, problem.N), dtype=bool)
+    for i, leg in enumerate(problem.legs):
+        mv = sorted(moves[leg])
+        for j in range(1, M + 1):
+            if j in mv:
+                out[j, i] = False
+            elif alternate:
+                before = [m for m in mv if m < j]
+                d = j - before[-1] if before else mv[0] - j
+                out[j, i] = d % 2 == 1
+    return out
+
+
+def _toes(problem: Any, moves: dict[str, tuple[int, ...]],
+          stones: dict[str, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(M+1, N, 3) toe path and (M+1, N) moving flags of a stepping sequence (``stones``: each stone
+    leg's foothold between its moves; default the shortest-path one, :func:`planner.stepping.stepping_stone`)."""
     sc, M = problem.scenario, problem.M
-    stones = _stones(problem)
+    stones = {**_stones(problem), **(stones or {})}
     p = np.zeros((M + 1, problem.N, 3))
     moving = np.zeros((M + 1, problem.N), dtype=bool)
     for i, leg in enumerate(problem.legs):
@@ -68,19 +94,25 @@ def _toes(problem: Any, moves: dict[str, tuple[int, ...]]) -> tuple[np.ndarray, 
     return p, moving
 
 
-def _score(problem: Any, p: np.ndarray, moving: np.ndarray) -> float:
+def _score(problem: Any, p: np.ndarray, loaded: np.ndarray) -> float:
     sc = problem.scenario
     c0 = np.asarray(sc.initial_com)
     worst = np.inf
     for j in range(1, problem.M + 1):
         com = c0[:2] + p[j].mean(axis=0)[:2] - p[0].mean(axis=0)[:2]
-        worst = min(worst, _support_margin_2d(p[j][~moving[j]][:, :2], com))
+        worst = min(worst, _support_margin_2d(p[j][loaded[j]][:, :2], com))
     return worst
+
+
+def _memo_key(settings: Any) -> tuple[Any, ...]:
+    """What the sequences depend on besides the problem (the screen reads S_mu, the body steps, the radii)."""
+    return (settings.seed, settings.starts, settings.s_mu, settings.step_limits.body,
+            settings.reach_radius_per_leg, settings.switchability)
 
 
 def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ...]]]:
     """Every plausible stepping sequence (leg -> its move rounds), in the order the starts take them."""
-    key = ("stone_sequences", settings.seed)
+    key = ("stone_sequences", *_memo_key(settings))
     if key in problem.memo:
         return problem.memo[key]
     out: list[dict[str, tuple[int, ...]]] = []
@@ -103,18 +135,67 @@ def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ..
         for combo in combos:
             moves = dict(zip(problem.legs, combo))
             p, moving = _toes(problem, moves)
-            score = _score(problem, p, moving)
+            score = _score(problem, p, stone_loads(problem, moves, settings.switchability))
             if score > 1e-9:
                 kind = tuple(int(n) for n in moving[1:].sum(axis=1))
                 by_type.setdefault(kind, []).append((score, moves))
         for lst in by_type.values():
             lst.sort(key=lambda t: -round(t[0], 9))
         kinds = sorted(by_type, key=lambda k: -round(by_type[k][0][0], 9))
+        ordered = []
         for n in range(max((len(v) for v in by_type.values()), default=0)):
-            out += [by_type[k][n][1] for k in kinds if n < len(by_type[k])]
-        log.debug("stepping sequences: %d of %d assignments plausible, %d types", len(out), total, len(kinds))
+            ordered += [by_type[k][n][1] for k in kinds if n < len(by_type[k])]
+        out = _screened(problem, settings, ordered)
+        log.debug("stepping sequences: %d of %d assignments plausible, %d types, %d pass the screen",
+                  len(ordered), total, len(kinds), len(out))
     problem.memo[key] = out
     return out
+
+
+def _screened(problem: Any, settings: Any, ordered: list[dict[str, tuple[int, ...]]]
+              ) -> list[dict[str, tuple[int, ...]]]:
+    """The plausible sequences, in order, that the quasi-static screen (:func:`planner.screen.screen_sequence`:
+    equilibrium inside the friction cones, body steps, reach) accepts with some choice of stones,
+    each with the first such choice (the surfaces' stones, :func:`planner.stepping.stepping_stones`,
+    combined shortest total path first); when every sequence has one and starts are left, the
+    sequences again with their next accepted choice; up to one per start, at most ``_SCREEN_BUDGET`` LPs.
+    Measured on parallel-wall-steps, M = 3: with the bricks as stones three of the six sequences
+    need more friction than the bricks have, and their presolves ran to the iteration cap."""
+    options = {leg: stepping_stones(problem.scenario, leg) for leg in problem.legs}
+    stone_legs = [leg for leg in problem.legs if options[leg]]
+    combos = sorted(itertools.product(*[range(len(options[leg])) for leg in stone_legs]),
+                    key=lambda c: (sum(_path(problem, leg, options[leg][k]) for leg, k in zip(stone_legs, c)), c))
+    choices = problem.memo.setdefault(("stone_choices", *_memo_key(settings)), {})
+    out: list[dict[str, tuple[int, ...]]] = []
+    lps = 0
+    tried = [0] * len(ordered)  # per sequence: how many stone choices screened so far
+    for _ in range(len(combos)):  # pass k gives each sequence its next accepted choice of stones
+        for n, moves in enumerate(ordered):
+            if len(out) >= max(1, settings.starts) or lps >= _SCREEN_BUDGET:
+                return out
+            loaded = stone_loads(problem, moves, settings.switchability)
+            last = np.array([moves[leg][-1] for leg in problem.legs])
+            while tried[n] < len(combos):
+                stones = {leg: options[leg][k] for leg, k in zip(stone_legs, combos[tried[n]])}
+                tried[n] += 1
+                p, _ = _toes(problem, moves, stones)
+                lps += 1
+                if screen_sequence(problem, settings, last, loaded, toes=p).ok:
+                    choices[len(out)] = stones
+                    out.append(moves)
+                    break
+    return out
+
+
+def _path(problem: Any, leg: str, w: np.ndarray) -> float:
+    sc = problem.scenario
+    return float(np.linalg.norm(w - np.asarray(sc.initial_feet[leg].p)) + np.linalg.norm(np.asarray(sc.goal_feet[leg].p) - w))
+
+
+def stone_points(problem: Any, settings: Any, start: int) -> dict[str, np.ndarray]:
+    """The stones of start ``start``'s stepping sequence (leg -> foothold between its moves)."""
+    stone_sequences(problem, settings)
+    return dict(problem.memo.get(("stone_choices", *_memo_key(settings)), {}).get(start, {}))
 
 
 def stone_moves(problem: Any, settings: Any, start: int) -> dict[str, tuple[int, ...]] | None:
@@ -133,8 +214,9 @@ def stone_presolve(problem: Any, settings: Any, start: int,
     moves = stone_moves(problem, settings, start)
     if moves is None:
         return None
-    p, moving = _toes(problem, moves)
-    lbx, ubx, lbg, ubg = stepping_sequence_bounds(problem, settings, {k: list(v) for k, v in moves.items()})
+    stones = stone_points(problem, settings, start)
+    p, moving = _toes(problem, moves, stones)
+    lbx, ubx, lbg, ubg = stepping_sequence_bounds(problem, settings, {k: list(v) for k, v in moves.items()}, stones)
     if relax:
         lbx2, ubx2, lbg, ubg = problem.bounds(settings, relax=relax)
         keep = lbx == ubx  # the imposed toes and forces stay imposed
@@ -145,7 +227,11 @@ def stone_presolve(problem: Any, settings: Any, start: int,
         mv = moves[leg]
         if len(mv) > 1:  # it stands on its stone the round after it lands
             problem.landing_terms.require_load(lbx, ubx, mv[0] + 1, i)
-    loaded = ~moving
+    loaded = stone_loads(problem, moves, settings.switchability)
+    if settings.switchability:  # the alternate rounds' loads imposed: the presolved point keeps switchability
+        F = problem.var.index["F"]
+        for j, i in zip(*np.nonzero(~loaded[1:])):
+            lbx[F[j + 1, i]] = ubx[F[j + 1, i]] = 0.0
     x0 = initial_guess(problem, settings, start, jitter=False, loaded=loaded, toes=p)
     x0 = np.clip(x0, lbx, ubx)
     pre = run_stages(problem, settings, start, x0, (lbx, ubx, lbg, ubg), [(1.0, 0.0)], kind="quick")
