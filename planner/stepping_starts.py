@@ -145,7 +145,11 @@ def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ..
         ordered = []
         for n in range(max((len(v) for v in by_type.values()), default=0)):
             ordered += [by_type[k][n][1] for k in kinds if n < len(by_type[k])]
-        out = _screened(problem, settings, ordered)
+        # start 0 keeps the most plausible sequence with its shortest-path stones, screened or not: the
+        # one start that runs the whole homotopy from its guess when that presolve fails (at M = 4 on
+        # parallel-wall-steps it found the cheapest plan, 3-2-3, which no presolved start reaches)
+        out = ordered[:1] + _screened(problem, settings, ordered)[1:]
+        problem.memo[("stone_choices", *_memo_key(settings))][0] = {}
         log.debug("stepping sequences: %d of %d assignments plausible, %d types, %d pass the screen",
                   len(ordered), total, len(kinds), len(out))
     problem.memo[key] = out
