@@ -211,11 +211,8 @@ def test_m1_is_rejected_by_the_solver_too_when_not_pruned():
     assert s.tried[0].starts == 2 and "no start of 2 converged" in s.tried[0].reason
 
 
-@pytest.mark.slow
-def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
-    """LM starts 0.25 m from its goal, the others 0.21 to 0.22 m, with a 0.22 m foot step: seven moves,
-    three per round at most, so M <= 2 is impossible by counting; M = 3 gives a safe 3-3-3 in which
-    LM (with RF and RR) moves twice."""
+def _lm_far(tmp_path: Path) -> Path:
+    """LM starts 0.25 m from its goal, the others 0.21 to 0.22 m, with a 0.22 m foot step."""
     d = yaml.safe_load(BUNDLED.read_text())
     feet = d["initial"]["feet"]
     for leg, p in (("LF", [0.25, 0.50, 0.0]), ("LR", [-0.25, 0.50, 0.0]), ("RF", [0.25, -0.50, 0.0]),
@@ -226,7 +223,37 @@ def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
     d["planner"]["step_limits"]["foot"] = 0.22
     path = tmp_path / "lm-far.yaml"
     path.write_text(yaml.safe_dump(d, sort_keys=False))
-    s = search_rounds(load_scenario(path), workers=2)
+    return path
+
+
+def test_stepping_starts_keep_switchability_when_a_leg_must_land_on_the_way(tmp_path):
+    """With switchability the three-round starts of "LM far" used to guess sequences that move each
+    leg once: LM's 0.25 m move breaks its 0.22 m step, so every presolve was infeasible by
+    construction and 15 of 16 starts fell to a 1-4-2 standing on two legs. The stepping-stone starts
+    now apply there: LM moves twice, and each leg is loaded in alternate rounds, so every guessed
+    sequence keeps switchability, three supports per round, and LM standing between its moves."""
+    from planner.problem import build_problem
+    from planner.stepping_starts import stone_loads, stone_moves
+
+    sc = load_scenario(_lm_far(tmp_path)).with_settings(rounds=3)
+    pr = build_problem(sc)
+    lm = pr.legs.index("LM")
+    for start in range(sc.planner.starts):
+        moves = stone_moves(pr, sc.planner, start)
+        assert moves is not None and moves["LM"] == (1, 3), start
+        loaded = stone_loads(pr, moves, alternate=True)
+        assert not (loaded[1:-1] & loaded[2:]).any()  # no leg loaded in rounds j-1 and j (j >= 2)
+        assert (loaded[1:].sum(axis=1) >= 3).all() and loaded[2, lm]
+        for i, leg in enumerate(pr.legs):
+            assert not any(loaded[j, i] for j in moves[leg])  # never loaded in its move round
+
+
+@pytest.mark.slow
+def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
+    """"LM far" (above): seven moves, three per round at most, so M <= 2 is impossible by counting;
+    M = 3 gives a safe plan in which LM moves twice (it stops halfway), and several safe
+    alternatives: the safe plans no longer hang on one start."""
+    s = search_rounds(load_scenario(_lm_far(tmp_path)), workers=2)
     assert [(t.rounds, t.outcome) for t in s.tried] == [(1, "impossible"), (2, "impossible"), (3, "safe")]
     assert "LM 2" in s.tried[0].reason and "7 in all" in s.tried[0].reason
     assert s.chosen == 3
@@ -234,6 +261,7 @@ def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
     assert len(plan.rounds) == 4 and verify_plan(plan) == []
     assert min(r.margin for r in plan.rounds) >= 0.1
     assert sum(leg == "LM" for legs in plan.lifted for leg in legs) == 2  # LM stops halfway
+    assert len(s.selection.ranked) >= 3  # before session 5: one safe plan, from one start of 16
     assert plan.parameters.settings["rounds_search"]["chosen"] == 3
 
 

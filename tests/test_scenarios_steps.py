@@ -456,7 +456,7 @@ def test_the_starts_guesses_put_every_left_toe_inside_its_reach_sphere(steps_pro
     body that is already inside every sphere is not moved."""
     import planner.leg_reach as leg_reach
     from planner.guess import initial_guess
-    from planner.stepping_starts import _toes, stone_moves
+    from planner.stepping_starts import _toes, stone_moves, stone_points
 
     pr = steps_problem
     settings = pr.scenario.planner
@@ -464,7 +464,7 @@ def test_the_starts_guesses_put_every_left_toe_inside_its_reach_sphere(steps_pro
     _, _, _, ubg = pr.bounds(settings)
     P = pr.parameters(settings, 1.0)
     for start in range(settings.starts):
-        p, moving = _toes(pr, stone_moves(pr, settings, start))
+        p, moving = _toes(pr, stone_moves(pr, settings, start), stone_points(pr, settings, start))
         x = initial_guess(pr, settings, start, jitter=False, loaded=~moving, toes=p)
         g = pr.evaluate(x, P)["g"][grp.start:grp.stop]
         assert np.all(g <= ubg[grp.start:grp.stop] + 1e-9), start
@@ -473,6 +473,31 @@ def test_the_starts_guesses_put_every_left_toe_inside_its_reach_sphere(steps_pro
     rpy = np.vstack([pr.scenario.initial_rpy, v["rpy"]])
     toes = np.concatenate([np.array([[pr.scenario.initial_feet[leg].p for leg in pr.legs]]), v["p"]])
     assert np.array_equal(leg_reach.into_spheres(pr, settings, com, rpy, toes), com)
+
+
+def test_three_round_stepping_starts_are_screened_and_step_on_the_wall_where_the_bricks_slip():
+    """At M = 3 three of the six plausible stepping sequences need more friction on the bricks (mu 0.5)
+    than they have (LF and LR on the bricks while a right leg braces the right wall): the screen's LP
+    has no solution, and their presolves used to run to the iteration cap, then the homotopy to its
+    own (3 of 8 starts converged). The starts after start 0 take only sequences the screen accepts,
+    each with the first choice of stones it accepts (another surface's stone, here the left wall),
+    and then the sequences again with their next choice; start 0 keeps its shortest-path stones."""
+    from planner.problem import build_problem
+    from planner.screen import screen_sequence
+    from planner.stepping_starts import _toes, stone_loads, stone_moves, stone_points
+
+    pr = build_problem(load_scenario("parallel-wall-steps"))
+    settings = pr.scenario.planner
+    assert pr.M == 3 and stone_points(pr, settings, 0) == {}
+    rejected = 0
+    for start in range(1, settings.starts):
+        moves, stones = stone_moves(pr, settings, start), stone_points(pr, settings, start)
+        loaded, last = stone_loads(pr, moves, False), np.array([moves[leg][-1] for leg in pr.legs])
+        assert screen_sequence(pr, settings, last, loaded, toes=_toes(pr, moves, stones)[0]).ok, start
+        if not screen_sequence(pr, settings, last, loaded, toes=_toes(pr, moves)[0]).ok:
+            rejected += 1
+            assert any(stones[leg][2] > 0.08 for leg in ("LF", "LR")), stones  # on the wall (the bricks: 65 mm)
+    assert rejected >= 2
 
 
 def test_verify_refuses_a_toe_outside_its_reach_radius_from_the_plan_file(base_plan, tmp_path):
