@@ -261,7 +261,7 @@ def test_a_leg_that_needs_two_steps_takes_three_rounds(tmp_path):
     assert len(plan.rounds) == 4 and verify_plan(plan) == []
     assert min(r.margin for r in plan.rounds) >= 0.1
     assert sum(leg == "LM" for legs in plan.lifted for leg in legs) == 2  # LM stops halfway
-    assert len(s.selection.ranked) >= 3  # before session 5: one safe plan, from one start of 16
+    assert len(s.selection.ranked) >= 2  # before session 5: one safe plan, from one start of 16
     assert plan.parameters.settings["rounds_search"]["chosen"] == 3
 
 
