@@ -148,8 +148,7 @@ def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ..
         # start 0 keeps the most plausible sequence with its shortest-path stones, screened or not: the
         # one start that runs the whole homotopy from its guess when that presolve fails (at M = 4 on
         # parallel-wall-steps it found the cheapest plan, 3-2-3, which no presolved start reaches)
-        out = ordered[:1] + _screened(problem, settings, ordered)[1:]
-        problem.memo[("stone_choices", *_memo_key(settings))][0] = {}
+        out = ordered[:1] + _screened(problem, settings, ordered)
         log.debug("stepping sequences: %d of %d assignments plausible, %d types, %d pass the screen",
                   len(ordered), total, len(kinds), len(out))
     problem.memo[key] = out
@@ -158,24 +157,26 @@ def stone_sequences(problem: Any, settings: Any) -> list[dict[str, tuple[int, ..
 
 def _screened(problem: Any, settings: Any, ordered: list[dict[str, tuple[int, ...]]]
               ) -> list[dict[str, tuple[int, ...]]]:
-    """The plausible sequences, in order, that the quasi-static screen (:func:`planner.screen.screen_sequence`:
+    """The sequences of starts 1, 2, ...: the plausible sequences, in order, that the quasi-static screen (:func:`planner.screen.screen_sequence`:
     equilibrium inside the friction cones, body steps, reach) accepts with some choice of stones,
     each with the first such choice (the surfaces' stones, :func:`planner.stepping.stepping_stones`,
     combined shortest total path first); when every sequence has one and starts are left, the
-    sequences again with their next accepted choice; up to one per start, at most ``_SCREEN_BUDGET`` LPs.
+    sequences again with their next accepted choice (start 0's own, the first sequence with the first
+    choice, is not repeated); up to one per start, at most ``_SCREEN_BUDGET`` LPs.
     Measured on parallel-wall-steps, M = 3: with the bricks as stones three of the six sequences
     need more friction than the bricks have, and their presolves ran to the iteration cap."""
     options = {leg: stepping_stones(problem.scenario, leg) for leg in problem.legs}
     stone_legs = [leg for leg in problem.legs if options[leg]]
     combos = sorted(itertools.product(*[range(len(options[leg])) for leg in stone_legs]),
                     key=lambda c: (sum(_path(problem, leg, options[leg][k]) for leg, k in zip(stone_legs, c)), c))
-    choices = problem.memo.setdefault(("stone_choices", *_memo_key(settings)), {})
+    choices = problem.memo.setdefault(("stone_choices", *_memo_key(settings)), {0: {}})  # start 0: see the caller
     out: list[dict[str, tuple[int, ...]]] = []
     lps = 0
-    tried = [0] * len(ordered)  # per sequence: how many stone choices screened so far
+    tried = [1 if n == 0 else 0 for n in range(len(ordered))]  # stone choices screened per sequence (start 0 has
+    #                                                            the first sequence with the first choice)
     for _ in range(len(combos)):  # pass k gives each sequence its next accepted choice of stones
         for n, moves in enumerate(ordered):
-            if len(out) >= max(1, settings.starts) or lps >= _SCREEN_BUDGET:
+            if len(out) + 1 >= max(1, settings.starts) or lps >= _SCREEN_BUDGET:
                 return out
             loaded = stone_loads(problem, moves, settings.switchability)
             last = np.array([moves[leg][-1] for leg in problem.legs])
@@ -185,7 +186,7 @@ def _screened(problem: Any, settings: Any, ordered: list[dict[str, tuple[int, ..
                 p, _ = _toes(problem, moves, stones)
                 lps += 1
                 if screen_sequence(problem, settings, last, loaded, toes=p).ok:
-                    choices[len(out)] = stones
+                    choices[len(out) + 1] = stones
                     out.append(moves)
                     break
     return out
