@@ -16,6 +16,11 @@ blocks: a client that does not read its replies loses them (as bytes sent on a w
 listens to; ``stats.dropped_reply_bytes``), and a frame that stays incomplete for
 ``frame_timeout_s`` is dropped, so the decoder resynchronises after garbage as the firmware does.
 
+Late replies (:meth:`FaultInjector.delay_replies`): a late status packet, and the replies queued
+behind it in the same read, are held by the serve thread and written either when their simulated
+delay has passed or, at the latest, just before the replies to the next request, in the same
+write (a late reply never overtakes a later one; the host has already flushed its input then).
+
 Wire timing (``baud`` set): a request occupies the wire for ``len*10/baud`` seconds from when it
 arrives (or from when the previous traffic ends), then each reply follows its servo's Return
 Delay Time (2 us/count) and takes ``len*10/baud``; each reply is written when its last byte would
@@ -80,6 +85,12 @@ class BusStats:
     clock_errors: int = 0            # exceptions caught in the clock thread (logged)
 
 
+class _LateReply(bytes):
+    """A status packet the fault injector made late (``delay_s``: None = until the next request)."""
+
+    delay_s: float | None = None
+
+
 class BusEmulator:
     """A Protocol 2.0 bus of emulated MX-106(2.0) servos.
 
@@ -135,6 +146,8 @@ class BusEmulator:
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
         self._bus_free = 0.0
+        self._held: list[tuple[bytes, float]] = []      # late replies not yet written (serve thread only)
+        self._held_due: float | None = None             # simulated time they go out (None: next request)
         self._step_hooks: list[Callable[[float], None]] = []
         self.port: str | None = None
 
@@ -305,6 +318,7 @@ class BusEmulator:
                     pass
         self._master = self._slave = self._wake_r = self._wake_w = None
         self._threads = []
+        self._held = []
 
     @property
     def running(self) -> bool:
@@ -362,8 +376,12 @@ class BusEmulator:
         master, wake = self._master, self._wake_r
         assert master is not None and wake is not None
         while not self._stop.is_set():
+            if self._held and self._held_due is not None and self.sim_time_s >= self._held_due:
+                held, self._held = self._held, []
+                self._transmit(held, time.perf_counter(), 0)
+            wait = 0.5 if not self._held or self._held_due is None else min(0.5, self.clock_period_s / 4)
             try:
-                ready, _, _ = select.select([master, wake], [], [], 0.5)
+                ready, _, _ = select.select([master, wake], [], [], wait)
             except OSError:
                 return
             if wake in ready:
@@ -390,10 +408,24 @@ class BusEmulator:
                     logger.exception("emulated bus %s: request %r failed", self.port, item)
                     continue
                 wire = item.wire_length if isinstance(item, Packet) else len(item.data)
-                self._transmit(replies, t_in, wire)
+                self._transmit(self._route_late(replies), t_in, wire)
             self.stats.crc_errors = self._decoder.crc_errors
             self.stats.garbage_bytes = self._decoder.garbage_bytes
             self.stats.stale_frames = self._decoder.stale_frames
+
+    def _route_late(self, replies: list[tuple[bytes, float]]) -> list[tuple[bytes, float]]:
+        """What goes out now for one request: the held late replies first (FIFO), then this
+        request's replies up to the first late one; that one and the rest are held."""
+        out, self._held = self._held, []
+        late = next((k for k, (pkt, _) in enumerate(replies) if isinstance(pkt, _LateReply)), None)
+        if late is None:
+            return out + replies
+        delay = replies[late][0].delay_s  # type: ignore[attr-defined]
+        self._held = [(bytes(p), r) for p, r in replies[late:]]
+        self._held_due = None if delay is None else self.sim_time_s + delay
+        logger.debug("emulated bus %s: %d replies held late (%s)", self.port, len(self._held),
+                     "until the next request" if delay is None else f"{delay:g} s")
+        return out + replies[:late]
 
     def _transmit(self, replies: list[tuple[bytes, float]], t_in: float, request_len: int) -> None:
         if self.baud is None:
@@ -459,6 +491,10 @@ class BusEmulator:
         pkt = self.faults.filter_reply(s.params.id, pkt)
         if pkt is None:
             return []
+        late, delay = self.faults.late_delay(s.params.id)
+        if late:
+            pkt = _LateReply(pkt)
+            pkt.delay_s = delay
         self.stats.replies += 1
         return [(pkt, s.return_delay_s)]
 

@@ -10,6 +10,7 @@ Faults file (``schema: silvia-emulator-faults/1``)::
     seed: 7
     drop_replies: {rate: 0.01, ids: [3, 4]}     # ids omitted: every servo
     corrupt_crc: {rate: 0.005}
+    late_replies: {rate: 0.01, ids: [5], delay_s: 0.05}   # delay_s omitted: held until the next request
     silence: [12]
     stick_temperature: [{id: 5, celsius: 40}]
     overheat: [{id: 7, at_s: 10.0}]
@@ -33,12 +34,14 @@ from drivers.dynamixel.tables import HW_ERR_OVERLOAD, Reg
 from silvia.errors import ConfigError
 from silvia.yamlio import Validator, load_yaml_file
 
-__all__ = ["FAULTS_SCHEMA", "FaultInjector", "FaultPlan", "Heating", "TimedFault", "VoltageSag",
-           "load_fault_plan", "parse_fault_plan"]
+__all__ = ["FAULTS_SCHEMA", "MAX_LATE_DELAY_S", "FaultInjector", "FaultPlan", "Heating", "TimedFault",
+           "VoltageSag", "load_fault_plan", "parse_fault_plan"]
 
 logger = logging.getLogger(__name__)
 
 FAULTS_SCHEMA = "silvia-emulator-faults/1"
+MAX_LATE_DELAY_S = 60.0
+"""Longest ``late_replies.delay_s`` a plan accepts [s of simulated time]."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,9 @@ class FaultPlan:
     drop_ids: tuple[int, ...] | None = None
     corrupt_rate: float = 0.0
     corrupt_ids: tuple[int, ...] | None = None
+    late_rate: float = 0.0
+    late_ids: tuple[int, ...] | None = None
+    late_delay_s: float | None = None        # None: held until the next request arrives
     silenced: tuple[int, ...] = ()
     stuck_temperatures: Mapping[int, float] = field(default_factory=dict)
     overheat: tuple[TimedFault, ...] = ()
@@ -91,7 +97,7 @@ class FaultPlan:
         """Every servo id the plan names, with the field it came from (``overheat[0].id``)."""
         out: list[tuple[str, int]] = []
         for key, ids in (("drop_replies.ids", self.drop_ids), ("corrupt_crc.ids", self.corrupt_ids),
-                         ("silence", self.silenced)):
+                         ("late_replies.ids", self.late_ids), ("silence", self.silenced)):
             out += [(f"{key}[{k}]", i) for k, i in enumerate(ids or ())]
         out += [(f"stick_temperature[{k}].id", i) for k, i in enumerate(self.stuck_temperatures)]
         for key, items in (("overheat", self.overheat), ("overload", self.overload), ("heat", self.heat)):
@@ -102,10 +108,18 @@ class FaultPlan:
         return out
 
     def __post_init__(self) -> None:
-        for name in ("drop_rate", "corrupt_rate"):
+        for name in ("drop_rate", "corrupt_rate", "late_rate"):
             r = getattr(self, name)
             if not 0.0 <= r <= 1.0:
                 raise ValueError(f"{name} must be within 0..1, got {r}")
+        if self.late_delay_s is not None and not 0.0 < self.late_delay_s <= MAX_LATE_DELAY_S:
+            raise ValueError(f"late_delay_s must be in (0, {MAX_LATE_DELAY_S:g}] s, got {self.late_delay_s}")
+
+
+def _check_delay(delay_s: float | None) -> None:
+    if delay_s is not None and not 0.0 < delay_s <= MAX_LATE_DELAY_S:
+        raise ValueError(f"delay_s must be in (0, {MAX_LATE_DELAY_S:g}] s or None (until the next request), "
+                         f"got {delay_s}")
 
 
 def _ids(v: Validator, key: str) -> tuple[int, ...] | None:
@@ -126,8 +140,8 @@ def _servo_id(v: Validator) -> int:
 def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> FaultPlan:
     """Validate a parsed faults mapping; errors name the field (silvia.errors.ConfigError)."""
     v = Validator(data, source=source)
-    v.reject_unknown(["schema", "seed", "drop_replies", "corrupt_crc", "silence", "stick_temperature",
-                      "overheat", "heat", "overload", "voltage_sag"])
+    v.reject_unknown(["schema", "seed", "drop_replies", "corrupt_crc", "late_replies", "silence",
+                      "stick_temperature", "overheat", "heat", "overload", "voltage_sag"])
     seed = v.integer("seed", 0, minimum=0)
     rates: dict[str, tuple[float, tuple[int, ...] | None]] = {}
     for key in ("drop_replies", "corrupt_crc"):
@@ -137,6 +151,12 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
             rates[key] = (c.number("rate", minimum=0.0, maximum=1.0), _ids(c, "ids"))
         else:
             rates[key] = (0.0, None)
+    late: tuple[float, tuple[int, ...] | None, float | None] = (0.0, None, None)
+    if v.has("late_replies"):
+        c = v.child("late_replies")
+        c.reject_unknown(["rate", "ids", "delay_s"])
+        delay = c.number("delay_s", positive=True, maximum=MAX_LATE_DELAY_S) if c.has("delay_s") else None
+        late = (c.number("rate", minimum=0.0, maximum=1.0), _ids(c, "ids"), delay)
     silenced = _ids(v, "silence") or ()
     stuck: dict[int, float] = {}
     if v.has("stick_temperature"):
@@ -174,6 +194,7 @@ def parse_fault_plan(data: Mapping[str, Any], *, source: str | None = None) -> F
                                    e.number("at_s", 0.0, nonnegative=True), _ids(e, "ids"), dur))
     return FaultPlan(seed=seed, drop_rate=rates["drop_replies"][0], drop_ids=rates["drop_replies"][1],
                      corrupt_rate=rates["corrupt_crc"][0], corrupt_ids=rates["corrupt_crc"][1],
+                     late_rate=late[0], late_ids=late[1], late_delay_s=late[2],
                      silenced=tuple(silenced), stuck_temperatures=stuck, overheat=timed["overheat"],
                      overload=timed["overload"], heat=tuple(heat), voltage_sags=tuple(sags), source=source)
 
@@ -202,11 +223,14 @@ class FaultInjector:
         self._corrupt: tuple[float, frozenset[int] | None] = (0.0, None)
         self._drop_next: dict[int, int] = {}
         self._corrupt_next: dict[int, int] = {}
+        self._late: tuple[float, frozenset[int] | None, float | None] = (0.0, None, None)
+        self._late_next: dict[int, list[float | None]] = {}
         self.silenced: set[int] = set()
         self._events: list[tuple[float, int, str, Callable[[], None]]] = []
         self._seq = 0
         self.dropped = 0
         self.corrupted = 0
+        self.delayed = 0
 
     # -- set-up from a plan ------------------------------------------------------------------
     def apply_plan(self, plan: FaultPlan) -> None:
@@ -221,6 +245,7 @@ class FaultInjector:
             self._rng.seed(plan.seed)
             self.drop_replies(plan.drop_rate, plan.drop_ids)
             self.corrupt_crc(plan.corrupt_rate, plan.corrupt_ids)
+            self.delay_replies(plan.late_rate, plan.late_ids, delay_s=plan.late_delay_s)
             for i in plan.silenced:
                 self.silence(i)
             for i, c in plan.stuck_temperatures.items():
@@ -258,6 +283,39 @@ class FaultInjector:
             raise ValueError(f"rate must be within 0..1, got {rate}")
         with self._lock:
             self._corrupt = (rate, None if ids is None else frozenset(ids))
+
+    def delay_replies(self, rate: float, ids: Iterable[int] | None = None, *, delay_s: float | None = None) -> None:
+        """Send each reply (of ``ids``) late with probability ``rate``: after the host's timeout.
+
+        ``delay_s`` [s of simulated time]: the reply goes out that long after its request, or just
+        before the replies to the next request if that arrives first (the line is FIFO: a late
+        reply never overtakes a later one). None: held until the next request arrives, then sent
+        just before its replies, after the host has flushed its input (the worst case, and
+        deterministic). The replies after a late one in the same SYNC/BULK read queue behind it.
+        """
+        if not 0.0 <= rate <= 1.0:
+            raise ValueError(f"rate must be within 0..1, got {rate}")
+        _check_delay(delay_s)
+        with self._lock:
+            self._late = (rate, None if ids is None else frozenset(ids), delay_s)
+
+    def delay_next(self, servo_id: int, count: int = 1, *, delay_s: float | None = None) -> None:
+        """Send exactly the next ``count`` replies of one servo late (see :meth:`delay_replies`)."""
+        _check_delay(delay_s)
+        with self._lock:
+            self._late_next.setdefault(servo_id, []).extend([delay_s] * count)
+
+    def late_delay(self, servo_id: int) -> tuple[bool, float | None]:
+        """(is this reply late, its delay or None) for one status packet that is being sent (lock held)."""
+        queue = self._late_next.get(servo_id)
+        if queue:
+            self.delayed += 1
+            return True, queue.pop(0)
+        rate, ids, delay = self._late
+        if rate > 0 and (ids is None or servo_id in ids) and self._rng.random() < rate:
+            self.delayed += 1
+            return True, delay
+        return False, None
 
     def silence(self, servo_id: int) -> None:
         """The servo stops answering and hears nothing (a broken cable or a dead board)."""
