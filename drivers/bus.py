@@ -50,6 +50,7 @@ from drivers.errors import (
 __all__ = [
     "BACKENDS",
     "PingResult",
+    "ReplyTiming",
     "ServoBus",
     "ServoCommStats",
     "SyncReadResult",
@@ -99,6 +100,19 @@ class TryFailed(Exception):
         self.text = text
         self.timeout = timeout
         super().__init__(text)
+
+
+@dataclass(frozen=True)
+class ReplyTiming:
+    """What bounds how late a status packet can still arrive: the quiet guard after a failure.
+
+    ``return_delay_s``: the servos' Return Delay Time. Until the joint layer has enforced the
+    servo map's value it is the register's largest, 254 x 2 µs. ``guard_slack_s``: the servo map's
+    ``monitor.quiet_guard_slack_s`` (firmware turnaround, the reader's scheduling).
+    """
+
+    return_delay_s: float = 508e-6
+    guard_slack_s: float = 0.002
 
 
 @dataclass(frozen=True)
@@ -184,6 +198,7 @@ class ServoBus(ABC):
         self.status_return_level = status_return_level
         self._lock = threading.RLock()
         self._stats: dict[int, ServoCommStats] = {}
+        self.reply_timing = ReplyTiming()
 
     # -- lifecycle --------------------------------------------------------------------------
     @property

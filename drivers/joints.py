@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TypeVar
 
-from drivers.bus import ServoBus, ServoCommStats, SyncReadResult, encode_value
+from drivers.bus import ReplyTiming, ServoBus, ServoCommStats, SyncReadResult, encode_value
 from drivers.dynamixel.tables import (
     CURRENT_UNIT_A,
     HW_ERR_OVERHEATING,
@@ -278,6 +278,9 @@ class JointBus:
         for j in servo_map.joints:
             for k, sid in enumerate(j.servo_ids):
                 bus.servo_names[sid] = f"{j.name}, servo {k + 1} of 2"
+        # the quiet guard after a failed transaction (docs/drivers.md): the largest Return Delay Time
+        # until bring-up has enforced the map's
+        bus.reply_timing = ReplyTiming(guard_slack_s=servo_map.monitor.quiet_guard_slack_s)
         self._ids = servo_map.servo_ids
         self._samples: dict[int, _Sample] = {}
         self._goal_raw: dict[int, int] = {}
@@ -337,6 +340,8 @@ class JointBus:
                 bad.append(info.servo_id)
         if problems:
             raise BringUpError(self._problem_text(problems), problems=problems, servo_ids=bad)
+        self.bus.reply_timing = ReplyTiming(return_delay_s=self.map.bus.return_delay_time_us * 1e-6,
+                                            guard_slack_s=self.map.monitor.quiet_guard_slack_s)
 
         result = self._sync_read_telemetry(n)
         if result.failed:

@@ -60,7 +60,7 @@ _SERVOS_KEYS = (
 )
 _JOINT_KEYS = ("servos", "direction")
 _MONITOR_KEYS = ("num_retry", "loss_window_s", "pair_disagreement_rad", "fight_current_a",
-                 "temperature_spread_c")
+                 "temperature_spread_c", "quiet_guard_slack_s")
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,7 @@ class MonitorSettings:
     pair_disagreement_rad: float = 0.05      # rad; larger |q_a − q_b| is a fault
     fight_current_a: float = 1.0             # A; both currents above it with opposite sign = fighting
     temperature_spread_c: float = 10.0       # °C; a larger spread within a pair = a suspect sensor
+    quiet_guard_slack_s: float = 0.002       # s; added to the quiet guard after a failed transaction
 
 
 @dataclass(frozen=True)
@@ -311,6 +312,7 @@ def _parse_monitor(v: Validator) -> MonitorSettings:
         pair_disagreement_rad=m.number("pair_disagreement_rad", d.pair_disagreement_rad, positive=True),
         fight_current_a=m.number("fight_current_a", d.fight_current_a, positive=True),
         temperature_spread_c=m.number("temperature_spread_c", d.temperature_spread_c, positive=True),
+        quiet_guard_slack_s=m.number("quiet_guard_slack_s", d.quiet_guard_slack_s, positive=True, maximum=0.5),
     )
 
 

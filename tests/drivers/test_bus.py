@@ -102,13 +102,16 @@ def test_every_public_name_resolves(module: str) -> None:
 def test_a_status_packet_of_the_wrong_length_is_a_failed_try_not_data() -> None:
     """The SDK would take a late empty write status (same id) as a 4-byte read reply: CRC bytes as data."""
     from drivers.bus import TryFailed
-    from drivers.dynamixel.sdk_bus import _check_status_length
+    from drivers.dynamixel.sdk_bus import _check_status
 
     write_status = [0xFF, 0xFF, 0xFD, 0x00, 14, 0x04, 0x00, 0x55, 0x00, 0xA1, 0x0C]
     with pytest.raises(TryFailed, match=re.escape("status packet of id 14 carries 0 parameter bytes, expected 4")):
-        _check_status_length(write_status, 4)
+        _check_status(write_status, 4)
     read_status = [0xFF, 0xFF, 0xFD, 0x00, 14, 0x08, 0x00, 0x55, 0x00, 1, 2, 3, 4, 0, 0]
-    _check_status_length(read_status, 4)
+    _check_status(read_status, 4)
+    _check_status(read_status[:8] + [0x87] + read_status[9:], 4)     # Access Error + alert: the servo's answer
+    with pytest.raises(TryFailed, match="error byte 0x2a, not a Protocol 2.0 error number"):
+        _check_status(read_status[:8] + [0x2A] + read_status[9:], 4)
 
 
 def test_reply_timeout_latency_is_per_port_and_follows_the_usb_latency_timer(tmp_path, emu) -> None:
