@@ -52,6 +52,25 @@ def test_a_late_reply_is_not_taken_as_the_next_reads_answer(emu) -> None:
     assert emu.faults.delayed == 1
 
 
+def test_a_timed_late_reply_goes_out_when_its_simulated_delay_has_passed(emu) -> None:
+    """``delay_s``: written by the serve thread once simulated time has moved past it (lockstep:
+    ``advance``), into an idle line; the next read still gets the present position."""
+    import time
+
+    with DynamixelSdkBus(emu.port, 1_000_000, num_retry=0, latency_ms=LATENCY_MS) as bus:
+        emu.faults.delay_next(5, delay_s=0.05)
+        with pytest.raises(CommTimeout):
+            bus.read(5, Reg.PRESENT_POSITION)
+        out = emu.stats.bytes_out
+        emu.advance(0.06)
+        deadline = time.monotonic() + 10.0          # generous: the serve thread polls every few ms
+        while emu.stats.bytes_out == out and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert emu.stats.bytes_out == out + 15      # the late 4-byte read status, on the wire now
+        new = _move(emu, 5, -0.1)
+        assert bus.read(5, Reg.PRESENT_POSITION, num_retry=3) == new
+
+
 @pytest.mark.parametrize("where", ["alone", "last"])
 def test_a_late_telemetry_reply_is_never_the_next_frames_sample(joints, sdk_bus, emu, where: str) -> None:
     """The executor's telemetry: a servo whose reply came after the read gave up is read fresh
@@ -111,7 +130,7 @@ def test_a_flaky_bus_recovers_and_never_serves_an_old_sample(joints, sdk_bus, em
             s = _raw(frame, sid)
             if s.fresh:
                 assert s.raw_position == truth[sid], f"cycle {cycle}: servo {sid} served an old sample"
-    assert emu.faults.delayed > 0
+    assert emu.faults.delayed > 0 and sdk_bus.recovery.settles > 0
     emu.faults.delay_replies(0.0)
     emu.faults.drop_replies(0.0)
     emu.faults.corrupt_crc(0.0)
