@@ -141,6 +141,7 @@ def one_run(plan, prep, rate: float, seconds: float, baud: int, body: bool, reco
         if not out.completed:
             raise _Aborted(out.fault.message)
         stats = out.stats.as_dict()
+        stats["recovery"] = dict(vars(bus.recovery))   # the port's late-reply guard (drivers.md, Late replies)
         if tap:
             tap.flush()
             stats["dropped"] = tap.recorder.dropped
@@ -224,6 +225,7 @@ def _summary(runs: list) -> dict:
                      for p in ("sample", "command", "telemetry", "monitors")},
     }
     res["compute_ms_p50"] = sum(res["parts_ms"][p]["p50"] for p in ("sample", "command", "monitors"))
+    res["recovery"] = {k: sum(r["recovery"][k] for r in runs) for k in runs[0]["recovery"]}
     return res
 
 
@@ -241,6 +243,9 @@ def _print_rate(rate: float, r: dict, what: str) -> None:
         print(f"   {what_:<30} p50 {pm[p]['p50']:.3f}  p99 {pm[p]['p99']:.3f}  max {pm[p]['max']:.3f} ms")
     ok_c = "meets" if r["compute_ms_p50"] <= TARGET_COMPUTE_S * 1e3 else "MISSES"
     print(f"   compute (sample + command + monitors) p50 {r['compute_ms_p50']:.3f} ms ({ok_c} the 2 ms target)")
+    rec = r["recovery"]
+    print(f"   late-reply guard (all runs): {rec['failed_transactions']} failed transactions, {rec['settles']} "
+          f"settles, {rec['discarded_bytes']} bytes discarded, {rec['second_replies']} second replies")
 
 
 if __name__ == "__main__":

@@ -83,6 +83,12 @@ def test_monitor_settings_are_optional_and_validated(robot: dict[str, Any]) -> N
     robot["servos"]["monitor"] = {"loss_window_s": -1}
     with pytest.raises(ConfigError, match="must be > 0"):
         _parse(robot)
+    robot["servos"]["monitor"] = {"quiet_guard_slack_s": 0.004}
+    assert _parse(robot).monitor.quiet_guard_slack_s == 0.004
+    robot["servos"]["monitor"] = {"quiet_guard_slack_s": 2}
+    with pytest.raises(ConfigError, match="must be <= 0.5") as info:
+        _parse(robot)
+    assert info.value.field == "servos.monitor.quiet_guard_slack_s"
 
 
 def test_missing_servos_section_is_a_config_error(tmp_path: Path, robot: dict[str, Any]) -> None:
