@@ -273,7 +273,8 @@ class BusEmulator:
 
     def handle_bytes(self, data: bytes) -> bytes:
         """Decode ``data`` as if it arrived on the wire and return every reply byte (no pty, no
-        wire timing): for tests and fuzzing of the frame handler. Keeps its own decoder state."""
+        wire timing, and no lateness: a late reply is returned at once): for tests and fuzzing of
+        the frame handler. Keeps its own decoder state."""
         decoder = self.__dict__.setdefault("_direct_decoder", PacketDecoder())
         out = bytearray()
         for item in decoder.feed(data):
