@@ -214,7 +214,8 @@ class LineRecovery:
 def _second_reply_text(servo_id: int, extra: list[int]) -> str:
     who = ", ".join("unknown bytes" if i < 0 else f"id {i}" for i in extra)
     return (f"a second status packet ({who}) came after the answer to id {servo_id}: one of them is a "
-            "late reply to an earlier request; discarded, the line is guarded and the request sent again")
+            "late reply to an earlier request; discarded, the line is guarded and the request sent again "
+            "(if this repeats, two servos may share one ID: check with `silvia scan`)")
 
 
 def _sdk_text(ph: Any, result: int) -> str:

@@ -137,6 +137,10 @@ servos:
     pair_disagreement_rad: 0.05    # |q0 - q1| above this: zero offsets wrong (torque refused)
     fight_current_a: 1.0           # both currents above this with opposite sign: fighting
     temperature_spread_c: 10.0     # pair temperatures further apart: a suspect (stuck) sensor
+    quiet_guard_slack_s: 0.002     # s: after a failed transaction the driver waits for the line to be
+                                   # quiet for USB latency timer + Return Delay Time + the longest reply's
+                                   # wire time + this (firmware turnaround and the reader's scheduling)
+                                   # before it sends again, and discards what arrived (docs/drivers.md)
   joints:
     LF_hip_yaw: {servos: [1, 2], direction: [1, -1]}
     LF_hip_pitch: {servos: [3, 4], direction: [1, -1]}

@@ -52,6 +52,18 @@ def test_a_late_reply_is_not_taken_as_the_next_reads_answer(emu) -> None:
     assert emu.faults.delayed == 1
 
 
+def test_a_late_read_reply_is_not_taken_as_a_writes_acknowledgement(emu) -> None:
+    """The SDK's writeTxRx would take the late 4-byte read status as the write's empty one."""
+    with DynamixelSdkBus(emu.port, 1_000_000, num_retry=0, latency_ms=LATENCY_MS) as bus:
+        emu.faults.delay_next(5)
+        with pytest.raises(CommTimeout):
+            bus.read(5, Reg.PRESENT_POSITION)
+        corrupt = bus.comm_stats()[5].corrupt
+        bus.write(5, Reg.GOAL_POSITION, 2100, num_retry=3)
+        assert bus.comm_stats()[5].corrupt > corrupt            # the stale status was refused, not taken
+        assert bus.read(5, Reg.GOAL_POSITION) == 2100
+
+
 def test_a_timed_late_reply_goes_out_when_its_simulated_delay_has_passed(emu) -> None:
     """``delay_s``: written by the serve thread once simulated time has moved past it (lockstep:
     ``advance``), into an idle line; the next read still gets the present position."""
