@@ -16,7 +16,7 @@ import numpy as np
 from silvia.leg_reach import hip_world
 from silvia.scenario import PlannerSettings
 
-__all__ = ["GROUP", "bounds", "into_spheres", "rows"]
+__all__ = ["GROUP", "bounds", "into_spheres", "rows", "sphere_rows"]
 
 GROUP = "reach_leg"
 _DYKSTRA_SWEEPS = 200  # alternating projections onto the spheres (a few legs: microseconds each)
@@ -24,14 +24,25 @@ _DYKSTRA_SWEEPS = 200  # alternating projections onto the spheres (a few legs: m
 
 def rows(problem: Any, p: list, com: list, rot: list, com_b: Any) -> list[tuple[Any, int, str, str, str]]:
     """The rows (expression, round, leg, detail, bound kind) of every leg in ``structure.reach_legs``."""
+    legs = [leg for leg in problem.legs if leg in problem.structure.reach_legs]
+    return sphere_rows(problem, p, com, rot, com_b, legs, "|toe - hip|^2 (own radius)", "free")
+
+
+def sphere_rows(problem: Any, p: list, com: list, rot: list, com_b: Any, legs: list[str], detail: str,
+                kind: str) -> list[tuple[Any, int, str, str, str]]:
+    """||p_ij - c_j - R_j (v_i - com_b)||^2 for rounds 1..M and ``legs`` (in the problem's leg
+    order): the squared distance of a toe from its hip, the row of the paper's reach sphere. One
+    formula for both sphere models, the common ``reach_model: sphere`` (planner.problem) and each
+    leg's own radius (:func:`rows`), so that they cannot drift apart; ``detail`` and ``kind`` (the
+    bound) tell them apart."""
     out = []
     for j in range(1, problem.M + 1):
         for i, leg in enumerate(problem.legs):
-            if leg not in problem.structure.reach_legs:
+            if leg not in legs:
                 continue
             hip = ca.DM(problem.robot.leg(leg).mount_xyz)
             v = p[j][i] - com[j] - ca.mtimes(rot[j], hip - com_b)
-            out.append((ca.sumsqr(v), j, leg, "|toe - hip|^2 (own radius)", "free"))
+            out.append((ca.sumsqr(v), j, leg, detail, kind))
     return out
 
 

@@ -319,13 +319,7 @@ class TransitionProblem:
                     rows += [(err[k], j, leg, "xyz"[k], "zero") for k in range(3)]
             add("kinematics", "reach", rows)
         if structure.reach_model == "sphere":
-            rows = []
-            for j in range(1, M + 1):
-                for i, leg in enumerate(self.legs):
-                    hip = ca.DM(robot.leg(leg).mount_xyz)
-                    v = p[j][i] - com[j] - ca.mtimes(rot[j], hip - com_b)
-                    rows.append((ca.sumsqr(v), j, leg, "|toe - hip|^2", "reach_sq"))
-            add("reach_sphere", "reach", rows)
+            add("reach_sphere", "reach", leg_reach.sphere_rows(self, p, com, rot, com_b, self.legs, "|toe - hip|^2", "reach_sq"))
         add(leg_reach.GROUP, "reach", leg_reach.rows(self, p, com, rot, com_b))  # a leg's own sphere
 
         # contact: non-penetration, complementarity, bounded regions

@@ -78,6 +78,17 @@ def test_built_problem_has_the_constraint_families(scenario):
     names_off = {g.name for g in off.groups}
     assert "switchability" not in names_off and "torque" not in names_off
     assert {"force_bound", "reach_sphere"} <= names_off and "q" not in off.var.index
+    # the common sphere's row is |toe - hip|^2 with the core's hip (silvia.leg_reach.hip_world):
+    # one formula with a leg's own sphere (planner.leg_reach.sphere_rows)
+    from silvia.leg_reach import hip_world
+
+    grp, ix = off.group("reach_sphere"), off.var.index
+    k = grp.start + next(k for k, (j, leg, _) in enumerate(grp.rows) if (j, leg) == (2, "RM"))
+    com, rpy, toe = np.array([0.02, -0.03, 0.25]), np.array([0.05, -0.1, 0.3]), np.array([0.1, -0.4, 0.05])
+    x = np.zeros(off.var.n)
+    x[ix["com"][1]], x[ix["rpy"][1]], x[ix["p"][1, off.legs.index("RM")]] = com, rpy, toe
+    g = off.evaluate(x, off.parameters(scenario.planner, 1.0))["g"][k]
+    assert g == pytest.approx(float(np.sum((toe - hip_world(off.robot, "RM", com, rpy)) ** 2)), rel=1e-12)
 
 
 def test_limits_are_data_not_structure(problem, scenario):
