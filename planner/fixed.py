@@ -22,8 +22,8 @@ from planner.results import FAMILIES, Diagnosis, PlanResult, StartResult, to_can
 from planner.screen import load_pattern, step_fraction
 from silvia.scenario import PlannerSettings, Scenario
 
-__all__ = ["base_cycle", "fixed_sequence_bounds", "move_rounds", "parse_sequence", "plan_sequence", "run_stages",
-           "solve_fixed_sequence", "solve_move_rounds"]
+__all__ = ["base_cycle", "fixed_sequence_bounds", "move_rounds", "move_rounds_start", "parse_sequence", "plan_sequence",
+           "run_stages", "solve_fixed_sequence", "solve_move_rounds"]
 
 log = logging.getLogger(__name__)
 
@@ -164,9 +164,18 @@ def solve_move_rounds(problem: TransitionProblem, settings: PlannerSettings, mr:
                       loaded: np.ndarray | None = None, steps: int = 1) -> StartResult:
     """One smooth solve of the sequence ``mr`` (round in which each leg moves), contacts imposed
     (``quick``: with the presolve's iteration cap; ``loaded``: see :func:`fixed_sequence_bounds`)."""
+    x0, bounds = move_rounds_start(problem, settings, mr, start, jitter=jitter, relax=relax, loaded=loaded, steps=steps)
+    return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], kind="quick" if quick else "smooth")
+
+
+def move_rounds_start(problem: TransitionProblem, settings: PlannerSettings, mr: np.ndarray, start: int, *,
+                      jitter: bool, relax: frozenset[str] = frozenset(), loaded: np.ndarray | None = None,
+                      steps: int = 1) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """(x0, bounds) of :func:`solve_move_rounds`: start ``start``'s guess for the sequence ``mr``,
+    clipped into the bounds that impose its contacts (also what scripts/fatrop_stage.py solves)."""
     bounds = fixed_sequence_bounds(problem, settings, mr, relax=relax, loaded=loaded, steps=steps)
     x0 = np.clip(initial_guess(problem, settings, start, mr, jitter=jitter, loaded=loaded, steps=steps), bounds[0], bounds[1])
-    return run_stages(problem, settings, start, x0, bounds, [(1.0, 0.0)], kind="quick" if quick else "smooth")
+    return x0, bounds
 
 
 def parse_sequence(text: str, legs: Sequence[str]) -> list[list[str]]:

@@ -13,16 +13,25 @@ switchability), so as built it has no stage structure. Here it is rewritten with
   stage's own rows (round j's rows of planner.problem, substituted into s_j, u_j).
 
 Fixed variables (lbx = ubx, e.g. the imposed goal toes, forces on unreachable surfaces) are
-substituted by their values; rows left constant are dropped after checking them. The cost is
-rebuilt round by round from the problem's own terms (the complementarity products of round j
-and its step, force and terminal terms). Only what the nominal parallel wall builds is handled
-(point toes, no obstacles, no minimum support); anything else raises.
+substituted by their values; rows left constant are dropped after checking them. Nothing of the
+planner is written out again here: the rows are the problem's own ``g`` and the cost is the
+problem's own objective ``f`` (step-cost smoothing ``eps_step`` and all), split into its summands
+(:func:`objective_summands`), each put in the stage of the latest round it reads. The stage, its
+penalty and its point come from planner.homotopy / planner.fixed, the settle stage's barrier
+options from planner.problem's "settle" solver kind. After the rewrite the script checks that at
+the initial point the OCP form's cost equals the NLP's objective and its rows equal the NLP's
+rows (its gaps zero): a planner change this rewrite does not follow stops it instead of
+measuring another problem. Only what the nominal parallel wall builds is handled (point toes,
+no obstacles, no minimum support); anything else raises.
 
-Usage: python scripts/fatrop_stage.py [--rounds 8] [--start 0] [--stage raw|presolve]
-  raw: start k's first homotopy stage from its raw guess (start 0: rho = 10 from the
-  interpolation, what planner.homotopy runs at M >= 3); presolve: start k's presolve (contacts of
-  its guessed sequence imposed, smooth); settle: the penalty stage (rho = 1000) from start k's
-  presolved point, both solvers starting at that point (bound push 1e-6, mu_init 1e-4). Prints iterations, CPU seconds and the cost of both.
+Usage: python scripts/fatrop_stage.py [--rounds 8] [--start 0] [--stage raw|presolve|settle]
+  raw: start k's first homotopy stage from its raw guess (start 0: the interpolation; the first
+  (sigma, rho) of planner.homotopy._from_guess, rho = 10 x the first penalty at M >= 3, with the
+  coarse step-cost smoothing of those stages); presolve: start k's presolve (contacts of its
+  guessed sequence imposed, smooth; planner.fixed.move_rounds_start); settle: the penalty stage
+  (planner.homotopy._after_presolve, rho = 1000 x) from start k's presolved point, both solvers
+  starting at that point (IPOPT's "settle" kind; FATROP with its bound push and mu_init).
+  Prints iterations, CPU seconds, the exact cost (``evaluate()["cost"]``) and the objective of both.
 """
 
 from __future__ import annotations
@@ -38,9 +47,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner.fixed import fixed_sequence_bounds  # noqa: E402
+from planner.fixed import move_rounds_start  # noqa: E402
 from planner.guess import initial_guess, start_load_pattern, start_move_rounds  # noqa: E402
-from planner.problem import TransitionProblem, build_problem  # noqa: E402
+from planner.homotopy import _after_presolve, _from_guess, _sequence_informed_guess  # noqa: E402
+from planner.problem import _SOLVER_KINDS, TransitionProblem, build_problem  # noqa: E402
 from planner.screen import guess_steps  # noqa: E402
 from silvia.scenario import load_scenario  # noqa: E402
 
@@ -64,6 +74,30 @@ def variable_rounds(pr: TransitionProblem) -> tuple[np.ndarray, np.ndarray]:
     return rnd, pose
 
 
+def objective_summands(f: Any, x: Any) -> list[Any]:
+    """The summands of the scalar SX ``f``: its tree of +, - and unary - opened, and products
+    with a factor free of ``x`` (a weight, the penalty rho) distributed over the other factor.
+    Their sum is ``f`` (to rounding); each reads fewer variables than ``f``, so that the
+    problem's objective splits into stages without a copy of its formulas."""
+    out: list[Any] = []
+    todo: list[tuple[Any, Any]] = [(f, 1.0)]
+    while todo:
+        e, c = todo.pop()
+        if e.is_op(ca.OP_ADD):
+            todo += [(e.dep(0), c), (e.dep(1), c)]
+        elif e.is_op(ca.OP_SUB):
+            todo += [(e.dep(0), c), (e.dep(1), -c)]
+        elif e.is_op(ca.OP_NEG):
+            todo.append((e.dep(0), -c))
+        elif e.is_op(ca.OP_MUL) and e.dep(0).n_dep() == 0 and not ca.depends_on(e.dep(0), x):
+            todo.append((e.dep(1), c * e.dep(0)))
+        elif e.is_op(ca.OP_MUL) and e.dep(1).n_dep() == 0 and not ca.depends_on(e.dep(1), x):
+            todo.append((e.dep(0), c * e.dep(1)))
+        elif not (e.is_constant() and float(e) == 0.0):
+            out.append(c * e)
+    return out
+
+
 def row_rounds(pr: TransitionProblem) -> np.ndarray:
     out = np.full(pr.g.shape[0], -1)
     for grp in pr.groups:
@@ -83,12 +117,12 @@ class OcpForm:
         x = pr.x
         jac = ca.jacobian_sparsity(pr.g, x)
         rows_r = row_rounds(pr)
-        prods = pr.complementarity_products
-        jprod = ca.jacobian_sparsity(prods, x)
-        prod_r = np.array([max([rnd[c] for c in _cols(jprod, k)] or [0]) for k in range(prods.shape[0])])
+        terms = ca.vertcat(*objective_summands(pr.f, x))  # the objective, term by term
+        jterm = ca.jacobian_sparsity(terms, x)
+        term_r = np.array([max([rnd[c] for c in _cols(jterm, k)] or [0]) for k in range(terms.shape[0])])
         # what round j reads from round j-1 (free variables only)
         needs: list[set[int]] = [set() for _ in range(M + 2)]
-        for sp, rr, n in ((jac, rows_r, pr.g.shape[0]), (jprod, prod_r, prods.shape[0])):
+        for sp, rr, n in ((jac, rows_r, pr.g.shape[0]), (jterm, term_r, terms.shape[0])):
             for k in range(n):
                 for c in _cols(sp, k):
                     if fixed[c]:
@@ -97,9 +131,6 @@ class OcpForm:
                         needs[rr[k]].add(c)
                     elif rnd[c] != rr[k]:
                         raise NotImplementedError(f"row {k} of round {rr[k]} reads round {rnd[c]}")
-        # step costs read round j-1's pose too
-        for j in range(2, M + 1):
-            needs[j] |= {c for c in np.nonzero(pose & (rnd == j - 1) & ~fixed)[0]}
         self.z_parts: list[tuple[str, int, np.ndarray]] = []  # (kind, stage, orig indices)
         syms, lbz, ubz = [], [], []
         views: list[dict[int, Any]] = [dict() for _ in range(M + 2)]  # stage -> orig index -> SX
@@ -142,9 +173,12 @@ class OcpForm:
             vals = [views[j].get(c, float(lbx[c]) if fixed[c] else 0.0) for c in range(pr.var.n)]
             return ca.vertcat(*vals)
 
-        pose_par = self._pose_parameters()
+        self.pose_par = self._pose_parameters()
+        self.P_num = np.asarray(P, dtype=float)
+        pose_par = {c: pr.P[k] for c, k in self.pose_par.items()}
         g_ref = np.asarray(ca.Function("g", [x, pr.P], [pr.g])(x_ref, P)).ravel()
-        g_all, lb, ub = [], [], []
+        g_all, lb, ub, row_of = [], [], [], []  # row_of: the NLP row of each OCP row (-1: a gap)
+        self.constant_rows: list[int] = []  # NLP rows dropped as constant (check() tests that they are)
         f = 0
         s_idx = 0
         Xv = [view(j) for j in range(M + 1)]
@@ -173,6 +207,7 @@ class OcpForm:
             if j == 0 and self.z_parts[0][2][0] == -1:  # stage 0's dummy state: zero
                 gap = ca.vertcat(gap, s_j[0])
             g_all.append(gap)
+            row_of += [-1] * gap.shape[0]
             lb.append(np.zeros(gap.shape[0]))
             ub.append(np.zeros(gap.shape[0]))
             rows = np.nonzero(rows_r == j)[0]
@@ -186,12 +221,18 @@ class OcpForm:
                     val = float(g_ref[r])
                     if not lbg[r] - 1e-9 <= val <= ubg[r] + 1e-9:
                         raise ValueError(f"row {r} is constant and violated ({val})")
+                    self.constant_rows.append(int(r))
                     continue
                 keep.append(k)
             g_all.append(gj[keep])
+            row_of += [int(r) for r in rows[keep]]
             lb.append(lbg[rows[keep]])
             ub.append(ubg[rows[keep]])
-            f = f + self._stage_cost(j, Xv[j], prods, prod_r)
+            mine = np.nonzero(term_r == j)[0].tolist()  # round j's part of the objective
+            f = f + (ca.substitute(ca.sum1(terms[mine]), x, Xv[j]) if mine else 0)
+        if np.any(term_r > M):
+            raise NotImplementedError("an objective term reads a round past M")
+        self.row_of = np.array(row_of)
         self.g = ca.vertcat(*g_all)
         self.lbg = np.concatenate(lb)
         self.ubg = np.concatenate(ub)
@@ -199,20 +240,22 @@ class OcpForm:
         self.equality = [bool(a == b) for a, b in zip(self.lbg, self.ubg)]
         self.rnd, self.pose, self.fixed, self.lbx = rnd, pose, fixed, lbx
 
-    def _pose_parameters(self) -> dict[int, Any]:
-        """Round 0's pose (parameters of the problem) by the index of round 1's same component."""
+    def _pose_parameters(self) -> dict[int, int]:
+        """Round 0's pose (the problem's parameters com0, rpy0, p0): the parameter index by the
+        variable index of round 1's same component."""
         pr = self.pr
-        ix, P = pr.var.index, pr.P
+        ix = pr.var.index
         out = {}
         for name, pname in (("com", "com0"), ("rpy", "rpy0"), ("p", "p0")):
             first = ix[name][0].ravel()
             pidx = np.asarray(pr.par.index[pname]).ravel()
             for a, b in zip(first, pidx):
-                out[int(a)] = P[int(b)]
+                out[int(a)] = int(b)
         return out
 
     def _pose_value(self, c: int, j: int, views: list[dict[int, Any]], lbx: np.ndarray, fixed: np.ndarray,
                     pose_par: dict[int, Any], rnd: np.ndarray) -> Any:
+        # pose_par: round 0's pose as the problem's parameter symbols
         """Round j's value of the pose component whose round-(j+1) index is c."""
         name, idx, pos = self._pose_slot(c)
         if j == 0:
@@ -229,44 +272,6 @@ class OcpForm:
                 return name, idx, tuple(hit[0][1:])
         raise KeyError(c)
 
-    def _stage_cost(self, j: int, X: Any, prods: Any, prod_r: np.ndarray) -> Any:
-        """Round j's part of the problem's cost (the same terms as planner.problem), in stage j."""
-        pr = self.pr
-        P = pr.P
-        x = pr.x
-        ix, pix = pr.var.index, pr.par.index
-        w = [P[int(pix["w"][k])] for k in range(6)]
-
-        def v(name: str, *i: int) -> Any:
-            return x[np.asarray(ix[name][i]).ravel().tolist()]
-
-        def par(name: str, *i: int) -> Any:
-            idx = np.asarray(pix[name]).reshape(-1, 3)[i[0]] if i else np.asarray(pix[name]).ravel()
-            return P[np.asarray(idx).ravel().tolist()]
-
-        M, N, S = pr.M, pr.N, pr.S
-        eps_abs, eps_step = 1e-2, 1e-3  # planner.problem._EPS_ABS, _EPS_STEP
-        cost = 0
-        for i in range(N):
-            for s in range(S):
-                Fc = v("F", j, i, s)
-                cost += w[4] * (Fc[2] + ca.sqrt(Fc[0] ** 2 + Fc[1] ** 2 + eps_abs ** 2) - eps_abs) + w[5] * ca.sumsqr(Fc)
-        if j >= 1:
-            com_p = par("com0") if j == 1 else v("com", j - 2)
-            rpy_p = par("rpy0") if j == 1 else v("rpy", j - 2)
-            cost += w[1] * ca.sumsqr(v("com", j - 1) - com_p) + w[2] * ca.sumsqr(v("rpy", j - 1) - rpy_p)
-            for i in range(N):
-                p_p = par("p0", i) if j == 1 else v("p", j - 2, i)
-                d = v("p", j - 1, i) - p_p
-                cost += w[3] * ((ca.sqrt(ca.sumsqr(d) + eps_step ** 2) - eps_step) if pr.structure.foot_step_cost == "norm"
-                                else ca.sumsqr(d))
-        if j == M:
-            cost += w[0] * sum(ca.sumsqr(v("p", M - 1, i) - par("goal", i)) for i in range(N))
-        mine = np.nonzero(prod_r == j)[0].tolist()
-        if mine:
-            cost += P[int(np.asarray(pix["rho"]).ravel()[0])] * ca.sum1(prods[mine])
-        return ca.substitute(cost, x, X)
-
     def to_z(self, xo: np.ndarray) -> np.ndarray:
         out = []
         for kind, j, cols in self.z_parts:
@@ -282,12 +287,36 @@ class OcpForm:
 
     def _num_pose(self, xo: np.ndarray, c: int, j: int) -> float:
         name, idx, pos = self._pose_slot(c)
-        if j == 0:
-            sc = self.pr.scenario
-            base = {"com": np.asarray(sc.initial_com), "rpy": np.asarray(sc.initial_rpy),
-                    "p": np.array([sc.initial_feet[leg].p for leg in self.pr.legs])}[name]
-            return float(base[pos])
+        if j == 0:  # the problem's own parameter (com0, rpy0, p0)
+            return float(self.P_num[self.pose_par[int(idx[0][pos])]])
         return float(xo[int(idx[j - 1][pos])])
+
+    def check(self, x: np.ndarray, tol: float = 1e-9, seed: int = 0) -> tuple[float, float]:
+        """At the NLP point ``x`` and at ``x`` with its free variables moved at random (1e-2): the
+        largest |OCP row - NLP row| (gaps: |gap|; the rows dropped as constant: their change) and
+        |OCP cost - NLP objective|, relative to 1 + the NLP value; raises above ``tol``."""
+        pr = self.pr
+        g_fun = ca.Function("go", [self.z, pr.P], [self.g])
+        f_fun = ca.Function("fo", [self.z, pr.P], [self.f])
+        f_nlp_fun = ca.Function("f", [pr.x, pr.P], [pr.f])
+        move = np.random.default_rng(seed).normal(scale=1e-2, size=x.shape) * ~self.fixed
+        dg = df = 0.0
+        g_first = None
+        for xk in (x, x + move):
+            z = self.to_z(xk)
+            g_ocp = np.asarray(g_fun(z, self.P_num)).ravel()
+            g_nlp = np.asarray(pr._g_fun(xk, self.P_num)).ravel()
+            f_nlp = float(f_nlp_fun(xk, self.P_num))
+            ref = np.where(self.row_of >= 0, g_nlp[np.maximum(self.row_of, 0)], 0.0)
+            dg = max(dg, float(np.max(np.abs(g_ocp - ref) / (1.0 + np.abs(ref)))) if len(ref) else 0.0)
+            df = max(df, abs(float(f_fun(z, self.P_num)) - f_nlp) / (1.0 + abs(f_nlp)))
+            const = g_nlp[self.constant_rows]
+            if g_first is not None and len(const):
+                dg = max(dg, float(np.max(np.abs(const - g_first) / (1.0 + np.abs(g_first)))))
+            g_first = const
+        if dg > tol or df > tol:
+            raise AssertionError(f"the OCP form is not the planner's NLP: rows off by {dg:.1e}, cost by {df:.1e}")
+        return dg, df
 
     def to_x(self, z: np.ndarray) -> np.ndarray:
         xo = np.where(self.fixed, self.lbx, 0.0).astype(float)
@@ -300,19 +329,22 @@ class OcpForm:
         return xo
 
 
-_CSR: dict[int, list[list[int]]] = {}
+_CSR: dict[int, tuple[Any, list[list[int]]]] = {}
 
 
 def _cols(sp: Any, row: int) -> list[int]:
-    """Columns of one row of a CasADi sparsity pattern (rows grouped once per pattern)."""
+    """Columns of one row of a CasADi sparsity pattern (rows grouped once per pattern). The cache
+    holds the pattern itself: keyed by id() alone, a pattern freed after one stage lent its id to
+    the next stage's, whose rows were then read from the old one (a live row dropped as constant;
+    one M = 8 presolve run ended 0.26 outside the NLP's rows)."""
     key = id(sp)
-    if key not in _CSR:
+    if key not in _CSR or _CSR[key][0] is not sp:
         rows, cols = sp.get_triplet()
         out: list[list[int]] = [[] for _ in range(sp.size1())]
         for r, c in zip(rows, cols):
             out[r].append(int(c))
-        _CSR[key] = out
-    return _CSR[key][row]
+        _CSR[key] = (sp, out)
+    return _CSR[key][1][row]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -326,25 +358,24 @@ def main(argv: list[str] | None = None) -> int:
     st = sc.planner
     pr = build_problem(sc)
     pr._row_structure()
-    if args.stage == "raw":
+    if args.stage == "raw":  # the first stage planner.homotopy runs from a raw guess
         bounds = pr.bounds(st)
         x0 = initial_guess(pr, st, args.start)
-        P = pr.parameters(st, 1.0, 10.0 * st.complementarity.start)
+        P = pr.parameters(st, *_from_guess(st, pr.M)[0])
         kind = "homotopy"
     elif args.stage == "settle":  # the penalty stage from start k's presolved point (M = 3, 4 in the planner)
-        from planner.homotopy import _sequence_informed_guess
-
         bounds = pr.bounds(st)
         x0, _, informed = _sequence_informed_guess(pr, st, args.start, frozenset())
         assert informed, "this start has no presolved point"
-        P = pr.parameters(st, 1.0, 1000.0 * st.complementarity.start)
+        P = pr.parameters(st, *_after_presolve(st)[0])
         kind = "settle"
-    else:
+    else:  # start k's presolve (IPOPT's "smooth" kind: the presolve's "quick" without its iteration cap)
         mr = start_move_rounds(pr, st, args.start)
+        if mr is None:
+            ap.error(f"--stage presolve: start {args.start} has no guessed sequence (start 0 is the interpolation); "
+                     "use --start 1 or more")
         loaded = start_load_pattern(pr, st, args.start)
-        steps = guess_steps(pr)
-        bounds = fixed_sequence_bounds(pr, st, mr, loaded=loaded, steps=steps)
-        x0 = initial_guess(pr, st, args.start, mr, jitter=False, loaded=loaded, steps=steps)
+        x0, bounds = move_rounds_start(pr, st, mr, args.start, jitter=False, loaded=loaded, steps=guess_steps(pr))
         P = pr.parameters(st, 1.0, 0.0)
         kind = "smooth"
     x0 = np.clip(x0, bounds[0], bounds[1])
@@ -352,14 +383,18 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.process_time()
     ocp = OcpForm(pr, bounds, x0, P)
     t_form = time.process_time() - t0
-    print(f"M = {args.rounds}, stage {args.stage}, start {args.start}: IPOPT NLP {pr.var.n} variables, "
+    dg, df = ocp.check(x0)
+    ix = pr.par.index
+    print(f"M = {args.rounds}, stage {args.stage}, start {args.start} (rho = {P[ix['rho']][0]:g}, "
+          f"eps_step = {P[ix['eps_step']][0]:g} m): IPOPT NLP {pr.var.n} variables, "
           f"{pr.g.shape[0]} rows; OCP form {ocp.z.shape[0]} variables, {ocp.g.shape[0]} rows, "
-          f"{pr.M + 2} stages (built in {t_form:.2f} s)")
+          f"{pr.M + 2} stages (built in {t_form:.2f} s CPU); at x0 and near it the OCP's rows and cost are "
+          f"the NLP's to {max(dg, df):.0e}")
     nlp = {"x": ocp.z, "p": pr.P, "f": ocp.f, "g": ocp.g}
     opts = {"expand": True, "structure_detection": "auto", "equality": ocp.equality, "print_time": False,
             "fatrop": {"print_level": 0, "mu_init": 0.1, "tol": 1e-8, "max_iter": 500}}
-    if args.stage == "settle":  # from the point itself, as IPOPT's settle kind
-        opts["fatrop"].update({"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6})
+    if args.stage == "settle":  # from the point itself, with IPOPT's "settle" kind's barrier options
+        opts["fatrop"].update({k: _SOLVER_KINDS["settle"][f"ipopt.{k}"] for k in ("mu_init", "bound_push", "bound_frac")})
     t0 = time.process_time()
     fat = ca.nlpsol("fat", "fatrop", nlp, opts)
     print(f"FATROP built in {time.process_time() - t0:.2f} s")
@@ -369,19 +404,21 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.process_time()
         out = pr.solve_nlp(x0, P, bounds, kind=kind)
         ti = time.process_time() - t0
-        ci = pr.evaluate(out.x, P0)["cost"]
+        ei = pr.evaluate(out.x, P)
+        ci, oi = pr.evaluate(out.x, P0)["cost"], ei["objective"]
         t0 = time.process_time()
         sol = fat(x0=z0, p=P, lbx=ocp.lbz, ubx=ocp.ubz, lbg=ocp.lbg, ubg=ocp.ubg)
         tf = time.process_time() - t0
         stf = fat.stats()
         xf = ocp.to_x(np.asarray(sol["x"]).ravel())
-        cf = pr.evaluate(xf, P0)["cost"]
+        ef = pr.evaluate(xf, P)
+        cf, of = pr.evaluate(xf, P0)["cost"], ef["objective"]
         viol = _violation(pr, xf, P, bounds)
         print(f"  IPOPT : {out.iterations:4d} iterations, {ti:.3f} s CPU ({1000 * ti / max(out.iterations, 1):.1f} ms/it), "
-              f"{out.status}, cost {ci:.5f}, complementarity {pr.max_complementarity(out.x, P):.1e}")
+              f"{out.status}, cost {ci:.5f} (objective {oi:.5f}), complementarity {pr.max_complementarity(out.x, P):.1e}")
         print(f"  FATROP: {int(stf.get('iter_count', -1)):4d} iterations, {tf:.3f} s CPU "
               f"({1000 * tf / max(int(stf.get('iter_count', 1)), 1):.1f} ms/it), {stf.get('return_status')}, "
-              f"success {stf.get('success')}, cost {cf:.5f}, complementarity {pr.max_complementarity(xf, P):.1e}, "
+              f"success {stf.get('success')}, cost {cf:.5f} (objective {of:.5f}), complementarity {pr.max_complementarity(xf, P):.1e}, "
               f"max violation of the original rows {viol:.1e}")
     return 0
 

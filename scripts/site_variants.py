@@ -6,12 +6,20 @@
 The variants change the site (wall distance, wall friction), the robot (mass, torque limit) and the
 safety factors. ``--baseline`` uses nothing but ``plan_transition``, so it also runs on a checkout
 without the margin (to list the variants that solved before it).
+
+Per variant: wall seconds, CPU seconds (this process and its reaped start processes) and IPOPT
+iterations summed over the starts (the selection's fallback solves are in the CPU time, not in the
+iterations), the sequences the search found, and the recommended plan's exact cost
+(``Candidate.cost``, docs/planner.md "Cost per sequence"). The load average is printed at the start
+and the end: the machine is shared, so compare CPU time and iterations rather than wall time.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import os
+import resource
 import time
 from typing import Any
 
@@ -66,6 +74,12 @@ def variant(name: str) -> Scenario:
     return sc.with_settings(**spec.get("settings", {}))
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its reaped children (the parallel starts)."""
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", action="store_true")
@@ -73,31 +87,37 @@ def main() -> None:
     args = ap.parse_args()
     from planner.solve import plan_transition
 
+    print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     for name in args.only or VARIANTS:
         sc = variant(name)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         res = plan_transition(sc, diagnose=False)
-        dt = time.perf_counter() - t0
+        iters = sum(s.iterations for s in res.starts)
+        seqs = ", ".join(c.sequence.name + ("*" if c.sequence.tipping_rounds() else "") for c in res.candidates)
         if args.baseline:
-            seqs = ", ".join(c.sequence.name + ("*" if c.sequence.tipping_rounds() else "") for c in res.candidates)
-            print(f"{name:<22} {res.status:<10} {dt:5.1f} s  {seqs}   (* = a two-support round)")
+            dt, cpu = time.perf_counter() - t0, _cpu() - c0
+            print(f"{name:<22} {res.status:<10} {dt:5.1f} s wall, {cpu:5.1f} s CPU, {iters} it  {seqs}"
+                  "   (* = a two-support round)")
             continue
         from planner.export import plan_from_candidate
         from planner.select import select_candidates
         from silvia.verify import verify_plan
 
         sel = select_candidates(sc, res)
+        dt, cpu = time.perf_counter() - t0, _cpu() - c0
+        head = f"{name:<22} {sel.status:<10} {dt:5.1f} s wall, {cpu:5.1f} s CPU, {iters} it  found {seqs or '-'}\n    "
         if sel.best is None:
-            print(f"{name:<22} {sel.status:<10} {dt:5.1f} s  below margin: "
-                  + ", ".join(f"{r.candidate.sequence.name} ({r.min_margin:.3f})" for r in sel.below))
+            print(head + "below margin: "
+                  + ", ".join(f"{r.candidate.sequence.name} ({r.min_margin:.3f})" for r in sel.below), flush=True)
             continue
         b = sel.best
         ok = verify_plan(plan_from_candidate(sc, res, b.candidate)) == []
         lifted = " / ".join(" ".join(x) for x in b.candidate.sequence.lifted)
-        print(f"{name:<22} {sel.status:<10} {dt:5.1f} s  {b.candidate.sequence.name} ({lifted})  margins "
+        print(head + f"{b.candidate.sequence.name} ({lifted}) cost {b.candidate.cost:.5f}  margins "
               + " ".join(f"{m:.3f}" for m in b.margins)
-              + f"  verify {'OK' if ok else 'FAILS'}; {len(sel.ranked)} safe, {len(sel.below)} below {sel.limit:g}")
-
+              + f"  verify {'OK' if ok else 'FAILS'}; {len(sel.ranked)} safe, {len(sel.below)} below {sel.limit:g}"
+              + (f"; fallback: {'; '.join(sel.fallback)}" if sel.fallback else ""), flush=True)
+    print(f"load average at end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 if __name__ == "__main__":
     main()
