@@ -18,10 +18,11 @@ planner is written out again here: the rows are the problem's own ``g`` and the 
 problem's own objective ``f`` (step-cost smoothing ``eps_step`` and all), split into its summands
 (:func:`objective_summands`), each put in the stage of the latest round it reads. The stage, its
 penalty and its point come from planner.homotopy / planner.fixed, the settle stage's barrier
-options from planner.problem's "settle" solver kind. After the rewrite the script checks that at
-the initial point the OCP form's cost equals the NLP's objective and its rows equal the NLP's
-rows (its gaps zero): a planner change this rewrite does not follow stops it instead of
-measuring another problem. Only what the nominal parallel wall builds is handled (point toes,
+options from planner.problem's "settle" solver kind. After the rewrite the script checks
+(:meth:`OcpForm.check`) that at the initial point and near it the OCP form's cost equals the
+NLP's objective, its rows equal the NLP's rows, its gaps are zero and the rows it dropped as
+constant are: a planner change this rewrite does not follow stops it instead of measuring
+another problem (tests/test_fatrop_stage.py runs the check at M = 2). Only what the nominal parallel wall builds is handled (point toes,
 no obstacles, no minimum support); anything else raises.
 
 Usage: python scripts/fatrop_stage.py [--rounds 8] [--start 0] [--stage raw|presolve|settle]
@@ -255,8 +256,8 @@ class OcpForm:
 
     def _pose_value(self, c: int, j: int, views: list[dict[int, Any]], lbx: np.ndarray, fixed: np.ndarray,
                     pose_par: dict[int, Any], rnd: np.ndarray) -> Any:
-        # pose_par: round 0's pose as the problem's parameter symbols
-        """Round j's value of the pose component whose round-(j+1) index is c."""
+        """Round j's value of the pose component whose round-(j+1) index is c (``pose_par``: round
+        0's pose as the problem's parameter symbols)."""
         name, idx, pos = self._pose_slot(c)
         if j == 0:
             return pose_par[int(idx[0][pos])]
