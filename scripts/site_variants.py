@@ -119,5 +119,6 @@ def main() -> None:
               + (f"; fallback: {'; '.join(sel.fallback)}" if sel.fallback else ""), flush=True)
     print(f"load average at end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
+
 if __name__ == "__main__":
     main()
