@@ -26,9 +26,10 @@ CORNERS_FIRST = "LF LR RF RR / LM RM"
 
 @pytest.fixture(scope="module")
 def tripod_file(tmp_path_factory):
-    out = tmp_path_factory.mktemp("safe") / "tripod.yaml"
-    assert main(["plan", "parallel-wall", "--sequence", TRIPOD, "-o", str(out), "--quiet"]) == 0
-    return out
+    from tests.shared_solves import plan_file
+
+    out = plan_file(tmp_path_factory.mktemp("safe"), "parallel-wall", "--sequence", TRIPOD, "--workers", "1")
+    return out.rename(out.with_name("tripod.yaml"))
 
 
 def _mutated(tmp_path, src, mutate):

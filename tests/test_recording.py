@@ -16,6 +16,7 @@ from silvia.recording import read_recording as read_rrd
 from silvia.recording import recording_rows as rows
 from silvia.cli import main
 from silvia.plan import load_plan
+from tests.shared_solves import plan_file as shared_plan_file
 from silvia.recording import RecordingError, RunEvent, RunRecorder, RunTick, friction_use, record_plan, support_polygon
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,9 +31,7 @@ def rerun_home(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def plan_file(tmp_path_factory):
-    out = tmp_path_factory.mktemp("plan") / "pw.yaml"
-    assert main(["plan", "parallel-wall", "--starts", "3", "-o", str(out)]) == 0
-    return out
+    return shared_plan_file(tmp_path_factory.mktemp("plan"), "parallel-wall", "--starts", "3")
 
 
 def test_show_writes_every_round_and_the_fig4_view(plan_file, tmp_path):
@@ -230,9 +229,8 @@ def test_recorder_tap_records_what_the_loop_sent_and_read(plan_file, tmp_path):
 
 @pytest.fixture(scope="module")
 def tripod_file(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tripod") / "tripod.yaml"
-    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1", "-o", str(out)]) == 0
-    return out
+    return shared_plan_file(tmp_path_factory.mktemp("tripod"), "parallel-wall", "--sequence", "LF LR RM / LM RF RR",
+                            "--workers", "1")
 
 
 def test_silvia_run_record_on_the_emulated_robot(tripod_file, tmp_path):

@@ -170,9 +170,11 @@ def test_a_bounded_surface_is_in_reach_by_its_polygon_not_its_plane():
 
 @pytest.fixture(scope="module")
 def walk4_selection():
-    """ground-walk-tripod (two cycles, M = 4, 0.30 m) searched from 8 starts, selected as `silvia plan` does."""
-    sc = load_scenario("ground-walk-tripod").with_settings(starts=8)
-    return select_candidates(sc, plan_transition(sc, workers=2))
+    """ground-walk-tripod (two cycles, M = 4, 0.30 m) searched from 8 starts, selected as `silvia plan` does
+    (the search is shared with tests/execution/test_scenarios_run.py: tests/shared_solves.py)."""
+    from tests.shared_solves import search
+
+    return search("ground-walk-tripod", starts=8).selection
 
 
 def test_two_cycles_give_the_repeated_tripod_gait(walk4_selection):

@@ -19,9 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def plan_file(tmp_path_factory):
     """One planned nominal transition (the tripod imposed: the file, not the search, is under test)."""
-    out = tmp_path_factory.mktemp("plan") / "pw.yaml"
-    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "-o", str(out)]) == 0
-    return out
+    from tests.shared_solves import plan_file as shared_plan_file
+
+    out = shared_plan_file(tmp_path_factory.mktemp("plan"), "parallel-wall", "--sequence", "LF LR RM / LM RF RR",
+                           "--workers", "1")
+    return out.rename(out.with_name("pw.yaml"))
 
 
 def _mutated(tmp_path, plan_file, mutate):

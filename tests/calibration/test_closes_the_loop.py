@@ -13,7 +13,6 @@ contact forces are compared with the plan's round-0 forces, leg by leg.
 from __future__ import annotations
 
 import io
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,12 +24,12 @@ from drivers.dynamixel.sdk_bus import DynamixelSdkBus
 from drivers.joints import JointBus
 from drivers.servo_map import load_servo_map
 from silvia.calibration_data import CalibrationStore, nominal_calibration
-from silvia.cli import main
 from silvia.commands.calibrate_cmd import emulated_stand
 from silvia.commands.run_cmd import ScriptedOperator, execute_transition, open_emulated_session, prepare
 from silvia.execution.eventlog import EventLog
 from silvia.execution.executor import Executor
 from silvia.plan import load_plan
+from tests.shared_solves import plan_file
 
 SOFT = {"LF": 0.60, "LR": 0.65, "RM": 0.70}
 NOMINAL_SERVO_K = 41.1   # N·m/rad: what the P gain implies (docs/execution.md); the hidden truth differs
@@ -80,10 +79,7 @@ def _force_errors(plan, calibration, hidden, tmp_path, tag):
 
 
 def test_calibrated_stiffness_brings_the_contact_forces_back_to_the_plan(tmp_path, robot):
-    plan_file = tmp_path / "wall.yaml"
-    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1",
-                 "-o", str(plan_file)]) == 0
-    plan = load_plan(plan_file)
+    plan = load_plan(plan_file(tmp_path, "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1"))
     smap = load_servo_map(robot.source)
     hidden = _hidden(robot, smap)
     names = [j.name for leg in robot.legs if leg.name in SOFT for j in leg.joints]
@@ -134,10 +130,8 @@ def test_the_run_refuses_a_calibration_of_another_robot(tmp_path, robot):
     d["robot"]["name"] = "other"
     q = tmp_path / "other.yaml"
     q.write_text(yaml.safe_dump(d))
-    plan_file = Path(tmp_path / "wall.yaml")
-    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1",
-                 "-o", str(plan_file)]) == 0
+    wall = plan_file(tmp_path, "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1")
     from silvia.errors import ConfigError
 
     with pytest.raises(ConfigError, match="robot.name"):
-        prepare(load_plan(plan_file), calibration_path=q)
+        prepare(load_plan(wall), calibration_path=q)

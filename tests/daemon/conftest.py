@@ -65,8 +65,6 @@ def start_daemon(short_tmp):
 
 @pytest.fixture(scope="session")
 def plan_file(tmp_path_factory):
-    from silvia.cli import main
+    from tests.shared_solves import plan_file as shared_plan_file
 
-    out = tmp_path_factory.mktemp("daemon-plan") / "pw.yaml"
-    assert main(["plan", "parallel-wall", "--starts", "3", "-o", str(out)]) == 0
-    return out
+    return shared_plan_file(tmp_path_factory.mktemp("daemon-plan"), "parallel-wall", "--starts", "3")

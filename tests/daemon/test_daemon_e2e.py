@@ -28,11 +28,9 @@ TIMEOUT = 120.0  # generous: a loaded 2-core machine
 @pytest.fixture(scope="module")
 def tripod_plan(tmp_path_factory):
     """The paper's tripod sequence (one smooth solve, ~1 s)."""
-    from silvia.cli import main
+    from tests.shared_solves import plan_file
 
-    out = tmp_path_factory.mktemp("tripod") / "tripod.yaml"
-    assert main(["plan", "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1", "-o", str(out)]) == 0
-    return out
+    return plan_file(tmp_path_factory.mktemp("tripod"), "parallel-wall", "--sequence", "LF LR RM / LM RF RR", "--workers", "1")
 
 
 @pytest.fixture(scope="module")

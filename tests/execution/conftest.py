@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 
 from drivers.servo_map import load_servo_map
-from silvia.cli import main
 from silvia.plan import load_plan
 from silvia.robot import bundled_robot_path, load_robot
+from tests.shared_solves import plan_file
 
 ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"
 WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what --min-support 3 finds)
@@ -32,10 +32,7 @@ WALL_SEQUENCE = "LF LR RM / LM RF RR"     # the parallel wall's 3-3 plan (what -
 
 @pytest.fixture(scope="session")
 def wall_plan_file(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("plans") / "parallel-wall.yaml"
-    rc = main(["plan", "parallel-wall", "--sequence", WALL_SEQUENCE, "--workers", "1", "-o", str(out)])
-    assert rc == 0 and out.exists()
-    return out
+    return plan_file(tmp_path_factory.mktemp("plans"), "parallel-wall", "--sequence", WALL_SEQUENCE, "--workers", "1")
 
 
 @pytest.fixture()
@@ -159,10 +156,9 @@ class StackRun:
 
 
 def plan_scenario(tmp_dir: Path, scenario: str, *options: str):
-    """``silvia plan SCENARIO OPTIONS -o TMP_DIR/SCENARIO.yaml --quiet`` (exit 0), loaded."""
-    path = tmp_dir / f"{scenario}.yaml"
-    assert main(["plan", scenario, *options, "-o", str(path), "--quiet"]) == 0
-    return load_plan(path)
+    """``silvia plan SCENARIO OPTIONS -o TMP_DIR/SCENARIO.yaml --quiet`` (exit 0), loaded (solved once
+    per session for the same scenario and options: tests/shared_solves.py)."""
+    return load_plan(plan_file(tmp_dir, scenario, *options))
 
 
 def assert_completed_without_a_fall(run, rounds: int) -> None:

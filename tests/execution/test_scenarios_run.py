@@ -85,8 +85,12 @@ def test_wall_to_ground_executes_without_a_fall(wall_to_ground_run):
 
 @pytest.mark.slow
 def test_ground_walk_two_cycles_execute_without_a_fall(tmp_path):
-    """`silvia plan ground-walk-tripod` (two cycles, M = 4) and its recommended plan run to the end."""
-    plan = plan_scenario(tmp_path, "ground-walk-tripod", "--starts", "8")
+    """`silvia plan ground-walk-tripod --starts 8` (two cycles, M = 4) and its recommended plan run to the end
+    (the search is the one test_scenarios_bundled.py reads: tests/shared_solves.py)."""
+    from silvia.plan import load_plan
+    from tests.shared_solves import search
+
+    plan = load_plan(search("ground-walk-tripod", starts=8).write_recommended(tmp_path / "ground-walk-tripod.yaml"))
     run = run_stack(plan, tmp_path=tmp_path)
     assert_completed_without_a_fall(run, 4)
     end = run.states["after hold"]

@@ -10,7 +10,6 @@ import pytest
 
 from drivers.dynamixel.tables import Reg
 from drivers.servo_map import ServoMap, parse_servo_map
-from silvia.cli import main
 
 
 @pytest.fixture(scope="session")
@@ -18,9 +17,9 @@ def plan(tmp_path_factory):
     """A nominal parallel-wall plan (3 starts: its stances, not the search, are under test)."""
     from silvia.plan import load_plan
 
-    out = tmp_path_factory.mktemp("plan") / "pw.yaml"
-    assert main(["plan", "parallel-wall", "--starts", "3", "-o", str(out)]) == 0
-    return load_plan(out)
+    from tests.shared_solves import plan_file
+
+    return load_plan(plan_file(tmp_path_factory.mktemp("plan"), "parallel-wall", "--starts", "3"))
 
 
 @pytest.fixture(scope="session")
