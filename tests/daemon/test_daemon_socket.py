@@ -237,8 +237,9 @@ def test_plan_request_solves_in_a_worker_process_and_goes_through_the_checks(sta
         assert path.parent == plans and path.is_file()
         st = c.request("status")["result"]
         assert st["state"] == "ready" and st["plan"]["path"] == str(path) and st["plan"]["sequence"] == "3-3"
-        # an infeasible request: the worker's reason comes back, the loaded plan stays
-        assert c.request("plan", scenario="parallel-wall", settings={"torque_model": "bound"})["ok"]
+        # an infeasible request: the worker's reason comes back, the loaded plan stays (2 starts: with the
+        # bound model no start converges, test_planner.py::test_bound_model_with_the_papers_constant...)
+        assert c.request("plan", scenario="parallel-wall", settings={"torque_model": "bound", "starts": 2})["ok"]
         ev = _wait_event(c, "planned")
         assert not ev["ok"] and "bound" in ev["reason"], ev
         assert c.request("status")["result"]["plan"]["path"] == str(path)
