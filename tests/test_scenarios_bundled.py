@@ -126,10 +126,10 @@ def test_tube_to_platform_surfaces_are_a_ring_of_facets_and_bounded_platform_pat
 @pytest.fixture(scope="module")
 def tube_tripod(tmp_path_factory):
     """The tube's tripod with its contacts imposed (one smooth solve: fast); the free search is the
-    slow test below."""
-    path = tmp_path_factory.mktemp("tube") / "tube.yaml"
-    assert main(["plan", "tube-to-platform", "--sequence", "LF LR RM / LM RF RR", "-o", str(path), "--quiet"]) == 0
-    return load_plan(path)
+    slow test below; the file is shared with tests/execution/test_scenarios_run.py: tests/shared_solves.py)."""
+    from tests.shared_solves import plan_file
+
+    return load_plan(plan_file(tmp_path_factory.mktemp("tube"), "tube-to-platform", "--sequence", "LF LR RM / LM RF RR"))
 
 
 def test_tube_tripod_climbs_out_verified_and_safe(tube_tripod):
