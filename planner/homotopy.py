@@ -38,7 +38,7 @@ from planner.stepped import solve_stone_routed
 from planner.stepping_starts import stone_presolve, stone_sequences
 from silvia.scenario import PlannerSettings
 
-__all__ = ["post_presolve_kind", "run_starts", "solve_start", "warm_kinds"]
+__all__ = ["post_presolve_kind", "run_starts", "solve_from", "solve_start", "warm_kinds"]
 
 log = logging.getLogger(__name__)
 
@@ -120,6 +120,16 @@ def _solve_warm(problem: TransitionProblem, settings: PlannerSettings, start: in
     if res.success and polish:
         kind = "polish_settled" if WARM_POLISH_SETTLED else _polish_kind(problem)
         res = _polished(problem, settings, start, res.x, res.iterations, relax, kind)
+    return res
+
+
+def solve_from(problem: TransitionProblem, settings: PlannerSettings, start: int, x: np.ndarray) -> StartResult:
+    """A start from ``x``, a solution of the same task under other limits (a sweep's neighbour cell),
+    run as a warm-started start runs it (:func:`_solve_warm`) but with no fallback to the start's
+    own guess: the caller has run that search already and only asks whether ``x``'s basin holds here."""
+    t0 = time.perf_counter()
+    res = _solve_warm(problem, settings, start, x, problem.bounds(settings), frozenset(), True)
+    res.time_s = time.perf_counter() - t0
     return res
 
 

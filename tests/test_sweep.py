@@ -8,12 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from planner.sweep import (SweepRow, cells_of, changes_along, parse_range, read_table, run_inline, table_csv,
-                          warm_parents)
+from planner.sweep import SweepRow, cells_of, changes_along, neighbours, parse_range, read_table, run_inline, table_csv
 from silvia.cli import main
 from silvia.scenario import load_scenario
 
-GRID_MU = (1.1, 1.5)  # neighbours close enough for a warm start to pay (docs/planner.md: far apart it may not)
+GRID_MU = (1.1, 1.5)
 GRID_TAU = (1.8, 2.4)
 STARTS = 2
 
@@ -84,14 +83,14 @@ def test_a_scheduler_without_workers_is_a_clear_error(tmp_path: Path, capsys: py
     assert "has no workers" in capsys.readouterr().err and list(tmp_path.iterdir()) == []
 
 
-# -- wave order -------------------------------------------------------------------------------------
-def test_every_cell_comes_after_the_neighbours_it_warm_starts_from() -> None:
+# -- neighbours -------------------------------------------------------------------------------------
+def test_a_cell_tries_the_plans_of_the_cells_one_step_away_on_either_side() -> None:
     cells = cells_of((1.0, 2.0, 3.0), (1.0, 2.0))
-    seen: set[tuple[int, int]] = set()
-    for c in cells:
-        assert set(warm_parents(c)) <= seen
-        seen.add((c.i, c.j))
-    assert len(seen) == 6 and warm_parents(cells[0]) == []
+    grid = {(c.i, c.j) for c in cells}
+    by = {(c.i, c.j): c for c in cells}
+    assert sorted(neighbours(by[(1, 0)], grid)) == [(0, 0), (1, 1), (2, 0)]
+    assert sorted(neighbours(by[(0, 1)], grid)) == [(0, 0), (1, 1)]
+    assert all((c.i, c.j) in neighbours(by[k], grid) for c in cells for k in neighbours(c, grid))  # symmetric
 
 
 # -- the cell logic, in this process ----------------------------------------------------------------
@@ -118,18 +117,35 @@ def test_a_cell_means_what_silvia_plan_does(warm_rows: list[SweepRow]) -> None:
             assert r.cheapest_cost <= r.cost + 1e-9  # the cost-only winner is never dearer than the one shown
 
 
-def test_neighbours_warm_start_each_other_and_save_iterations(scenario, warm_rows: list[SweepRow]) -> None:  # type: ignore[no-untyped-def]
-    by = {(r.s_mu, r.s_tau): r for r in warm_rows}
-    assert by[(1.1, 1.8)].warm_from == ""
-    assert by[(1.5, 1.8)].warm_from == "1.1/1.8" and by[(1.1, 2.4)].warm_from == "1.1/1.8"
-    assert by[(1.5, 2.4)].warm_from in {"1.5/1.8", "1.1/2.4"}
-    assert all(r.warm_points > 0 for r in warm_rows if r.warm_from)
+def test_each_cell_keeps_its_own_search_and_one_solver_serves_the_grid(scenario, warm_rows: list[SweepRow]) -> None:  # type: ignore[no-untyped-def]
     assert [r.built_problem for r in warm_rows].count(True) == 1  # one solver for the whole grid
-    cold = [r.row for r in run_inline(scenario, cells_of(GRID_MU, GRID_TAU), warm=False)]
-    assert all(r.warm_from == "" for r in cold)
-    warm_iters = sum(r.iterations for r in warm_rows if r.warm_from)
-    cold_iters = sum(r.iterations for r in cold if (r.s_mu, r.s_tau) != (1.1, 1.8))
-    assert warm_iters < cold_iters
+    cold = {(r.row.s_mu, r.row.s_tau): r for r in run_inline(scenario, cells_of(GRID_MU, GRID_TAU), warm=False)}
+    for r in warm_rows:  # the neighbours' plans only add: never a dearer winner than the cell's own search
+        c = cold[(r.s_mu, r.s_tau)].row
+        assert r.cheapest_cost <= c.cheapest_cost + 1e-9 and (r.safe or not c.safe)
+        assert r.iterations == c.iterations + r.warm_iterations and r.converged == c.converged
+    assert all(r.row.warm_points == 0 and r.row.warm_from == "" for r in cold.values())
+
+
+LINE_TAU = (1.8, 3.0)  # at S_mu 1.1: the 2-4 wins at 3.0 by cost alone, the cell at 1.8 does not find it itself
+
+
+@pytest.fixture(scope="module")
+def line_rows(scenario) -> list[SweepRow]:  # type: ignore[no-untyped-def]
+    return [r.row for r in run_inline(scenario, cells_of((1.1,), LINE_TAU))]
+
+
+def test_the_map_does_not_depend_on_the_order_of_the_cells(scenario, line_rows: list[SweepRow]) -> None:  # type: ignore[no-untyped-def]
+    """With two starts the cell-after-cell warm start found the 2-4 at S_tau 3.0 only when 3.0 was solved
+    first; walked up from 1.8 it reported a 3-3 costing 0.012 more (1.8716 against 1.8600)."""
+    down = {(r.row.s_mu, r.row.s_tau): r.row for r in run_inline(scenario, cells_of((1.1,), LINE_TAU[::-1]))}
+    for r in line_rows:
+        d = down[(r.s_mu, r.s_tau)]
+        assert (r.status, r.sequence, r.cheapest_sequence, r.found) == (d.status, d.sequence, d.cheapest_sequence, d.found)
+        assert math.isclose(r.cheapest_cost, d.cheapest_cost, rel_tol=1e-9)
+    at18, at3 = sorted(line_rows, key=lambda r: r.s_tau)
+    assert at3.cheapest_sequence == "2-4" and at3.cheapest_cost < 1.865  # the cell's own search's 2-4 is kept
+    assert at18.warm_points > 0 and "2-4" in at18.found.split(";")  # 3.0's 2-4, tried at 1.8, holds there
 
 
 def _row(s_mu: float, s_tau: float, seq: str, safe: bool) -> SweepRow:
@@ -169,26 +185,28 @@ def test_the_picture_marks_fragile_and_infeasible_cells_and_the_paper_points(tmp
 
 # -- one real distributed run ---------------------------------------------------------------------------
 def test_sweep_on_a_local_dask_cluster_writes_the_table_and_the_picture(
-        tmp_path: Path, warm_rows: list[SweepRow], capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, line_rows: list[SweepRow], capsys: pytest.CaptureFixture[str]) -> None:
     from matplotlib.image import imread
 
-    code = main(["sweep", "parallel-wall", "--s-mu", "1.1:1.5:2", "--s-tau", "1.8:2.4:2", "--starts", str(STARTS),
-                 "--workers", "1", "-q", "-o", str(tmp_path)])
+    code = main(["sweep", "parallel-wall", "--s-mu", "1.1:1.1:1", "--s-tau", f"{LINE_TAU[0]}:{LINE_TAU[1]}:2",
+                 "--starts", str(STARTS), "--workers", "1", "-q", "-o", str(tmp_path)])
     out = capsys.readouterr().out
     assert code == 0, out
     with open(tmp_path / "sweep.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert [(float(r["s_mu"]), float(r["s_tau"])) for r in rows] == [(1.1, 1.8), (1.1, 2.4), (1.5, 1.8), (1.5, 2.4)]
-    inline = {(r.s_mu, r.s_tau): r for r in warm_rows}
-    for r in rows:  # the distributed engine answers what the inline one does, cell by cell
+    assert [(float(r["s_mu"]), float(r["s_tau"])) for r in rows] == [(1.1, 1.8), (1.1, 3.0)]
+    inline = {(r.s_mu, r.s_tau): r for r in line_rows}
+    for r in rows:  # the distributed engine answers what the inline one does, cell by cell, tries included
         ref = inline[(float(r["s_mu"]), float(r["s_tau"]))]
-        assert (r["status"], r["sequence"], r["warm_from"]) == (ref.status, ref.sequence, ref.warm_from)
+        assert (r["status"], r["sequence"], r["warm_from"], r["found"]) == (ref.status, ref.sequence, ref.warm_from,
+                                                                          ref.found)
         assert math.isclose(float(r["cost"]), ref.cost, rel_tol=1e-5)
+        assert (int(r["warm_points"]), int(r["iterations"])) == (ref.warm_points, ref.iterations)
         assert r["worker"].startswith("tcp://")
     assert [r["built_problem"] for r in rows].count("True") == 1  # the worker built its solver once
     img = imread(tmp_path / "sweep.png")
     assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 600
-    assert "4 cells" in out and "cells/s" in out
+    assert "2 cells" in out and "cells/s" in out
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary left behind
 
 

@@ -24,7 +24,7 @@ __all__ = ["add_command", "run"]
 
 CSV_NAME = "sweep.csv"
 PNG_NAME = "sweep.png"
-DEFAULT_STARTS = 4  # per cell: the neighbours' warm starts make up for fewer starts than `silvia plan`'s 16
+DEFAULT_STARTS = 4  # per cell: the neighbours' plans, tried in each cell, make up for fewer starts than `silvia plan`'s 16
 
 
 def _grid(flag: str) -> Any:
@@ -68,7 +68,8 @@ def add_command(sub: Any) -> None:
     p = sub.add_parser("sweep", help="map which contact sequence wins over a grid of S_mu and S_tau",
                        description="Plan every cell of a grid of safety factors as `silvia plan` would (search, exact "
                        "verification, support margin) and write a table (CSV, one row per cell) and a picture (PNG) "
-                       "of which sequence wins where. Neighbouring cells warm-start each other. Runs on Dask: a "
+                       "of which sequence wins where. Then each cell tries its neighbours' plans of sequences it did not find "
+                       "(rounds until none changes), so the map does not depend on the order of the cells. Runs on Dask: a "
                        "local cluster of --workers processes, or an existing scheduler (--scheduler). "
                        "Exit 0 done, 1 no cell has a plan, 2 bad input.")
     p.add_argument("scenario", help="a bundled scenario name (e.g. parallel-wall) or a scenario YAML path")
@@ -83,7 +84,7 @@ def add_command(sub: Any) -> None:
     p.add_argument("--min-margin", type=nonnegative_float("--min-margin"), dest="min_margin",
                    help="least support margin of every round (default: the robot's toe_contact.min_margin)")
     p.add_argument("--cold", action="store_true",
-                   help="no warm starts between neighbours: every cell independent (to measure the warm start's gain)")
+                   help="no tries of the neighbours' plans: every cell is its own search alone (to measure what they add)")
     p.add_argument("-o", "--output", type=Path, default=Path("."), metavar="DIR",
                    help=f"folder for {CSV_NAME} and {PNG_NAME} (default: the current folder)")
     p.add_argument("--force", action="store_true", help=f"overwrite {CSV_NAME} and {PNG_NAME} if they exist")
@@ -132,9 +133,12 @@ def _summary(rows: list[Any], wall_s: float, workers: str, csv_path: Path, png_p
     cpu = sum(r.cpu_time_s for r in rows)
     iters = sum(r.iterations for r in rows)
     warm = sum(1 for r in rows if r.warm_from)
+    tried = sum(r.warm_points for r in rows)
+    tried_iters = sum(r.warm_iterations for r in rows)
     lines = [
         f"{n} cell{'s' if n != 1 else ''} in {wall_s:.1f} s on {workers} ({n / wall_s:.2f} cells/s; CPU {cpu:.1f} s in the cell tasks, "
-        f"{iters} IPOPT iterations; {warm} cell{'s' if warm != 1 else ''} warm-started from a neighbour)",
+        f"{iters} IPOPT iterations, {tried_iters} of them in {tried} tries of a neighbour's plan; "
+        f"{warm} cell{'s' if warm != 1 else ''} won by a neighbour's plan)",
         f"  {by.get('safe', 0)} safe, {by.get('unsafe', 0)} with fragile plans only (nothing recommended), "
         f"{by.get('infeasible', 0)} infeasible",
         "  winners: " + ", ".join(f"{s}{'' if safe else ' (fragile)'} x{k}" for (s, safe), k in seqs.most_common()),
@@ -195,13 +199,16 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
 
     def progress(res: Any) -> None:
-        done.append(res)
+        r = res.row
+        if res.round == 0:
+            done.append(res)
+            line = (f"cell {len(done)}/{len(cells)}: S_mu {r.s_mu:g}, S_tau {r.s_tau:g}: {r.status} {r.sequence} "
+                    f"({r.converged}/{r.starts} converged, {r.iterations} iterations")
+        else:
+            line = (f"round {res.round}: S_mu {r.s_mu:g}, S_tau {r.s_tau:g} now {r.status} {r.sequence}, cheapest "
+                    f"{r.cheapest_sequence} (a neighbour's plan tried here{', from ' + r.warm_from if r.warm_from else ''}")
         if not args.quiet:
-            r = res.row
-            print(f"cell {len(done)}/{len(cells)}: S_mu {r.s_mu:g}, S_tau {r.s_tau:g}: {r.status} {r.sequence} "
-                  f"({r.converged}/{r.starts} converged, {r.iterations} iterations"
-                  f"{', warm from ' + r.warm_from if r.warm_from else ''}; {time.perf_counter() - t0:.1f} s)",
-                  file=sys.stderr, flush=True)
+            print(f"{line}; {time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
 
     if not args.quiet:
         print(f"sweep: {len(cells)} cells ({len(args.s_mu)} S_mu x {len(args.s_tau)} S_tau), {args.starts} starts "
@@ -215,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
     limit = scenario.planner.margin_limit(scenario.robot)
     render_map(rows, png_path, margin_limit=limit, points=points,
                title=f"{scenario.name}: contact sequence per (S_mu, S_tau), M = {scenario.planner.rounds} rounds, "
-                     f"{args.starts} starts per cell{', cold' if args.cold else ', warm-started from neighbours'}")
+                     f"{args.starts} starts per cell{', cold' if args.cold else ', neighbour plans tried in each cell'}")
     atomic_write_text(csv_path, table_csv(rows))
     print(_summary(rows, wall, where, csv_path, png_path, points))
     return EXIT_OK if any(r.sequence for r in rows) else EXIT_NEGATIVE

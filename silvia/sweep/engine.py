@@ -1,9 +1,12 @@
 """Run a sweep's cells on ``dask.distributed``: a local cluster of processes, or an existing scheduler.
 
-Each cell is one task (:func:`planner.sweep.solve_cell`). A task depends on the futures of its
-warm parents (:func:`planner.sweep.warm_parents`), so Dask runs a wave of the grid in parallel and
-hands each cell its neighbours' solutions, wherever they were solved. Each worker builds its solver
-once: :class:`SolverCache`, a worker plugin, holds a :class:`planner.sweep.ProblemCache` for the
+Each cell's own search is one task (:func:`planner.sweep.solve_cell`), independent of the others,
+so Dask runs them all in parallel. Each round of basin propagation is one task per cell
+(:func:`planner.sweep.improve_cell`) that depends on the futures of that cell and its neighbours
+(:func:`planner.sweep.neighbours`) from the round before: the first round is submitted with the
+searches (a cell's tries start as soon as its neighbourhood is solved), the later ones, rare and
+small, once the round before has finished, for the cells a neighbour of which changed
+(:func:`planner.sweep.needs_round`). Each worker builds its solver once: :class:`SolverCache`, a worker plugin, holds a :class:`planner.sweep.ProblemCache` for the
 life of the worker, and every task on that worker takes its problem from there.
 
 A cell's starts run sequentially in the task's thread: Dask parallelises over cells (a worker
@@ -17,11 +20,12 @@ import threading
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from typing import Any
 
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
 
-from planner.sweep import Cell, CellResult, ProblemCache, solve_cell, wave_order, warm_parents
+from planner.sweep import Cell, CellResult, ProblemCache, improve_cell, needs_round, neighbours, round_cap, solve_cell
 from silvia.errors import ConfigError, SilviaError
 from silvia.exit_codes import EXIT_NEGATIVE
 from silvia.scenario import Scenario
@@ -71,11 +75,20 @@ class SolverCache(WorkerPlugin):
         self.address = state["address"]
 
 
-def _cell_task(scenario: Scenario, cell: Cell, warm: bool, *parents: CellResult) -> CellResult:
-    """One cell on a worker, with that worker's cached solver."""
-    worker = get_worker()
-    plugin: SolverCache = worker.plugins[PLUGIN_NAME]
-    return solve_cell(scenario, cell, plugin.cache(), parents, warm=warm, worker=plugin.address)
+def _cell_task(scenario: Scenario, cell: Cell) -> CellResult:
+    """One cell's own search on a worker, with that worker's cached solver."""
+    plugin: SolverCache = get_worker().plugins[PLUGIN_NAME]
+    return solve_cell(scenario, cell, plugin.cache(), worker=plugin.address)
+
+
+def _improve_task(scenario: Scenario, cell: Cell, changed: tuple[bool, ...], own: CellResult,
+                  *around: CellResult) -> CellResult:
+    """One round of a cell's tries of its neighbours' plans, on a worker, with its cached solver.
+    ``changed``: per neighbour, whether it changed in the last round (a neighbour not run in the last
+    round still holds the flag of the round it last ran)."""
+    plugin: SolverCache = get_worker().plugins[PLUGIN_NAME]
+    around = tuple(replace(n, changed=f) for n, f in zip(around, changed, strict=True))
+    return improve_cell(scenario, cell, plugin.cache(), own, around, worker=plugin.address)
 
 
 def check_address(text: str) -> str:
@@ -149,29 +162,67 @@ def run_on_dask(client: Client, scenario: Scenario, cells: list[Cell], *, warm: 
                 on_result: Callable[[CellResult], None] | None = None) -> list[CellResult]:
     """Solve every cell on the client's cluster; results in the order of ``cells``.
 
-    With ``warm`` each task waits for its warm parents and starts from the better one; without it
-    every cell is independent and cold (the baseline the warm start is measured against)."""
+    ``warm``: then rounds of basin propagation between neighbours, as :func:`planner.sweep.run_inline`
+    runs them (the same answer); without it every cell is its own search alone. ``on_result`` is
+    called with each cell's search, then with each cell whose plans a round changed."""
     client.register_plugin(SolverCache(), name=PLUGIN_NAME)
     [sc] = client.scatter([scenario], broadcast=True)
     tag = uuid.uuid4().hex[:8]
-    futures: dict[tuple[int, int], Any] = {}
-    for cell in wave_order(cells):
-        parents = [futures[k] for k in warm_parents(cell) if k in futures] if warm else []
-        futures[(cell.i, cell.j)] = client.submit(_cell_task, sc, cell, warm, *parents, pure=False,
-                                                  key=f"silvia-sweep-{tag}-{cell.i}-{cell.j}")
-    where = {f.key: k for k, f in futures.items()}
     label = {(c.i, c.j): c.label for c in cells}
-    done: dict[tuple[int, int], CellResult] = {}
-    for fut in as_completed(list(futures.values())):
+    keys = set(label)
+    futures: dict[tuple[int, int], Any] = {}  # the latest state of each cell
+    rounds: list[dict[tuple[int, int], Any]] = [{}]
+    for cell in cells:
+        rounds[0][(cell.i, cell.j)] = client.submit(_cell_task, sc, cell, pure=False,
+                                                    key=f"silvia-sweep-{tag}-0-{cell.i}-{cell.j}")
+    futures.update(rounds[0])
+    if warm:  # round 1 right away: each cell's tries wait only for its own neighbourhood
+        rounds.append(_submit_round(client, sc, [c for c in cells if neighbours(c, keys)], futures, 1, tag, None))
+    state: dict[tuple[int, int], CellResult] = {}
+    _collect(rounds[0], state, label, futures, on_result, first=True)
+    cap = round_cap(cells)
+    r = 1
+    while warm and r < len(rounds):
+        _collect(rounds[r], state, label, futures, on_result, first=False)
+        for k in keys - set(rounds[r]):
+            state[k].changed = False  # not run this round: nothing changed
+        futures.update(rounds[r])
+        todo = [c for c in cells if needs_round(c, state)]
+        if todo and r < cap:
+            rounds.append(_submit_round(client, sc, todo, futures, r + 1, tag, state))
+        elif todo:
+            log.warning("basin propagation stopped after %d rounds with cells still changing", cap)
+        r += 1
+    return [state[(c.i, c.j)] for c in cells]
+
+
+def _submit_round(client: Client, sc: Any, todo: list[Cell], futures: dict[tuple[int, int], Any], r: int,
+                  tag: str, state: dict[tuple[int, int], CellResult] | None) -> dict[tuple[int, int], Any]:
+    """Round ``r``'s tasks; ``state``: the round before's (None: round 1, every cell's search is new)."""
+    keys = set(futures)
+    out = {}
+    for c in todo:
+        around = neighbours(c, keys)
+        changed = tuple(state[k].changed if state is not None else True for k in around)
+        out[(c.i, c.j)] = client.submit(_improve_task, sc, c, changed, futures[(c.i, c.j)],
+                                        *[futures[k] for k in around], pure=False,
+                                        key=f"silvia-sweep-{tag}-{r}-{c.i}-{c.j}")
+    return out
+
+
+def _collect(batch: dict[tuple[int, int], Any], state: dict[tuple[int, int], CellResult], label: dict[tuple[int, int], str],
+             futures: dict[tuple[int, int], Any], on_result: Callable[[CellResult], None] | None, *, first: bool) -> None:
+    """Wait for one round's tasks; the first failure cancels everything (nothing written)."""
+    where = {f.key: k for k, f in batch.items()}
+    for fut in as_completed(list(batch.values())):
         k = where[fut.key]
         try:
             res = fut.result()
         except Exception as e:  # noqa: BLE001 - the worker's exception, re-raised with the cell it belongs to
-            for f in futures.values():
+            for f in [*futures.values(), *batch.values()]:
                 f.cancel()
             raise SweepEngineError(f"the sweep stopped, nothing written: cell {label[k]} failed on its "
                                    f"worker: {type(e).__name__}: {e}") from e
-        done[k] = res
-        if on_result is not None:
+        state[k] = res
+        if on_result is not None and (first or res.changed):
             on_result(res)
-    return [done[(c.i, c.j)] for c in cells]
