@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Sweep benchmark: cells per second of `silvia sweep` on 1 and 2 local Dask workers, and what the
-warm start between neighbours saves against cold cells.
+basin propagation between neighbours (each cell trying its neighbours' plans) costs over cold cells.
 
 Two local clusters (1 worker, 2 workers; processes, one thread each) stay up for the whole run and
 take turns sample by sample, so a load change on this shared machine hits both alike. A sample is
@@ -10,11 +10,12 @@ sample builds its solver once per worker, as a real sweep does). Per sample the 
 - wall time from the first submit to the last result, and cells/s;
 - CPU seconds of the worker processes over the sample (``client.run(time.process_time)``), and of
   the cell tasks' threads (the solves themselves);
-- IPOPT iterations over every cell.
+- IPOPT iterations over every cell, and those of the tries of a neighbour's plan;
+- the cells whose cheapest plan or recommended plan came from a neighbour's plan.
 
-Then, on the 1-worker cluster, the same grid cold (``warm=False``: no neighbour solutions) for the
-iteration and CPU gain of the warm start, and warm from the previous point
-itself (``planner.homotopy.WARM_SETTLE`` and ``WARM_POLISH_SETTLED``, measured, not the default). Medians are printed with the load average before and
+Then, on the 1-worker cluster, the same grid cold (``warm=False``: every cell its own search
+alone), and the tries warm-started from the neighbour's point itself
+(``planner.homotopy.WARM_SETTLE`` and ``WARM_POLISH_SETTLED``, measured, not the default). Medians are printed with the load average before and
 after. The cluster start time (processes spawned, imports) is printed separately: it is paid once
 per sweep, not per cell.
 
@@ -50,6 +51,8 @@ def _sample(client: Any, scenario: Any, cells: list[Any], warm: bool, settle: bo
     rows = [r.row for r in results]
     return {"wall": wall, "cells_per_s": len(rows) / wall, "worker_cpu": cpu,
             "task_cpu": sum(r.cpu_time_s for r in rows), "iterations": sum(r.iterations for r in rows),
+            "tried": sum(r.warm_points for r in rows), "tried_iterations": sum(r.warm_iterations for r in rows),
+            "won": sum(1 for r in rows if r.warm_from),
             "safe": sum(r.safe for r in rows), "builds": sum(r.built_problem for r in rows)}
 
 
@@ -91,28 +94,26 @@ def main() -> None:
                     samples[name].append(s)
                     print(f"  sample {rep + 1} {name:<15} {s['wall']:7.2f} s wall  {s['cells_per_s']:6.3f} cells/s  "
                           f"worker CPU {s['worker_cpu']:6.2f} s  task CPU {s['task_cpu']:6.2f} s  "
-                          f"{int(s['iterations'])} iterations  {int(s['safe'])} safe  {int(s['builds'])} solver builds  "
+                          f"{int(s['iterations'])} iterations ({int(s['tried_iterations'])} in {int(s['tried'])} tries, "
+                          f"{int(s['won'])} cells won by a try)  {int(s['safe'])} safe  {int(s['builds'])} solver builds  "
                           f"load {os.getloadavg()[0]:.2f}", flush=True)
     load1 = os.getloadavg()
-    waves: dict[int, int] = {}
-    for c in cells:
-        waves[c.i + c.j] = waves.get(c.i + c.j, 0) + 1
-    bound = len(cells) / sum(-(-n // 2) for n in waves.values())
     print(f"\ncluster start: 1 worker {start1:.2f} s, 2 workers {start2:.2f} s (once per sweep)")
-    print(f"{'case':<16}{'wall s':>9}{'cells/s':>10}{'worker CPU s':>14}{'task CPU s':>12}{'iterations':>12}")
+    print(f"{'case':<16}{'wall s':>9}{'cells/s':>10}{'worker CPU s':>14}{'task CPU s':>12}{'iterations':>12}"
+          f"{'in tries':>10}{'won':>5}")
     for name, ss in samples.items():
         print(f"{name:<16}{_median(ss, 'wall'):9.2f}{_median(ss, 'cells_per_s'):10.3f}{_median(ss, 'worker_cpu'):14.2f}"
-              f"{_median(ss, 'task_cpu'):12.2f}{_median(ss, 'iterations'):12.0f}")
+              f"{_median(ss, 'task_cpu'):12.2f}{_median(ss, 'iterations'):12.0f}{_median(ss, 'tried_iterations'):10.0f}"
+              f"{_median(ss, 'won'):5.0f}")
     one, two, cold = samples["1 worker"], samples["2 workers"], samples["1 worker, cold"]
     print(f"speed-up 1 -> 2 workers (cells/s, medians): {_median(two, 'cells_per_s') / _median(one, 'cells_per_s'):.2f}x "
-          f"(at best {bound:.2f}x here: a cell waits for its neighbours, so the grid runs in {len(waves)} waves of "
-          f"{', '.join(str(waves[k]) for k in sorted(waves))} cells)")
-    print(f"warm start against cold (1 worker, medians): iterations {_median(cold, 'iterations'):.0f} -> "
+          f"(the cells' own searches are independent; a round of tries waits for a cell's neighbours)")
+    print(f"basin propagation against cold (1 worker, medians): iterations {_median(cold, 'iterations'):.0f} -> "
           f"{_median(one, 'iterations'):.0f} ({_median(cold, 'iterations') / _median(one, 'iterations'):.2f}x), "
           f"task CPU {_median(cold, 'task_cpu'):.2f} -> {_median(one, 'task_cpu'):.2f} s "
           f"({_median(cold, 'task_cpu') / _median(one, 'task_cpu'):.2f}x)")
     st = samples["1 worker, settle warm"]
-    print(f"warm-started starts from IPOPT's default point -> from the previous point itself (WARM_SETTLE and "
+    print(f"tries from IPOPT's default point -> from the neighbour's point itself (WARM_SETTLE and "
           f"WARM_POLISH_SETTLED; 1 worker, medians): iterations {_median(one, 'iterations'):.0f} -> "
           f"{_median(st, 'iterations'):.0f}, task CPU {_median(one, 'task_cpu'):.2f} -> {_median(st, 'task_cpu'):.2f} s, "
           f"safe cells {_median(one, 'safe'):.0f} -> {_median(st, 'safe'):.0f}")
