@@ -1,4 +1,5 @@
-"""Warm-started starts (``plan_transition(warm_start=...)``, what ``silvia sweep`` and the daemon do):
+"""Warm-started starts (``plan_transition(warm_start=...)``, what the daemon does; ``silvia sweep``'s tries of a
+neighbour's plan take the same path, ``planner.homotopy.solve_from``):
 the default path (IPOPT's default initial point) and the measured alternative from the previous
 point itself (``planner.homotopy.WARM_SETTLE`` / ``WARM_POLISH_SETTLED``) both re-plan a
 neighbouring S_tau from the nominal result, without falling back to a cold start, to plans that
