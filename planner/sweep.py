@@ -155,6 +155,7 @@ class CellResult:
     offers: list[Offer]  # recommended, then cheapest (one when they are the same plan); solutions from the fallback are not offered
     keys: frozenset[tuple[frozenset[str], ...]]  # the sequences it has (mirror images included): not tried again
     origin: dict[int, str] = field(default_factory=dict)  # tried start -> 's_mu/s_tau' of the neighbour it came from
+    tried: frozenset[tuple[str, tuple[frozenset[str], ...]]] = frozenset()  # (neighbour, sequence) offers tried: once each
     round: int = 0  # 0: the cell's own search; r: after the r-th round of tries
     changed: bool = True  # its offers changed in this round (its neighbours try them in the next)
 
@@ -295,9 +296,10 @@ def solve_cell(scenario: Scenario, cell: Cell, cache: ProblemCache, *, worker: s
 
 
 def _untried(own: CellResult, neighbours: Iterable[CellResult]) -> list[tuple[Cell, Offer]]:
-    """The offers of the neighbours that changed last round whose sequence this cell does not have."""
+    """The offers of the neighbours that changed last round whose sequence this cell does not have
+    and has not tried from that neighbour before."""
     return [(n.cell, o) for n in sorted(neighbours, key=lambda n: (n.cell.i, n.cell.j)) if n.changed
-            for o in n.offers if o.key not in own.keys]
+            for o in n.offers if o.key not in own.keys and (_label(n.cell), o.key) not in own.tried]
 
 
 def _adds(own: CellResult, cand: Candidate) -> bool:
@@ -330,6 +332,7 @@ def improve_cell(scenario: Scenario, cell: Cell, cache: ProblemCache, own: CellR
     tally = _Tally(r0.iterations, r0.solve_time_s, r0.select_time_s, r0.cpu_time_s, r0.warm_points, r0.warm_iterations)
     k = max((r.start for r in own.starts), default=-1) + 1
     tries, origin = [], dict(own.origin)
+    tried = own.tried | {(_label(n), o.key) for n, o in todo}
     t0 = time.perf_counter()
     for n, offer in todo:
         res = solve_from(problem, sc.planner, k, offer.x)
@@ -347,11 +350,12 @@ def improve_cell(scenario: Scenario, cell: Cell, cache: ProblemCache, own: CellR
         row = replace(r0, iterations=tally.iterations, solve_time_s=tally.solve_time_s, warm_points=tally.tried,
                       warm_iterations=tally.tried_iterations, cpu_time_s=r0.cpu_time_s + time.thread_time() - t_cpu,
                       built_problem=r0.built_problem or built)
-        return replace(own, row=row, starts=own.starts + tries, origin=origin, round=own.round + 1, changed=False)
+        return replace(own, row=row, starts=own.starts + tries, origin=origin, tried=tried, round=own.round + 1,
+                       changed=False)
     res = _assess(sc, problem, cell, own.starts + tries, r0.starts, origin, tally, r0.built_problem or built,
                   worker)
     res.row.cpu_time_s = r0.cpu_time_s + time.thread_time() - t_cpu
-    res.round = own.round + 1
+    res.round, res.tried = own.round + 1, tried
     res.changed = [o.key for o in res.offers] != [o.key for o in own.offers]
     log.info("%s: tried %d neighbours' plans (%d iterations): %s %s%s", cell.label, len(tries), spent,
              res.row.status, res.row.sequence, ", improved" if res.changed else "")
