@@ -148,6 +148,15 @@ def test_the_map_does_not_depend_on_the_order_of_the_cells(scenario, line_rows: 
     assert at18.warm_points > 0 and "2-4" in at18.found.split(";")  # 3.0's 2-4, tried at 1.8, holds there
 
 
+def test_a_neighbours_plan_wins_where_the_cells_own_search_missed_the_cheaper_basin(scenario) -> None:  # type: ignore[no-untyped-def]
+    """One start: at S_tau 4.2 it ends in a 4-2 (1.8950); the 2-4 that S_tau 3.6's start found, tried at 4.2,
+    holds there and is cheaper (1.8676, what four starts find at 4.2 on their own)."""
+    rows = {r.row.s_tau: r.row for r in run_inline(scenario.with_settings(starts=1), cells_of((1.1,), (3.6, 4.2)))}
+    at42 = rows[4.2]
+    assert (at42.cheapest_sequence, at42.warm_from) == ("2-4", "1.1/3.6") and at42.cheapest_cost < 1.87
+    assert "4-2" in at42.found.split(";") and at42.warm_points >= 1 and at42.converged == 1
+
+
 def _row(s_mu: float, s_tau: float, seq: str, safe: bool) -> SweepRow:
     status = "safe" if safe else ("unsafe" if seq else "infeasible")
     cost = 1.8 if seq else math.nan
