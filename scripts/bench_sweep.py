@@ -20,6 +20,10 @@ after. The cluster start time (processes spawned, imports) is printed separately
 per sweep, not per cell.
 
 Usage: python scripts/bench_sweep.py [--repeats 3] [--s-mu 1.1:1.7:3] [--s-tau 1.8:2.4:3] [--starts 4]
+       [--cases 1,2,cold,settle]
+
+The script also runs against a tree from before session 5 (PYTHONPATH=that tree): the old
+cell-after-cell warm start, with no tries to count.
 """
 
 from __future__ import annotations
@@ -51,8 +55,10 @@ def _sample(client: Any, scenario: Any, cells: list[Any], warm: bool, settle: bo
     rows = [r.row for r in results]
     return {"wall": wall, "cells_per_s": len(rows) / wall, "worker_cpu": cpu,
             "task_cpu": sum(r.cpu_time_s for r in rows), "iterations": sum(r.iterations for r in rows),
-            "tried": sum(r.warm_points for r in rows), "tried_iterations": sum(r.warm_iterations for r in rows),
-            "won": sum(1 for r in rows if r.warm_from),
+            # tables of the old cell-after-cell warm start (before session 5) have no tries
+            "tried": sum(r.warm_points for r in rows) if hasattr(rows[0], "warm_iterations") else 0,
+            "tried_iterations": sum(getattr(r, "warm_iterations", 0) for r in rows),
+            "won": sum(1 for r in rows if r.warm_from) if hasattr(rows[0], "warm_iterations") else 0,
             "safe": sum(r.safe for r in rows), "builds": sum(r.built_problem for r in rows)}
 
 
@@ -70,7 +76,10 @@ def main() -> None:
     ap.add_argument("--s-mu", default="1.1:1.7:3")
     ap.add_argument("--s-tau", default="1.8:2.4:3")
     ap.add_argument("--starts", type=int, default=4)
+    ap.add_argument("--cases", default="1,2,cold,settle",
+                    help="which samples to take: 1 and 2 workers, 1 worker cold, 1 worker with the settle flags")
     args = ap.parse_args()
+    wanted = set(args.cases.split(","))
     scenario = load_scenario("parallel-wall").with_settings(starts=args.starts)
     cells = cells_of(parse_range(args.s_mu, "--s-mu"), parse_range(args.s_tau, "--s-tau"))
     load0 = os.getloadavg()
@@ -87,9 +96,12 @@ def main() -> None:
             c1.run(lambda: None)
             c2.run(lambda: None)
             for rep in range(args.repeats):
-                for name, client, warm, settle in (("1 worker", c1, True, False), ("2 workers", c2, True, False),
-                                                   ("1 worker, cold", c1, False, False),
-                                                   ("1 worker, settle warm", c1, True, True)):
+                for case, name, client, warm, settle in (("1", "1 worker", c1, True, False),
+                                                         ("2", "2 workers", c2, True, False),
+                                                         ("cold", "1 worker, cold", c1, False, False),
+                                                         ("settle", "1 worker, settle warm", c1, True, True)):
+                    if case not in wanted:
+                        continue
                     s = _sample(client, scenario, cells, warm, settle)
                     samples[name].append(s)
                     print(f"  sample {rep + 1} {name:<15} {s['wall']:7.2f} s wall  {s['cells_per_s']:6.3f} cells/s  "
@@ -102,21 +114,26 @@ def main() -> None:
     print(f"{'case':<16}{'wall s':>9}{'cells/s':>10}{'worker CPU s':>14}{'task CPU s':>12}{'iterations':>12}"
           f"{'in tries':>10}{'won':>5}")
     for name, ss in samples.items():
+        if not ss:
+            continue
         print(f"{name:<16}{_median(ss, 'wall'):9.2f}{_median(ss, 'cells_per_s'):10.3f}{_median(ss, 'worker_cpu'):14.2f}"
               f"{_median(ss, 'task_cpu'):12.2f}{_median(ss, 'iterations'):12.0f}{_median(ss, 'tried_iterations'):10.0f}"
               f"{_median(ss, 'won'):5.0f}")
     one, two, cold = samples["1 worker"], samples["2 workers"], samples["1 worker, cold"]
-    print(f"speed-up 1 -> 2 workers (cells/s, medians): {_median(two, 'cells_per_s') / _median(one, 'cells_per_s'):.2f}x "
-          f"(the cells' own searches are independent; a round of tries waits for a cell's neighbours)")
-    print(f"basin propagation against cold (1 worker, medians): iterations {_median(cold, 'iterations'):.0f} -> "
-          f"{_median(one, 'iterations'):.0f} ({_median(cold, 'iterations') / _median(one, 'iterations'):.2f}x), "
-          f"task CPU {_median(cold, 'task_cpu'):.2f} -> {_median(one, 'task_cpu'):.2f} s "
-          f"({_median(cold, 'task_cpu') / _median(one, 'task_cpu'):.2f}x)")
     st = samples["1 worker, settle warm"]
-    print(f"tries from IPOPT's default point -> from the neighbour's point itself (WARM_SETTLE and "
-          f"WARM_POLISH_SETTLED; 1 worker, medians): iterations {_median(one, 'iterations'):.0f} -> "
-          f"{_median(st, 'iterations'):.0f}, task CPU {_median(one, 'task_cpu'):.2f} -> {_median(st, 'task_cpu'):.2f} s, "
-          f"safe cells {_median(one, 'safe'):.0f} -> {_median(st, 'safe'):.0f}")
+    if one and two:
+        print(f"speed-up 1 -> 2 workers (cells/s, medians): {_median(two, 'cells_per_s') / _median(one, 'cells_per_s'):.2f}x "
+              f"(the cells' own searches are independent; a round of tries waits for a cell's neighbours)")
+    if one and cold:
+        print(f"basin propagation against cold (1 worker, medians): iterations {_median(cold, 'iterations'):.0f} -> "
+              f"{_median(one, 'iterations'):.0f} ({_median(cold, 'iterations') / _median(one, 'iterations'):.2f}x), "
+              f"task CPU {_median(cold, 'task_cpu'):.2f} -> {_median(one, 'task_cpu'):.2f} s "
+              f"({_median(cold, 'task_cpu') / _median(one, 'task_cpu'):.2f}x)")
+    if one and st:
+        print(f"tries from IPOPT's default point -> from the neighbour's point itself (WARM_SETTLE and "
+              f"WARM_POLISH_SETTLED; 1 worker, medians): iterations {_median(one, 'iterations'):.0f} -> "
+              f"{_median(st, 'iterations'):.0f}, task CPU {_median(one, 'task_cpu'):.2f} -> {_median(st, 'task_cpu'):.2f} s, "
+              f"safe cells {_median(one, 'safe'):.0f} -> {_median(st, 'safe'):.0f}")
     print(f"load average at the end {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
 
 
