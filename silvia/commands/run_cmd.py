@@ -201,7 +201,8 @@ def prepare(target: str | Any, *, robot: str | None = None, config_path: Path | 
     check_plan_for_execution(plan, robot_in_use, servo_map,   # silvia verify's checks included
                              contact_torque_tol_nm=config.contact_torque.tolerance_nm,
                              obstacle_clearance_m=config.swing.obstacle_clearance_m,
-                             idle_standoff_m=config.swing.idle_standoff_m)
+                             idle_standoff_m=config.swing.idle_standoff_m,
+                             place_force_n=config.swing.place_force_n)
     calibration: dict[str, Any] = {"source": None, "sha256": None, "kind": "nominal"}
     cal = None
     if calibration_path is not None:
@@ -232,6 +233,7 @@ def _build_trajectories(plan: Any, robot: Any, servo_map: Any, calibration: Any,
     stiffness = stiffness_from_calibration(servo_map, calibration)
     options = TrajectoryOptions(obstacle_clearance_m=config.swing.obstacle_clearance_m,
                                 idle_standoff_m=config.swing.idle_standoff_m,
+                                place_force_n=config.swing.place_force_n,
                                 contact_torque_tol_nm=config.contact_torque.tolerance_nm)
     trajectories: list[Any] = list(build_round_trajectories(plan, stiffness, robot, servo_map, options))
     end = trajectories[-1].sample(trajectories[-1].duration_s).expected_rad if trajectories else None

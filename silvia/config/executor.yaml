@@ -57,3 +57,11 @@ swing:                           # swing toes between rounds (the planner plans 
                                  # (chosen: the toe is modelled as a point, and the executed spline may
                                  # leave the straight line by up to 5 mm; 2 cm covers that with room for
                                  # the toe's real size and a brick placed a little off its nominal place)
+  place_force_n: 3.0             # N: a toe put down on its surface (place; an idle toe's touch) then presses on
+                                 # with this normal force before anything else loads it, commanded through the
+                                 # VJM offsets as a force distribution: the other toes take the reaction inside
+                                 # mu/S_mu and tau_max/S_tau, or the gate refuses the plan (silvia.execution.press,
+                                 # docs/execution.md "The press"). Placed with zero force, half a count of goal
+                                 # rounding on each joint can leave a toe short of its surface: up to 0.85 N of its
+                                 # normal load on the bundled plans (0.10 to 0.36 mm at 0.6 to 8.2 N/mm along the
+                                 # normal); 3 N keeps at least 2 N on it, 3 % of the weight. 0: no press

@@ -137,7 +137,7 @@ def check_path(ctx: BuildContext, where: str, tp: TimedPhase, contacts: dict[str
             for srf in plan.surfaces:
                 if srf.bounds is None:
                     d = srf.distance(toe)
-                    bad(f"pen {leg} {srf.name}", d < -(opt.contact_tol_m + opt.place_depth_m),
+                    bad(f"pen {leg} {srf.name}", d < -opt.contact_tol_m,
                         lambda i, d=d, srf=srf: f"swing toe {leg} is {-d[i] * 1000:.1f} mm inside {srf.name}")
         for link, o, depth in _obstacle_depths(ctx, leg, rot, com, q):
             bad(f"obstacle {leg} {link} {o.name}", depth > opt.obstacle_tol_m,

@@ -72,6 +72,7 @@ class ContactTorqueSettings:
 class SwingSettings:
     obstacle_clearance_m: float    # a swing toe's carry passes at least this far from every obstacle
     idle_standoff_m: float         # an idle toe (unloaded at its surface through a round) waits this far off it
+    place_force_n: float           # a toe put down on its surface then presses on with this normal force
 
 
 @dataclass(frozen=True)
@@ -140,9 +141,10 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
     ct.reject_unknown(["tolerance_nm"])
     contact = ContactTorqueSettings(tolerance_nm=ct.number("tolerance_nm", positive=True, maximum=1.0))
     sw = v.child("swing")
-    sw.reject_unknown(["obstacle_clearance_m", "idle_standoff_m"])
+    sw.reject_unknown(["obstacle_clearance_m", "idle_standoff_m", "place_force_n"])
     swing = SwingSettings(obstacle_clearance_m=sw.number("obstacle_clearance_m", minimum=0.0, maximum=0.2),
-                          idle_standoff_m=sw.number("idle_standoff_m", minimum=0.0, maximum=0.05))
+                          idle_standoff_m=sw.number("idle_standoff_m", minimum=0.0, maximum=0.05),
+                          place_force_n=sw.number("place_force_n", minimum=0.0, maximum=20.0))
     return ExecutorConfig(loop=loop, monitors=monitors, can=can, contact_torque=contact, swing=swing, source=source)
 
 

@@ -179,7 +179,7 @@ def _contact_torque_reasons(plan: Plan, robot: Robot, tol_nm: float) -> list[str
 
 
 def _between_rounds_reasons(plan: Plan, robot: Robot, *, skip: bool, obstacle_clearance_m: float | None,
-                            idle_standoff_m: float | None = None) -> list[str]:
+                            idle_standoff_m: float | None = None, place_force_n: float | None = None) -> list[str]:
     """The postures the trajectory commands between the rounds (:mod:`.transfer`), checked with the
     robot in use; skipped when the plan is already refused for another robot or has NaNs."""
     if skip:
@@ -191,7 +191,10 @@ def _between_rounds_reasons(plan: Plan, robot: Robot, *, skip: bool, obstacle_cl
         obstacle_clearance_m = load_executor_config().swing.obstacle_clearance_m
     if idle_standoff_m is None:
         idle_standoff_m = load_executor_config().swing.idle_standoff_m
-    opt = TrajectoryOptions(obstacle_clearance_m=obstacle_clearance_m, idle_standoff_m=idle_standoff_m)
+    if place_force_n is None:
+        place_force_n = load_executor_config().swing.place_force_n
+    opt = TrajectoryOptions(obstacle_clearance_m=obstacle_clearance_m, idle_standoff_m=idle_standoff_m,
+                            place_force_n=place_force_n)
     try:
         return transfer_reasons(plan, robot, opt)
     except Exception as e:  # a malformed in-memory plan must still be refused, not crash the gate
@@ -201,7 +204,7 @@ def _between_rounds_reasons(plan: Plan, robot: Robot, *, skip: bool, obstacle_cl
 def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
                              contact_torque_tol_nm: float | None = None,
                              obstacle_clearance_m: float | None = None,
-                             idle_standoff_m: float | None = None) -> None:
+                             idle_standoff_m: float | None = None, place_force_n: float | None = None) -> None:
     """Raise :class:`PlanRejected` listing every reason this plan must not run on ``robot``.
 
     Checks: the plan was made for this robot description and this servo map (fingerprints of
@@ -214,7 +217,10 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
     is about to swing still on its old toe at the new body pose, :mod:`.transfer`), are within reach,
     joint limits, torque limit and outside the obstacles (swing lifts raised for
     ``obstacle_clearance_m``; None: the bundled executor config's ``swing.obstacle_clearance_m``),
-    idle toes' hover postures included (``idle_standoff_m``; None: its ``swing.idle_standoff_m``).
+    idle toes' hover postures included (``idle_standoff_m``; None: its ``swing.idle_standoff_m``), and
+    the press of the toes put down (``place_force_n``; None: its ``swing.place_force_n``): a force
+    distribution within the friction and torque limits must exist for it, and the spread after the
+    last round (its idle toes' touch included).
     """
     if contact_torque_tol_nm is None:
         contact_torque_tol_nm = load_executor_config().contact_torque.tolerance_nm
@@ -251,7 +257,8 @@ def check_plan_for_execution(plan: Plan, robot: Robot, servo_map: ServoMap, *,
     reasons += nan
     reasons += _limit_reasons(plan, robot)
     reasons += _between_rounds_reasons(plan, robot, skip=bool(nan) or mine != theirs,
-                                       obstacle_clearance_m=obstacle_clearance_m, idle_standoff_m=idle_standoff_m)
+                                       obstacle_clearance_m=obstacle_clearance_m, idle_standoff_m=idle_standoff_m,
+                                       place_force_n=place_force_n)
     try:
         with np.errstate(invalid="ignore", over="ignore"):  # NaNs are reported above
             reasons += [f"silvia verify: {v}" for v in verify_plan(plan)]

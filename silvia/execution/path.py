@@ -63,10 +63,9 @@ class TrajectoryOptions:
     settle_max_deviation_rad: float = 0.35  # the settle refuses to start farther from round 0
     max_waypoint_step_rad: float = 0.6  # a larger joint step between IK waypoints is a branch jump
     swing_path_tol_m: float = 5e-3  # a swing toe may leave its straight path by this much between waypoints
-    # a placed toe ends this far into its target surface: one count of goal rounding (1.5 mrad) moves a toe
-    # 0.3 m out by 0.46 mm, so a toe placed exactly can stop short of a wall, and its load offsets then steer
-    # it along the wall, not into it (seen in the bar-toe 4-2: four wall toes 0.17 mm off slid down the walls)
-    place_depth_m: float = 5e-4
+    place_force_n: float = 0.0  # N, a toe put down on its surface (place, an idle toe's touch) then presses on with
+    #                             this normal force, its reaction spread within the limits (silvia.execution.press);
+    #                             silvia run and the daemon pass executor.yaml's swing.place_force_n; 0: no press
     require_held_body: bool = True  # refuse samples where the contacts leave a body motion unsprung
     held_body_rel_eig: float = 1e-6  # smallest/largest eigenvalue of the scaled body stiffness
     held_body_length_m: float = 0.2  # m, scales rotations against translations in that test

@@ -31,21 +31,20 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterator
 
 import numpy as np
 
 from drivers.servo_map import ServoMap
 from silvia.errors import ConfigError, KinematicsError
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
-from silvia.plan import Plan, Round
+from silvia.plan import Plan
 from silvia.robot import Robot
-from silvia.scenario import Surface
 
-from .checks import BuildContext, ToesOfS, angular_jacobians, check_path, surface_at
+from .checks import BuildContext, ToesOfS, angular_jacobians, check_path
 from .gate import PlanRejected
-from .idle import hovering_legs
 from .path import Phase, PhasePath, RoundTrajectory, TimedPhase, TrajectoryOptions, TrajectorySample, min_jerk, scale_time
-from .phases import forces_of, line, round_phase_geometry, torques_of
+from .phases import PhaseGeometry, forces_of, round_phase_geometry, spread_phase_geometry, torques_of
 from .phases import placed_toes as _placed_toes
 from .stiffness import JointStiffness
 from .vjm import vjm_offsets
@@ -151,11 +150,17 @@ def _make_path(ctx: BuildContext, where: str, n_wp: int, com: tuple[np.ndarray, 
 def _round_phases(ctx: BuildContext, j: int, q_start: np.ndarray) -> tuple[list[TimedPhase], np.ndarray]:
     """Round j's phases: the geometry of :func:`.phases.round_phase_geometry` (the same the gate's
     :mod:`.transfer` check samples), waypoints by inverse kinematics, splines, checked at samples."""
+    return _phases(ctx, round_phase_geometry(ctx.plan, j, ctx.opt, swing_clearance_m=ctx.limits.swing_clearance_m),
+                   q_start, f"round {j}")
+
+
+def _phases(ctx: BuildContext, geometry: Iterator[PhaseGeometry], q_start: np.ndarray,
+            label: str) -> tuple[list[TimedPhase], np.ndarray]:
     out: list[TimedPhase] = []
     t_acc = 0.0
     q = q_start
-    for ph in round_phase_geometry(ctx.plan, j, ctx.opt, swing_clearance_m=ctx.limits.swing_clearance_m):
-        where = f"round {j} phase {ph.name!r}"
+    for ph in geometry:
+        where = f"{label} phase {ph.name!r}"
         path, q = _make_path(ctx, where, ph.waypoints, ph.com, ph.rpy, ph.forces, ph.torques, ph.toes_of_s, q)
         tp = TimedPhase(ph.name, ph.why_safe, path, 0.0, 1.0, False)
         d = scale_time(tp, ctx.limits, ctx.opt)
@@ -190,13 +195,6 @@ def _context(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: Ser
 def placed_toes(ctx: BuildContext, j: int) -> dict[str, np.ndarray]:
     """Where each toe is at the start of round j (:func:`.phases.placed_toes`)."""
     return _placed_toes(ctx.plan, ctx.opt, j)
-
-
-def _unpress(pressed: dict[str, np.ndarray], planned: dict[str, np.ndarray]) -> ToesOfS:
-    """Toes going from where the last place phase pressed them back to their planned points, linear in
-    s: with the load growing as s, the force on such a toe goes from the press to the planned one
-    and never pulls (a jump back at s = 0 pulled the wall toes off the walls)."""
-    return lambda s: {leg: pressed[leg] + s * (planned[leg] - pressed[leg]) for leg in planned}
 
 
 def _round_posture(ctx: BuildContext, j: int, toes: dict[str, np.ndarray] | None = None) -> np.ndarray:
@@ -270,81 +268,19 @@ def settle_trajectory(present_rad: np.ndarray, plan: Plan, stiffness: JointStiff
     return RoundTrajectory(0, [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)  # type: ignore[attr-defined]
 
 
-def _spread_forces(ctx: BuildContext, r: Round, q: np.ndarray, contacts: dict[str, Surface]) -> np.ndarray:
-    """Forces (L, 3) over every contacting leg that balance gravity with the least peak torque use.
-
-    Linear program (scipy HiGHS): minimise t subject to force and moment equilibrium about the COM,
-    an octagonal friction pyramid inscribed in each cone mu/S_mu, and |J^T f| <= t tau_max/S_tau per
-    joint; then, at t <= 1.02 t*, the least total normal force (no needless squeeze).
-    """
-    from scipy.optimize import linprog
-
-    plan, robot = ctx.plan, ctx.robot
-    prm = plan.parameters
-    tau_lim = prm.tau_max / prm.s_tau
-    legs = [leg for leg in robot.leg_names if leg in contacts]
-    nv = 3 * len(legs) + 1
-    a_eq, b_eq = np.zeros((6, nv)), np.zeros(6)
-    b_eq[2] = robot.weight
-    a_ub, b_ub = [], []
-    rot = rpy_to_matrix(r.rpy)
-    normal_cost = np.zeros(nv)
-    for i, leg in enumerate(legs):
-        cols = slice(3 * i, 3 * i + 3)
-        p = r.legs[leg].p
-        a_eq[:3, cols] = np.eye(3)
-        rx = p - r.com
-        a_eq[3:, cols] = np.array([[0.0, -rx[2], rx[1]], [rx[2], 0.0, -rx[0]], [-rx[1], rx[0], 0.0]])
-        srf = contacts[leg]
-        t1, t2 = srf.tangents
-        n = np.asarray(srf.normal, dtype=float)
-        normal_cost[cols] = n
-        apothem = srf.mu / prm.s_mu * math.cos(math.pi / 8)
-        for k in range(8):
-            d = math.cos(k * math.pi / 4) * t1 + math.sin(k * math.pi / 4) * t2
-            row = np.zeros(nv)
-            row[cols] = d - apothem * n
-            a_ub.append(row)
-            b_ub.append(0.0)
-        row = np.zeros(nv)
-        row[cols] = -n
-        a_ub.append(row)
-        b_ub.append(0.0)
-        jw = rot @ ctx.kin[leg].jacobian(q[ctx.slices[leg]])
-        for kk in range(jw.shape[1]):
-            for sign in (1.0, -1.0):
-                row = np.zeros(nv)
-                row[cols] = sign * jw[:, kk]
-                row[-1] = -tau_lim
-                a_ub.append(row)
-                b_ub.append(0.0)
-    bounds = [(None, None)] * (nv - 1) + [(0.0, None)]
-    cost = np.zeros(nv)
-    cost[-1] = 1.0
-    first = linprog(cost, A_ub=np.array(a_ub), b_ub=np.array(b_ub), A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if first.status != 0:
-        raise PlanRejected([f"spread after round {r.index}: no force distribution over {' '.join(legs)} within the "
-                            f"friction and torque limits ({first.message})"], source=plan.source)
-    bounds[-1] = (0.0, 1.02 * first.x[-1] + 1e-9)
-    second = linprog(normal_cost, A_ub=np.array(a_ub), b_ub=np.array(b_ub), A_eq=a_eq, b_eq=b_eq, bounds=bounds,
-                     method="highs")
-    x = second.x if second.status == 0 else first.x
-    out = np.zeros((len(robot.leg_names), 3))
-    for i, leg in enumerate(legs):
-        out[robot.leg_names.index(leg)] = x[3 * i:3 * i + 3]
-    return out
-
-
 def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo_map: ServoMap,
                       options: TrajectoryOptions = TrajectoryOptions(),
                       start_rad: np.ndarray | None = None) -> RoundTrajectory:
     """After the last round: shift the load onto every contacting leg (the legs placed in the last
-    round touch with zero force), with the least peak torque use (:func:`_spread_forces`).
+    round carry only their press, :mod:`.press`), with the least peak torque use
+    (:func:`.distribution.spread_forces`).
 
-    One phase, ``spread``, starting at the end state of the last round trajectory. Body and toes
-    stay fixed, so the joint posture is constant and only the VJM goals move: with the posture
-    fixed, J is constant and the torques J^T f(s) are linear in s, so the two end distributions
-    (each in equilibrium, inside the cones and the torque limits) bound every instant.
+    The phases of :func:`.phases.spread_phase_geometry` (which the gate's :mod:`.transfer` check
+    samples too), starting at the end state of the last round trajectory: idle toes' ``touch`` and
+    ``touch press`` when a toe hovers through the last round, then ``spread``. Body and toes stay
+    fixed, so the joint posture is constant and only the VJM goals move: with the posture fixed, J
+    is constant and the torques J^T f(s) are linear in s, so the two end distributions (each in
+    equilibrium, inside the cones and the torque limits) bound every instant.
 
     ``start_rad``: the posture the last round trajectory ends in (its final ``expected_rad``). Pass
     it: the round trajectories follow each leg's inverse kinematics continuously from round 0, so
@@ -356,51 +292,21 @@ def spread_trajectory(plan: Plan, stiffness: JointStiffness, robot: Robot, servo
     ctx = _context(plan, stiffness, robot, servo_map, options)
     last = plan.rounds[-1]
     try:
-        pressed = placed_toes(ctx, len(plan.rounds))
+        start = placed_toes(ctx, len(plan.rounds))
         if start_rad is None:
-            q = _round_posture(ctx, len(plan.rounds) - 1, pressed)
+            q = _round_posture(ctx, len(plan.rounds) - 1, start)
         else:
-            q = _ik_all(ctx, last.com, last.rpy, pressed, np.asarray(start_rad, dtype=float))
+            q = _ik_all(ctx, last.com, last.rpy, start, np.asarray(start_rad, dtype=float))
+        toes = {leg: last.legs[leg].p for leg in robot.leg_names}
+        end_posture = (_round_posture(ctx, len(plan.rounds) - 1) if start_rad is None
+                       else _ik_all(ctx, last.com, last.rpy, toes, q))      # at the planned toes, on q's branches
     except KinematicsError as e:
         raise PlanRejected([f"round {last.index}: {e}"], source=plan.source) from e
-    contacts = {}
-    for leg, lr in last.legs.items():
-        srf = plan.surface(lr.surface) if lr.state == "stance" and lr.surface else surface_at(plan, lr.p, options.contact_tol_m)
-        if srf is not None:
-            contacts[leg] = srf
-    f_end = forces_of(plan, last)
-    toes = {leg: last.legs[leg].p for leg in robot.leg_names}
-    end_posture = (_round_posture(ctx, len(plan.rounds) - 1) if start_rad is None
-                   else _ik_all(ctx, last.com, last.rpy, toes, q))      # at the planned toes, on q's branches
-    f_spread = _spread_forces(ctx, last, end_posture, contacts)
-    phases = []
-    hovered = hovering_legs(plan, len(plan.rounds) - 1, options)
-    if hovered:          # idle toes touch down first (:mod:`.idle`): the spread loads them
-        down = dict(pressed)
-        for leg in hovered:
-            down[leg] = toes[leg] - options.place_depth_m * np.asarray(contacts[leg].normal)
-        touch = line(pressed, down)
-        path, q = _make_path(ctx, f"after round {last.index} phase 'touch'", options.waypoints_swing,
-                             (last.com, last.com), (last.rpy, last.rpy), (f_end, f_end),
-                             (torques_of(plan, last), torques_of(plan, last)), touch, q)
-        tp = TimedPhase("touch", f"{' '.join(hovered)} touch down before the spread loads them; the body stays on the last "
-                        "round's loaded legs with their forces (the equilibrium silvia verify checked)", path, 0.0, 1.0,
-                        False)
-        tp.t_end = d = scale_time(tp, ctx.limits, options)
-        check_path(ctx, f"after round {last.index} phase 'touch'", tp,
-                   {leg: c for leg, c in contacts.items() if leg not in hovered}, d, 0.0, touch)
-        phases.append(tp)
-        pressed = down
-    path, _ = _make_path(ctx, f"after round {last.index} phase 'spread'", options.waypoints_swing,
-                         (last.com, last.com), (last.rpy, last.rpy), (f_end, f_spread),
-                         (torques_of(plan, last), np.zeros_like(f_end)), _unpress(pressed, toes), q)
-    tp = TimedPhase("spread", "body and toes fixed, so the posture and J are constant: the torques J^T f are linear in s "
-                "and the forces move linearly between two distributions that both balance gravity inside the "
-                "friction cones and the torque limits; every instant lies between them", path, 0.0, 1.0, False)
-    d = scale_time(tp, ctx.limits, options)
-    tp.t_end = d
-    check_path(ctx, f"after round {last.index} phase 'spread'", tp, contacts, d, sum(p.t_end for p in phases),
-               _unpress(pressed, toes))
+    # the spread's J: the plan's angles, as the gate's check (:mod:`.transfer`) has it, unless this leg ended on
+    # another IK branch (the LP's optimum is not unique: a 1e-9 rad difference can pick another distribution)
+    posture = {leg: (end_posture[sl] if np.abs(end_posture[sl] - last.legs[leg].q).max() > 1e-6 else last.legs[leg].q)
+               for leg, sl in ctx.slices.items()}
+    timed, _ = _phases(ctx, spread_phase_geometry(plan, options, posture), q, f"after round {last.index}")
     if ctx.reasons:
         raise PlanRejected(ctx.reasons, source=plan.source)
-    return RoundTrajectory(last.index, phases + [tp], ctx.joint_names, ctx.limits, options, robot.leg_names)
+    return RoundTrajectory(last.index, timed, ctx.joint_names, ctx.limits, options, robot.leg_names)

@@ -15,6 +15,10 @@ round j-1 and round j the executor (:mod:`.trajectory`) commands, per phase:
 ``clear``, ``touch``  (with ``idle_standoff_m`` > 0, :mod:`.idle`) round j-1's pose; a toe unloaded at its
               surface through round j leaves it to its hover point (and waits there through the
               transfer, unverified), and comes back down before the round that loads it.
+``press``, ``touch press``  (with ``place_force_n`` > 0, :mod:`.press`) round j's (round j-1's) pose, toes
+              fixed; the toes just put down press on, the others take the reaction: loads no round has.
+``touch``, ``touch press``, ``spread``  after the last round (:func:`.phases.spread_phase_geometry`):
+              idle toes come down, then the load moves onto every contacting leg.
 
 :func:`transfer_reasons` samples those (leg, body pose, toe, load) tuples from the one description
 of the phases that the trajectory is built on (:func:`.phases.round_phase_geometry`, before any
@@ -44,7 +48,7 @@ from .checks import angular_jacobians
 from .gate import PlanRejected
 from .idle import carried, hovering_legs
 from .path import TrajectoryOptions
-from .phases import PhaseGeometry, round_phase_geometry
+from .phases import PhaseGeometry, round_phase_geometry, spread_phase_geometry
 
 __all__ = ["PostureMargins", "Segment", "transfer_margins", "transfer_reasons", "unverified_segments"]
 
@@ -87,12 +91,15 @@ class PostureMargins:
 def unverified_segments(plan: Plan, opt: TrajectoryOptions = TrajectoryOptions(), n: int = SAMPLES) -> Iterator[Segment]:
     """Every (round, phase, leg) the trajectory commands at body poses or toe points no round has.
 
-    Sampled from :func:`.phases.round_phase_geometry`, the geometry the trajectory itself is built on
-    (idle toes' ``clear``/``touch`` phases and hover points included when ``opt.idle_standoff_m`` > 0).
-    Transfer: every leg (all are between the two rounds' poses; the movers on their old toes, the
-    idle toes at their hover points). The other phases: the legs whose toe moves in it, at the
-    phase's body pose (the place ends where round j checked it, and is sampled with them). Raises
-    :class:`.gate.PlanRejected` when no swing lift clears the obstacles (as the trajectory build would)."""
+    Sampled from :func:`.phases.round_phase_geometry` and, after the last round (``round`` M + 1),
+    :func:`.phases.spread_phase_geometry`: the geometry the trajectory itself is built on (idle
+    toes' ``clear``/``touch`` phases and hover points included when ``opt.idle_standoff_m`` > 0, the
+    presses when ``opt.place_force_n`` > 0). Transfer: every leg (all are between the two rounds'
+    poses; the movers on their old toes, the idle toes at their hover points). The other phases: the
+    legs whose toe moves in it, at the phase's body pose (the place ends where round j checked it,
+    and is sampled with them), or, where no toe moves (``press``, ``touch press``, ``spread``), the
+    legs whose load changes. Raises :class:`.gate.PlanRejected` when no swing lift clears the
+    obstacles or no press distribution fits (as the trajectory build would)."""
     robot = plan.robot
     s = np.linspace(0.0, 1.0, n)
 
@@ -109,18 +116,25 @@ def unverified_segments(plan: Plan, opt: TrajectoryOptions = TrajectoryOptions()
             yield Segment(j, ph.name, leg, s, com, rpy, ph.toe(leg, s), force, torque,
                           np.asarray(plan.rounds[j - 1].legs[leg].q), new)
 
+    legs = tuple(robot.leg_names)
+
+    def which(ph: PhaseGeometry) -> tuple[str, ...]:
+        return legs if ph.name == "transfer" else ph.moving or ph.reloaded(legs)
+
     for j in range(1, len(plan.rounds)):
         hover = hovering_legs(plan, j, opt)
         phases = round_phase_geometry(plan, j, opt)
-        for ph in phases:                      # the idle toes' clear/touch, then the transfer (every leg)
-            yield from sampled(ph, tuple(robot.leg_names) if ph.name == "transfer" else ph.moving, hover)
+        for ph in phases:                      # the idle toes' clear/touch (and press), then the transfer (every leg)
+            yield from sampled(ph, which(ph), hover)
             if ph.name == "transfer":
                 break
-        swings = list(phases)                  # lift, carry, place (raises when no lift clears)
+        swings = list(phases)                  # lift, carry, place, press (raises when no lift clears)
         for leg in robot.leg_names:            # leg by leg, as the reasons have always been listed
             for ph in swings:
-                if leg in ph.moving:
+                if leg in which(ph):
                     yield from sampled(ph, (leg,), hover)
+    for ph in spread_phase_geometry(plan, opt):   # after the last round: touch, touch press, spread
+        yield from sampled(ph, which(ph), ())
 
 
 @dataclass(frozen=True)
@@ -161,14 +175,15 @@ def _check(seg: Segment, robot: Robot, kin: RobotKinematics, obstacles: tuple) -
 def _checked(plan: Plan, robot: Robot, opt: TrajectoryOptions, movers_only: bool = False) -> Iterator[_Checked]:
     kin = RobotKinematics(robot)
     for seg in unverified_segments(plan, opt):
-        if movers_only and not carried(plan, seg.round, seg.leg, opt.contact_tol_m):
+        if movers_only and (seg.round >= len(plan.rounds) or not carried(plan, seg.round, seg.leg, opt.contact_tol_m)):
             continue
         yield _check(seg, robot, kin, tuple(plan.obstacles))
 
 
-def _where(c: _Checked, i: int) -> str:
+def _where(c: _Checked, i: int, plan: Plan) -> str:
     seg = c.seg
-    return f"round {seg.round} {seg.leg}, phase '{seg.phase}' at s = {seg.s[i]:.2f}"
+    at = f"round {seg.round}" if seg.round < len(plan.rounds) else f"after round {seg.round - 1}"
+    return f"{at} {seg.leg}, phase '{seg.phase}' at s = {seg.s[i]:.2f}"
 
 
 def _idle(plan: Plan, seg: Segment, opt: TrajectoryOptions) -> bool:
@@ -179,6 +194,17 @@ def _idle(plan: Plan, seg: Segment, opt: TrajectoryOptions) -> bool:
 def _what(seg: Segment, plan: Plan, opt: TrajectoryOptions) -> str:
     j = seg.round
     sd = opt.idle_standoff_m * 1000
+    m = len(plan.rounds) - 1
+    if seg.phase in ("press", "touch press"):
+        pose = j if seg.phase == "press" else j - 1
+        return (f"{seg.leg} at round {pose}'s pose with its share of the press of the toes just put down "
+                f"({opt.place_force_n:g} N each, executor.yaml swing.place_force_n), a load no plan round contains")
+    if seg.phase == "spread":
+        return (f"the spread after round {m} moves {seg.leg}'s load to the distribution over every contacting leg with "
+                "the least peak torque use, a load no plan round contains")
+    if j > m:                                           # the touch before the spread
+        return (f"{seg.leg}'s idle toe comes down from {sd:.0f} mm off its surface before the spread loads it, at "
+                f"round {m}'s body pose, a posture no plan round contains")
     if seg.phase == "transfer":
         if _idle(plan, seg, opt) and not carried(plan, j, seg.leg, opt.contact_tol_m) \
                 and plan.rounds[j].legs[seg.leg].state != "stance":
@@ -205,6 +231,11 @@ def _fix(seg: Segment, robot: Robot, plan: Plan, opt: TrajectoryOptions) -> str:
     if seg.phase == "transfer":
         return (f"plan again (silvia plan) with a smaller body step between rounds {j - 1} and {j} (the scenario's "
                 f"planner step_limits body/rotation), or another sequence{idle}")
+    if seg.phase in ("press", "touch press"):
+        return (f"lower executor.yaml swing.place_force_n ({opt.place_force_n:g} N; 0: no press), or plan again "
+                "(silvia plan) with another sequence")
+    if seg.phase == "spread":
+        return "plan again (silvia plan) with another sequence (the spread loads the last round's contacts)"
     if seg.phase not in ("lift", "carry", "place"):
         return (f"lower executor.yaml swing.idle_standoff_m ({opt.idle_standoff_m * 1000:.0f} mm; 0 keeps idle toes on "
                 "their surfaces), or plan again (silvia plan) with another sequence")
@@ -236,21 +267,21 @@ def transfer_reasons(plan: Plan, robot: Robot, opt: TrajectoryOptions = Trajecto
                 gap = np.minimum(q_near - lk.lower, lk.upper - q_near)
                 at = [f"{names[k]} at its limit {math.degrees(q_near[k]):.1f} deg"
                       for k in range(len(names)) if gap[k] <= 1e-6]
-                out.append(f"{_where(c, i)}: out of reach within the robot description's joint limits: the closest "
+                out.append(f"{_where(c, i, plan)}: out of reach within the robot description's joint limits: the closest "
                            f"posture within them ({', '.join(at) if at else 'no joint at a limit: past the leg length'}) "
                            f"leaves the toe {short * 1000:.1f} mm from its point; {_what(seg, plan, opt)}; {_fix(seg, robot, plan, opt)}")
             use = np.abs(c.torque) / tau_lim
             over = (c.reached & new)[:, None] & (np.abs(c.torque) > tau_lim + opt.torque_tol_nm)
             if over.any():
                 i, k = np.unravel_index(int(np.argmax(np.where(over, use, -1.0))), use.shape)
-                out.append(f"{_where(c, int(i))}: {names[k]} needs {c.torque[i, k]:+.2f} N·m with the "
+                out.append(f"{_where(c, int(i), plan)}: {names[k]} needs {c.torque[i, k]:+.2f} N·m with the "
                            f"{np.linalg.norm(seg.force[i]):.1f} N the leg still carries there, above tau_max/S_tau = "
                            f"{tau_lim:.2f} N·m; {_what(seg, plan, opt)}; {_fix(seg, robot, plan, opt)}")
             for link, name, depth in c.obstacle:
                 inside = c.reached & new & (depth > opt.obstacle_tol_m)
                 if inside.any():
                     i = int(np.argmax(np.where(inside, depth, -np.inf)))
-                    out.append(f"{_where(c, i)}: {seg.leg}'s {link} is {depth[i] * 1000:.1f} mm inside obstacle "
+                    out.append(f"{_where(c, i, plan)}: {seg.leg}'s {link} is {depth[i] * 1000:.1f} mm inside obstacle "
                                f"{name!r} (tolerance {opt.obstacle_tol_m * 1000:.1f} mm); {_what(seg, plan, opt)}; {_fix(seg, robot, plan, opt)}")
     except PlanRejected as e:   # no swing lift clears the obstacles
         out.extend(e.reasons)
@@ -276,21 +307,21 @@ def transfer_margins(plan: Plan, robot: Robot, opt: TrajectoryOptions = Trajecto
         g = np.where(new[:, None], c.limit_gap, np.inf)
         i, k = np.unravel_index(int(np.argmin(g)), g.shape)
         if g[i, k] < gap:
-            gap, gap_at = float(g[i, k]), f"{_where(c, int(i))} {names[k]}"
+            gap, gap_at = float(g[i, k]), f"{_where(c, int(i), plan)} {names[k]}"
         r = np.where(new, c.reach_slack_m, np.inf)
         i = int(np.argmin(r))
         if r[i] < reach:
-            reach, reach_at = float(r[i]), _where(c, i)
+            reach, reach_at = float(r[i]), _where(c, i, plan)
         u = np.where(new[:, None], np.abs(c.torque) / tau_lim, 0.0)
         i, k = np.unravel_index(int(np.argmax(u)), u.shape)
         if u[i, k] > use:
-            use, use_at = float(u[i, k]), f"{_where(c, int(i))} {names[k]}"
+            use, use_at = float(u[i, k]), f"{_where(c, int(i), plan)} {names[k]}"
         for link, name, depth in c.obstacle:
             if link == "toe" and c.seg.phase != "carry":
                 continue          # a toe standing on (or lifting off, placed on) a brick's top touches it
             d = np.where(new, depth, -np.inf)
             i = int(np.argmax(d))
             if -d[i] < clear:
-                clear, clear_at = float(-depth[i]), f"{_where(c, i)} {link} / {name}"
+                clear, clear_at = float(-depth[i]), f"{_where(c, i, plan)} {link} / {name}"
     return PostureMargins(gap, gap_at, use, use_at, None if math.isinf(clear) else clear, clear_at, fails, reach,
                           reach_at)

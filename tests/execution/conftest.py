@@ -62,10 +62,20 @@ def stiffness(servo_map):
 
 
 @pytest.fixture(scope="session")
-def wall_trajectories(wall_plan_file, stiffness, robot, servo_map):
+def run_options():
+    """The trajectory options ``silvia run`` builds with (executor.yaml's press; swing settings as the gate's)."""
+    from silvia.execution.config import load_executor_config
+    from silvia.execution.path import TrajectoryOptions
+
+    return TrajectoryOptions(place_force_n=load_executor_config().swing.place_force_n)
+
+
+@pytest.fixture(scope="session")
+def wall_trajectories(wall_plan_file, stiffness, robot, servo_map, run_options):
+    """The tripod plan's round trajectories, with the press of executor.yaml (as silvia run builds them)."""
     from silvia.execution import build_round_trajectories
 
-    return build_round_trajectories(load_plan(wall_plan_file), stiffness, robot, servo_map)
+    return build_round_trajectories(load_plan(wall_plan_file), stiffness, robot, servo_map, run_options)
 
 
 ROBOT_YAML = Path(__file__).resolve().parents[2] / "silvia" / "robots" / "silvia.yaml"

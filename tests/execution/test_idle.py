@@ -20,7 +20,8 @@ from silvia.plan import load_plan
 
 STEPS_PLAN = Path(__file__).parent / "data" / "parallel_wall_steps_3122.plan.yaml"
 STANDOFF = 0.01
-OPT = TrajectoryOptions(idle_standoff_m=STANDOFF, obstacle_clearance_m=0.02)
+PRESS = 3.0                 # N, executor.yaml swing.place_force_n
+OPT = TrajectoryOptions(idle_standoff_m=STANDOFF, obstacle_clearance_m=0.02, place_force_n=PRESS)
 RIGHT_WALL_NORMAL = np.array([0.0, 1.0, 0.0])
 
 
@@ -48,24 +49,27 @@ def test_only_a_toe_unloaded_at_its_surface_through_a_round_hovers(plan):
 
 def test_the_idle_toe_clears_before_the_transfer_and_touches_down_before_its_load(plan, trajs, robot):
     names = [[p.name for p in t.phases] for t in trajs]
-    assert names == [["transfer", "lift", "carry", "place"], ["clear", "transfer", "lift", "carry", "place"],
-                     ["touch", "transfer", "lift", "carry", "place"], ["transfer", "lift", "carry", "place"]]
+    swing = ["transfer", "lift", "carry", "place", "press"]
+    assert names == [swing, ["clear"] + swing, ["touch", "touch press"] + swing, swing]
     r2, r3 = trajs[1], trajs[2]
     p_rm = plan.rounds[1].legs["RM"].p
-    # round 2: from 0.5 mm into the wall (where round 1's place left it) out to 10 mm off it, before the
-    # body moves; then it stays at that point in the world while the body moves 22 mm towards the wall
+    # round 2: from the wall (where round 1's place left it, unpressed: it is idle next) out to 10 mm off it,
+    # before the body moves; then it stays at that point in the world while the body moves 22 mm towards the wall
     clear, transfer = r2.phases[0], r2.phases[1]
-    assert np.dot(_toe(robot, r2, "RM", 0.0) - p_rm, RIGHT_WALL_NORMAL) == pytest.approx(-OPT.place_depth_m, abs=2e-5)
+    assert np.dot(_toe(robot, r2, "RM", 0.0) - p_rm, RIGHT_WALL_NORMAL) == pytest.approx(0.0, abs=2e-5)
+    assert np.linalg.norm(trajs[0].sample(trajs[0].duration_s).expected_forces["RM"]) == 0.0
     np.testing.assert_allclose(r2.sample(clear.t_end).com, plan.rounds[1].com, atol=1e-9)
     for t in np.linspace(transfer.t_start, r2.duration_s, 12):
         np.testing.assert_allclose(_toe(robot, r2, "RM", t), p_rm + STANDOFF * RIGHT_WALL_NORMAL, atol=2e-4)
         assert np.linalg.norm(r2.sample(t).expected_forces["RM"]) == 0.0
-    # round 3: back onto the wall, pressed in like a placed toe, before its load ramps up in the transfer
-    touch = r3.phases[0]
-    np.testing.assert_allclose(_toe(robot, r3, "RM", touch.t_end), p_rm - OPT.place_depth_m * RIGHT_WALL_NORMAL, atol=2e-4)
+    # round 3: back onto the wall, then pressed on like a placed toe, before its load ramps up in the transfer
+    touch, press, transfer = r3.phases[:3]
+    np.testing.assert_allclose(_toe(robot, r3, "RM", touch.t_end), p_rm, atol=2e-4)
     assert np.linalg.norm(r3.sample(touch.t_end).expected_forces["RM"]) == 0.0
-    np.testing.assert_allclose(_toe(robot, r3, "RM", r3.phases[1].t_end), p_rm, atol=2e-4)
-    np.testing.assert_allclose(r3.sample(r3.phases[1].t_end).expected_forces["RM"], plan.rounds[3].legs["RM"].f, atol=1e-9)
+    np.testing.assert_allclose(_toe(robot, r3, "RM", press.t_end), p_rm, atol=2e-4)
+    assert np.dot(r3.sample(press.t_end).expected_forces["RM"], RIGHT_WALL_NORMAL) == pytest.approx(PRESS, abs=1e-6)
+    np.testing.assert_allclose(_toe(robot, r3, "RM", transfer.t_end), p_rm, atol=2e-4)
+    np.testing.assert_allclose(r3.sample(transfer.t_end).expected_forces["RM"], plan.rounds[3].legs["RM"].f, atol=1e-9)
 
 
 def test_without_a_standoff_the_idle_toe_stays_on_its_surface(plan, stiffness, robot, servo_map):
@@ -76,15 +80,16 @@ def test_without_a_standoff_the_idle_toe_stays_on_its_surface(plan, stiffness, r
 
 def test_the_spread_touches_an_idle_toe_down_before_loading_it(plan, trajs, stiffness, robot, servo_map):
     """A plan that ends while a toe hovers (the steps plan cut after round 2): the spread first brings
-    RM onto the wall, then gives it load."""
+    RM onto the wall, presses it on, then gives it load."""
     cut = dataclasses.replace(plan, rounds=plan.rounds[:3])
     end = trajs[1].sample(trajs[1].duration_s).expected_rad
     sp = spread_trajectory(cut, stiffness, robot, servo_map, OPT, start_rad=end)
-    assert [p.name for p in sp.phases] == ["touch", "spread"]
+    assert [p.name for p in sp.phases] == ["touch", "touch press", "spread"]
     p_rm = plan.rounds[2].legs["RM"].p
     np.testing.assert_allclose(_toe(robot, sp, "RM", 0.0), p_rm + STANDOFF * RIGHT_WALL_NORMAL, atol=2e-4)
     np.testing.assert_allclose(_toe(robot, sp, "RM", sp.duration_s), p_rm, atol=2e-4)
     assert np.linalg.norm(sp.sample(sp.phases[0].t_end).expected_forces["RM"]) == 0.0
+    assert np.dot(sp.sample(sp.phases[1].t_end).expected_forces["RM"], RIGHT_WALL_NORMAL) == pytest.approx(PRESS, abs=1e-6)
     assert np.dot(sp.sample(sp.duration_s).expected_forces["RM"], RIGHT_WALL_NORMAL) > 1.0
 
 
@@ -116,15 +121,14 @@ def test_an_idle_toe_carried_next_lifts_from_where_it_waits(plan, stiffness, rob
     cut = dataclasses.replace(plan, rounds=plan.rounds[:3] + [dataclasses.replace(r3, legs={**r3.legs, "RM": moved})])
     assert hovering_legs(cut, 3, OPT) == ()
     t3 = build_round_trajectories(cut, stiffness, robot, servo_map, OPT)[2]
-    assert [p.name for p in t3.phases] == ["transfer", "lift", "carry", "place"]
+    assert [p.name for p in t3.phases] == ["transfer", "lift", "carry", "place", "press"]
     hover = plan.rounds[2].legs["RM"].p + STANDOFF * RIGHT_WALL_NORMAL
     lift = t3.phases[1]
     np.testing.assert_allclose(_toe(robot, t3, "RM", lift.t_start), hover, atol=2e-4)
     top = _toe(robot, t3, "RM", lift.t_end)
     np.testing.assert_allclose(top, plan.rounds[2].legs["RM"].p + robot.motion.swing_clearance_m * RIGHT_WALL_NORMAL,
                                atol=2e-4)
-    np.testing.assert_allclose(_toe(robot, t3, "RM", t3.duration_s), moved.p - OPT.place_depth_m * RIGHT_WALL_NORMAL,
-                               atol=2e-4)
+    np.testing.assert_allclose(_toe(robot, t3, "RM", t3.duration_s), moved.p, atol=2e-4)
 
 
 def test_an_idle_toe_whose_hover_point_is_near_an_obstacle_stays_on_its_surface(plan):
@@ -154,7 +158,7 @@ def test_the_gate_checks_the_idle_toes_hover_postures(plan, robot, servo_map):
     assert wait.new[1:].all()                              # s = 1 (round 2's pose, toe off the wall) is checked
     np.testing.assert_allclose(touch.toe[0], hover, atol=1e-12)
     no_standoff = {g.phase for g in unverified_segments(plan, TrajectoryOptions(obstacle_clearance_m=0.02))}
-    assert no_standoff == {"transfer", "lift", "carry", "place"}
+    assert no_standoff == {"transfer", "lift", "carry", "place", "spread"}
     assert transfer_reasons(plan, robot, OPT) == []
     # a standoff the leg cannot reach is refused before motion, naming the phase and the setting
     far = dataclasses.replace(OPT, idle_standoff_m=0.3)
@@ -165,22 +169,22 @@ def test_the_gate_checks_the_idle_toes_hover_postures(plan, robot, servo_map):
         check_plan_for_execution(plan, robot, servo_map, obstacle_clearance_m=0.02, idle_standoff_m=0.3)
 
 
-def test_the_checked_segments_are_the_built_trajectory(plan, trajs, robot):
-    """Every phase of every round trajectory, sampled at its IK waypoints: the toe targets its inverse
-    kinematics was given (silvia.execution.phases) are the gate's segments' (1e-9 m), the body pose
-    and loads are the segments' (1e-9), and the commanded posture puts each toe on them to the IK
-    tolerance (1e-7 m); and the gate samples a segment for every phase the trajectory has."""
+def _agree(plan, trajs, robot, segs) -> tuple[int, float]:
+    """For every phase of ``trajs`` (round trajectories, and the spread as round M + 1), sampled at its
+    IK waypoints: toe targets, body pose and loads of the geometry it was built from are the gate's
+    segments' (1e-9); returns (samples checked, the worst distance of a toe from its target)."""
     from silvia.execution.path import min_jerk
-    from silvia.execution.phases import round_phase_geometry
-    from silvia.execution.transfer import unverified_segments
+    from silvia.execution.phases import round_phase_geometry, spread_phase_geometry
 
-    segs = {(g.round, g.phase, g.leg): g for g in unverified_segments(plan, OPT)}
     kin = RobotKinematics(robot)
+    m = len(plan.rounds) - 1
     checked, worst = 0, 0.0
     for traj in trajs:
-        j = traj.round
+        j = traj.round if len(traj.phases) < 1 or traj.phases[-1].name != "spread" else m + 1
         assert {ph for (r, ph, _) in segs if r == j} == {p.name for p in traj.phases}
-        built = {ph.name: ph for ph in round_phase_geometry(plan, j, OPT, swing_clearance_m=robot.motion.swing_clearance_m)}
+        geometry = (round_phase_geometry(plan, j, OPT, swing_clearance_m=robot.motion.swing_clearance_m) if j <= m
+                    else spread_phase_geometry(plan, OPT))
+        built = {ph.name: ph for ph in geometry}
         assert list(built) == [p.name for p in traj.phases]
         for p in traj.phases:
             n_wp = OPT.waypoints_transfer if p.name == "transfer" else (
@@ -200,5 +204,27 @@ def test_the_checked_segments_are_the_built_trajectory(plan, trajs, robot):
                     toe = kin.fk_world(leg, smp.com, smp.rpy, smp.expected_rad[sl])
                     worst = max(worst, float(np.linalg.norm(toe - lin(g.toe))))
                     checked += 1
-    assert checked > 100
-    assert worst < 2e-7
+    return checked, worst
+
+
+def test_the_checked_segments_are_the_built_trajectory(plan, trajs, robot, stiffness, servo_map):
+    """Every phase of every round trajectory and of the spread after the last round, sampled at its IK
+    waypoints: the toe targets its inverse kinematics was given (silvia.execution.phases) are the
+    gate's segments' (1e-9 m), the body pose and loads are the segments' (1e-9), and the commanded
+    posture puts each toe on them to the IK tolerance (1e-7 m); and the gate samples a segment for
+    every phase the trajectory has: the presses, and the idle toe's touch before the spread (the
+    plan cut after round 2, RM hovering) included."""
+    from silvia.execution.transfer import unverified_segments
+
+    segs = {(g.round, g.phase, g.leg): g for g in unverified_segments(plan, OPT)}
+    end = trajs[-1].sample(trajs[-1].duration_s).expected_rad
+    spread = spread_trajectory(plan, stiffness, robot, servo_map, OPT, start_rad=end)
+    checked, worst = _agree(plan, trajs + [spread], robot, segs)
+    cut = dataclasses.replace(plan, rounds=plan.rounds[:3])
+    end = trajs[1].sample(trajs[1].duration_s).expected_rad
+    spread = spread_trajectory(cut, stiffness, robot, servo_map, OPT, start_rad=end)
+    assert [p.name for p in spread.phases] == ["touch", "touch press", "spread"]
+    cut_segs = {(g.round, g.phase, g.leg): g for g in unverified_segments(cut, OPT) if g.round == 3}
+    n, w = _agree(cut, [spread], robot, cut_segs)
+    assert checked > 100 and n > 10
+    assert max(worst, w) < 2e-7

@@ -29,7 +29,7 @@ def test_phases_of_the_tripod_plan(wall_trajectories, wall_plan):
     assert [t.round for t in wall_trajectories] == [1, 2]
     for tr in wall_trajectories:
         names = [p.name for p in tr.phases]
-        assert names == ["transfer", "lift", "carry", "place"]
+        assert names == ["transfer", "lift", "carry", "place", "press"]
         assert tr.phases[0].t_start == 0.0 and tr.phases[-1].t_end == pytest.approx(tr.duration_s)
         for a, b in zip(tr.phases, tr.phases[1:]):
             assert a.t_end == pytest.approx(b.t_start) and a.t_end > a.t_start
@@ -60,14 +60,14 @@ def test_every_sample_is_in_equilibrium_within_limits_with_toes_in_place(wall_tr
                 mom += np.cross(toe - s.com, f)
                 moving = cur.legs[leg].state == "swing" and np.linalg.norm(cur.legs[leg].p - prev.legs[leg].p) > 1e-4
                 if s.phase == "transfer" or not moving:
-                    assert np.linalg.norm(toe - prev.legs[leg].p) < 1e-3, (tr.round, s.t, leg)   # pressed: 0.5 mm
+                    assert np.linalg.norm(toe - prev.legs[leg].p) < 1e-5, (tr.round, s.t, leg)
+                elif s.phase == "press":        # placed, pressing on its surface: on its planned point
+                    assert np.linalg.norm(toe - cur.legs[leg].p) < 1e-5, (tr.round, s.t, leg)
                 else:
                     assert np.linalg.norm(f) == 0.0
-                    # a placed toe ends place_depth_m into its surface (goal rounding must not leave it short)
-                    depth = TrajectoryOptions().place_depth_m
-                    assert all(float(srf.distance(toe)) > -1e-4 - depth for srf in wall_plan.surfaces)
+                    assert all(float(srf.distance(toe)) > -1e-4 for srf in wall_plan.surfaces)
                 if np.any(f):
-                    srf = wall_plan.surface(prev.legs[leg].surface or cur.legs[leg].surface)
+                    srf = next(x for x in wall_plan.surfaces if abs(float(x.distance(toe))) < 1e-4)
                     fc = srf.rotation.T @ f
                     assert fc[2] > 0 and np.hypot(fc[0], fc[1]) <= srf.mu / prm.s_mu * fc[2] + 1e-3
                     jw = kin.jacobian_world(leg, s.rpy, s.expected_rad[sl])
@@ -81,21 +81,13 @@ def test_every_sample_is_in_equilibrium_within_limits_with_toes_in_place(wall_tr
 
 
 def test_rounds_start_and_end_at_the_planned_postures(wall_trajectories, wall_plan, kin, robot):
-    """... except a toe placed in the round before: it is pressed place_depth_m into its surface (and
-    goes back to its planned point with the load over the next transfer)."""
-    depth = TrajectoryOptions().place_depth_m
+    """A placed toe too (its press is a force: its goal, not its posture, goes into the surface)."""
     for tr in wall_trajectories:
         for s, r, j in ((tr.sample(0.0), wall_plan.rounds[tr.round - 1], tr.round - 1),
                         (tr.sample(tr.duration_s), wall_plan.rounds[tr.round], tr.round)):
             for n, leg in enumerate(robot.leg_names):
                 toe = kin.fk_world(leg, r.com, r.rpy, s.expected_rad[3 * n:3 * n + 3])
-                placed = j >= 1 and r.legs[leg].state == "swing" and np.linalg.norm(
-                    r.legs[leg].p - wall_plan.rounds[j - 1].legs[leg].p) > 1e-4
-                if placed:
-                    srf = next(x for x in wall_plan.surfaces if abs(x.distance(r.legs[leg].p)) < 1e-4)
-                    assert np.linalg.norm(toe - (r.legs[leg].p - depth * np.asarray(srf.normal))) < 1e-5, (j, leg)
-                else:
-                    assert np.linalg.norm(toe - r.legs[leg].p) < 1e-5, (j, leg)
+                assert np.linalg.norm(toe - r.legs[leg].p) < 1e-5, (j, leg)
     a, b = wall_trajectories
     end, start = a.sample(a.duration_s), b.sample(0.0)
     assert np.allclose(end.goal_rad, start.goal_rad, atol=1e-9) and np.allclose(end.expected_rad, start.expected_rad, atol=1e-9)
@@ -242,10 +234,10 @@ def test_resume_continues_from_rest_to_the_end(wall_trajectories, fraction, robo
 
 
 def test_spread_after_the_last_round_loads_every_contacting_leg(wall_plan, stiffness, robot, servo_map,
-                                                                wall_trajectories, kin):
+                                                                wall_trajectories, kin, run_options):
     from silvia.execution import spread_trajectory
 
-    sp = spread_trajectory(wall_plan, stiffness, robot, servo_map)
+    sp = spread_trajectory(wall_plan, stiffness, robot, servo_map, run_options)
     last = wall_plan.rounds[-1]
     start, end = sp.sample(0.0), sp.sample(sp.duration_s)
     assert np.allclose(start.goal_rad, wall_trajectories[-1].sample(1e9).goal_rad, atol=1e-9)
@@ -263,8 +255,7 @@ def test_spread_after_the_last_round_loads_every_contacting_leg(wall_plan, stiff
     prm = wall_plan.parameters
     for s in _dense(sp, 0.01)[1]:
         assert peak(s) <= prm.tau_max / prm.s_tau + 1e-3
-        # the posture holds, but for the toes placed last, back from their 0.5 mm press as they load
-        assert np.allclose(s.expected_rad, start.expected_rad, atol=5e-3)
+        assert np.allclose(s.expected_rad, start.expected_rad, atol=1e-9)   # the posture holds, only the goals move
 
 
 def test_a_robot_without_motion_limits_is_told_what_to_add(wall_plan, stiffness, robot, servo_map):
