@@ -451,6 +451,10 @@ class RoundReport:
     peaks: dict[str, Any]
     stats: dict[str, Any]
     fall: str | None = None
+    #: what the round trajectory ends in: the plan's forces, and where its place put toes down the press
+    #: distribution (silvia.execution.press: the pressed toes' executor.yaml swing.place_force_n, the others'
+    #: share of its reaction); the reached forces are compared with these
+    commanded_forces: dict[str, list[float]] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -588,6 +592,8 @@ def _report(prep: Prepared, session: Session, j: int, completed: bool, aborts: l
     r = plan.rounds[j]
     legs = plan.robot.leg_names
     st = session.body_state()
+    traj = prep.trajectories[j - 1]
+    end = traj.sample(traj.duration_s).expected_forces
     return RoundReport(
         index=j, completed=completed, aborts=aborts,
         planned_forces={leg: r.legs[leg].f.tolist() for leg in legs},
@@ -595,7 +601,8 @@ def _report(prep: Prepared, session: Session, j: int, completed: bool, aborts: l
         planned_toes={leg: r.legs[leg].p.tolist() for leg in legs},
         reached_toes={leg: np.asarray(st.toes[leg]).tolist() for leg in legs} if st is not None else None,
         delta_wall_mm=_delta_wall(prep.vjm, j), peaks=outcome.peaks.as_dict(), stats=outcome.stats.as_dict(),
-        fall=str(st.fall) if st is not None and st.fall is not None else None)
+        fall=str(st.fall) if st is not None and st.fall is not None else None,
+        commanded_forces={leg: np.asarray(end[leg], dtype=float).tolist() for leg in legs})
 
 
 def format_summary(result: TransitionResult, legs: Sequence[str]) -> str:
@@ -605,12 +612,17 @@ def format_summary(result: TransitionResult, legs: Sequence[str]) -> str:
         lines.append(f"round {rep.index}: {state}" + (f" after {len(rep.aborts)} abort(s)" if rep.aborts and rep.completed else ""))
         lines.append(f"  {'leg':<4} {'planned f [N]':>22} {'reached f [N]':>22} {'|df|/|f|':>9} {'toe error [mm]':>15} "
                      f"{'d_wall [mm]':>11}")
+        if rep.commanded_forces and any(np.linalg.norm(np.asarray(rep.commanded_forces[leg]) - rep.planned_forces[leg])
+                                        > 1e-6 for leg in legs):
+            lines.append("  (df: reached - commanded; commanded = planned, with the press of the toes just put down: "
+                         "executor.yaml swing.place_force_n)")
         for leg in legs:
             fp = np.asarray(rep.planned_forces[leg])
+            fc = np.asarray(rep.commanded_forces[leg]) if rep.commanded_forces else fp    # plan + press
             fr = np.asarray(rep.reached_forces[leg]) if rep.reached_forces else None
             tp = np.asarray(rep.planned_toes[leg])
             tr = np.asarray(rep.reached_toes[leg]) if rep.reached_toes else None
-            rel = (f"{np.linalg.norm(fr - fp) / np.linalg.norm(fp) * 100:8.1f}%" if fr is not None and np.linalg.norm(fp) > 1e-6
+            rel = (f"{np.linalg.norm(fr - fc) / np.linalg.norm(fc) * 100:8.1f}%" if fr is not None and np.linalg.norm(fc) > 1e-6
                    else "        -")
             toe = f"{np.linalg.norm(tr - tp) * 1e3:15.1f}" if tr is not None else "    (no sensor)"
             dw = rep.delta_wall_mm.get(leg)

@@ -188,10 +188,13 @@ def assert_toes_where_the_last_round_put_them(plan, state, tol_m: float = 0.005)
 
 
 def assert_planned_loads_reached(run, rel_tol: float, min_force_n: float = 1.0) -> None:
-    """Every leg planned to carry more than ``min_force_n`` reaches its planned force within ``rel_tol`` of it."""
+    """Every leg planned to carry more than ``min_force_n`` reaches its commanded force within ``rel_tol`` of it
+    (the planned one, with its share of the press of the toes the round put down, silvia.execution.press)."""
     for rep in run.result.rounds:
-        for leg, fp in rep.planned_forces.items():
+        for leg, fp in rep.commanded_forces.items():
             fp = np.asarray(fp)
+            if np.linalg.norm(rep.planned_forces[leg]) <= min_force_n:
+                continue
             if np.linalg.norm(fp) > min_force_n:
                 assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < rel_tol * np.linalg.norm(fp), leg
 

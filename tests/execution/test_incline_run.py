@@ -35,10 +35,10 @@ def test_the_incline_233_executes_without_a_fall_and_ends_on_the_walls(incline_r
     for leg, lr in plan.rounds[-1].legs.items():          # every toe on its wall where the plan put it
         assert end.surfaces[leg] in ("left_wall", "right_wall"), (leg, end.surfaces[leg])
         assert np.linalg.norm(np.asarray(end.toes[leg]) - lr.p) < 0.002, leg
-    for rep in run.result.rounds:                          # the loaded legs carry the planned load
-        for leg, fp in rep.planned_forces.items():
+    for rep in run.result.rounds:                          # the loaded legs carry the load commanded (plan + press)
+        for leg, fp in rep.commanded_forces.items():
             fp = np.asarray(fp)
-            if np.linalg.norm(fp) > 1.0:
+            if np.linalg.norm(rep.planned_forces[leg]) > 1.0:
                 assert np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) < 0.10 * np.linalg.norm(fp), leg
 
 

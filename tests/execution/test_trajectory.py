@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from silvia.execution import PlanRejected, build_round_trajectories, settle_trajectory
-from silvia.execution.path import TrajectoryOptions
 from silvia.kinematics import RobotKinematics
 
 DT = 1e-3

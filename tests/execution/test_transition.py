@@ -9,18 +9,19 @@ import pytest
 from silvia.plan import load_plan
 from tests.execution.conftest import run_stack
 
-FORCE_TOLERANCE = 0.15      # |f_reached - f_planned| / |f_planned| per loaded leg, end of each round
+FORCE_TOLERANCE = 0.15      # |f_reached - f_commanded| / |f_commanded| per loaded leg, end of each round
 TOE_TOLERANCE_M = 0.005
 
 
 def _force_misses(plan, run):
-    """Per round: {leg: relative force error} of the loaded legs, from the round reports."""
+    """Per round: {leg: relative force error} of the loaded legs, from the round reports (against the
+    commanded end state: the plan's forces with the press of the toes the round put down)."""
     out = {}
     for rep in run.result.rounds:
         misses = {}
-        for leg, fp in rep.planned_forces.items():
+        for leg, fp in rep.commanded_forces.items():
             fp = np.asarray(fp)
-            if np.linalg.norm(fp) > 1e-3 * plan.robot.weight:
+            if np.linalg.norm(rep.planned_forces[leg]) > 1e-3 * plan.robot.weight:
                 misses[leg] = float(np.linalg.norm(np.asarray(rep.reached_forces[leg]) - fp) / np.linalg.norm(fp))
         out[rep.index] = misses
     return out
@@ -107,6 +108,5 @@ def test_with_the_hidden_stiffness_20_percent_off_the_forces_miss_more(wall_plan
     print("  nominal   :", {j: {leg: f"{m * 100:.1f}%" for leg, m in d.items()} for j, d in with_vjm.items()})
     _assert_standing(run)
     worst = max(m for d in misses.values() for m in d.values())
-    # round 1 against round 1; the nominal miss (2 %) is mostly the 2.7 N that the toes just placed
-    # carry, pressed 0.5 mm into their surfaces (TrajectoryOptions.place_depth_m)
+    # round 1 against round 1 (the commanded end state: the plan's forces with the press)
     assert worst > 5 * max(with_vjm[1].values())
