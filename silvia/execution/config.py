@@ -144,7 +144,7 @@ def executor_config_from_dict(data: Mapping[str, Any], *, source: str | None = N
     sw.reject_unknown(["obstacle_clearance_m", "idle_standoff_m", "place_force_n"])
     swing = SwingSettings(obstacle_clearance_m=sw.number("obstacle_clearance_m", minimum=0.0, maximum=0.2),
                           idle_standoff_m=sw.number("idle_standoff_m", minimum=0.0, maximum=0.05),
-                          place_force_n=sw.number("place_force_n", minimum=0.0, maximum=20.0))
+                          place_force_n=sw.number("place_force_n", minimum=0.0, maximum=10.0))
     return ExecutorConfig(loop=loop, monitors=monitors, can=can, contact_torque=contact, swing=swing, source=source)
 
 

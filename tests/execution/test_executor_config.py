@@ -24,7 +24,7 @@ SAFETY_FIELDS = [("temperature", "warn_below_limit_c"), ("temperature", "abort_b
                  ("tracking", "warn_rad"), ("tracking", "abort_rad"), ("tracking", "abort_samples"),
                  ("pair", "abort_samples"), ("communication", "stale_warn_frames"),
                  ("can", "heartbeat_timeout_s"), ("can", "abort_on_heartbeat_loss"),
-                 ("loop", "wire_budget_fraction"), ("contact_torque", "tolerance_nm")]
+                 ("loop", "wire_budget_fraction"), ("contact_torque", "tolerance_nm"), ("swing", "place_force_n")]
 
 
 @pytest.mark.parametrize("section,key", SAFETY_FIELDS)
@@ -44,6 +44,8 @@ def test_every_safety_field_is_required(section, key):
     ("loop", "rate_hz", "fast", "expected a number"),
     ("contact_torque", "tolerance_nm", 0, "must be > 0"),
     ("contact_torque", "tolerance_nm", 5.0, "must be <= 1"),
+    ("swing", "place_force_n", -1.0, "must be >= 0"),
+    ("swing", "place_force_n", 50.0, "must be <= 10"),
 ])
 def test_bad_values_name_the_field(section, key, value, match):
     d = copy.deepcopy(BUNDLED)

@@ -103,9 +103,10 @@ def test_executor_yaml_standoff_reaches_the_build(plan, tmp_path):
     data = yaml.safe_load(bundled_executor_config_path().read_text())
     assert executor_config_from_dict(data).swing.idle_standoff_m == pytest.approx(0.01)
     off = tmp_path / "executor.yaml"
-    off.write_text(yaml.safe_dump(dict(data, swing=dict(data["swing"], idle_standoff_m=0.0))))
-    assert [p.name for p in prepare(plan, config_path=off).trajectories[1].phases][0] == "transfer"
-    assert [p.name for p in prepare(plan).trajectories[1].phases][0] == "clear"
+    off.write_text(yaml.safe_dump(dict(data, swing=dict(data["swing"], idle_standoff_m=0.0, place_force_n=0.0))))
+    assert [p.name for p in prepare(plan, config_path=off).trajectories[1].phases] == [
+        "transfer", "lift", "carry", "place"]                             # swing.place_force_n 0: no press either
+    assert [p.name for p in prepare(plan).trajectories[1].phases] == ["clear", "transfer", "lift", "carry", "place", "press"]
     for bad in (-0.001, 0.2):
         with pytest.raises(ConfigError, match=r"x.yaml: swing\.idle_standoff_m"):
             executor_config_from_dict(dict(data, swing=dict(data["swing"], idle_standoff_m=bad)), source="x.yaml")
