@@ -538,7 +538,7 @@ def execute_transition(prep: Prepared, session: Session, executor: Any, operator
     for j, label, traj in motions:
         if j > 0 and not operator.confirm_round(label, _describe_round(plan, j) if label != "spread" else
                                                  "spread: body and toes stay; the load moves onto every contacting leg "
-                                                 "(the legs placed last touch with zero force)"):
+                                                 "(the legs placed last carry only their press, executor.yaml swing.place_force_n)"):
             log.write("operator_choice", executor.clock.now(), choice="decline", label=label)
             log.sync()
             return TransitionResult(False, True, reports)

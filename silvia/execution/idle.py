@@ -13,8 +13,9 @@ branch ``slide``).
 So the executor holds an idle toe ``standoff`` off its surface along the surface normal: it leaves
 in a ``clear`` phase before the round's transfer (body still at round j-1's pose), stays at that
 point in the world while the body moves, and comes back in a ``touch`` phase at the start of the
-first round that loads it (to ``place_depth_m`` into the surface, like a placed toe, before its
-load ramps up in the transfer), or lifts from there if it is carried next. The plan's forces are
+first round that loads it (onto its planned point, then pressed on like a placed toe in a ``touch
+press``, :mod:`.press`, before its load ramps up in the transfer), or lifts from there if it is
+carried next. The plan's forces are
 untouched: the leg carries zero force in the plan throughout. ``standoff`` is executor.yaml
 ``swing.idle_standoff_m``; 0 keeps idle toes on their surfaces (the behaviour before).
 """

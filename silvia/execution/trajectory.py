@@ -5,16 +5,19 @@ that keep it in static equilibrium at every instant (docs/execution.md, "Phases"
 
 ``transfer``  body pose and contact forces move linearly (in a common path parameter s) from
               round j-1 to round j, every contacting toe fixed; the legs that swing in round j
-              are unloaded, the legs that landed at the end of round j-1 (with zero force) take
+              are unloaded, the legs that landed at the end of round j-1 (carrying their press) take
               their round-j load.
 ``lift``      the swing toes rise along their surface normals by ``motion.swing_clearance_m``, or
               higher where the carry would pass too close to an obstacle (:mod:`.swing`).
 ``carry``     the swing toes move in a straight line to above their targets.
 ``place``     the swing toes come down along the target normals and touch with zero force.
+``press``     the placed toes press on with executor.yaml's ``swing.place_force_n``, the others
+              take the reaction within the limits (:mod:`.press`): a commanded force distribution.
 
 The phases' geometry (body pose, toe targets and loads at both ends of each phase, idle toes'
-``clear``/``touch`` included) comes from :func:`.phases.round_phase_geometry`, which the gate's
-check of the postures between the rounds (:mod:`.transfer`) samples too.
+``clear``/``touch``/``touch press`` included) comes from :func:`.phases.round_phase_geometry` (and
+:func:`.phases.spread_phase_geometry` after the last round), which the gate's check of the postures
+between the rounds (:mod:`.transfer`) samples too.
 
 Joint trajectories are quintic interpolating B-splines (:func:`scipy.interpolate.make_interp_spline`)
 through waypoints computed by inverse kinematics (each seeded with the previous one), with zero
