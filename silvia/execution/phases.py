@@ -17,10 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from silvia.bartoe import bar_toe_of
+from silvia.kinematics import RobotKinematics
 from silvia.plan import Plan, Round
 from silvia.scenario import Surface
-
-from silvia.kinematics import RobotKinematics
 
 from .checks import ToesOfS, surface_at
 from .distribution import NoDistribution, Pose, spread_forces
@@ -44,7 +43,8 @@ _SWING_WHY = ("the body stays at the round's planned pose on the round's loaded 
 
 @dataclass(frozen=True)
 class PhaseGeometry:
-    """One phase of round ``round``: ends of the body pose, the toe targets and the loads (linear in s).
+    """One phase of round ``round`` (M + 1: after the last round, :func:`spread_phase_geometry`): ends
+    of the body pose, the toe targets and the loads (linear in s).
 
     ``forces``/``torques``: (L, 3) arrays in leg order (ON the toe, world; torques: bar toes);
     ``toes``: toe targets per leg at s = 0 and s = 1; ``contacts``: the toes held on their surfaces
