@@ -46,8 +46,8 @@ def test_steps_3122_executes_without_a_fall(steps_run):
     for leg, lr in plan.rounds[-1].legs.items():       # each on the surface the plan puts it on
         if lr.state != "swing":
             assert end.surfaces[leg] == lr.surface, (leg, end.surfaces[leg])
-    # LF and LR's 1.1 N on the wall in round 4 (placed in round 3 with zero force) is within the
-    # noise of a placed toe (one count of goal rounding ~0.5 N, the 0.5 mm press): reached 2.1 N
+    # LF and LR's 1.1 N planned on the wall in round 4 is within the noise of a placed toe (one count
+    # of goal rounding ~0.5 N); commanded 3.9 N there, they take the reaction of RF and RR's press
     assert_planned_loads_reached(run, 0.15, min_force_n=2.0)
 
 
