@@ -18,8 +18,9 @@ another with the same body pose. It does so twice:
 Both solve the same linear program (scipy HiGHS): force and moment equilibrium about the COM, an
 octagonal pyramid inscribed in each cone mu/S_mu (a vertex along each leg's reference tangential
 force, so the plan's own distribution stays feasible), |J^T f| <= t tau_max/S_tau per joint with J
-at the given posture. Bar toes that carry a contact torque keep their force and torque (the bar's
-limits depend on both; :mod:`silvia.bartoe`).
+at the given posture. A bar toe that carries a contact torque keeps it; its force is free with the
+bar's two end forces each in its cone (the bar's every limit, :mod:`silvia.bartoe`), and its joints
+hold J_w^T tau too.
 """
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
+from silvia.bartoe import BarFrame, bar_axis_world, bar_frame, bar_toe_of, end_forces
 from silvia.kinematics import RobotKinematics, rpy_to_matrix
 from silvia.plan import Plan
 from silvia.scenario import Surface
@@ -66,29 +68,38 @@ def friction_use(f: np.ndarray, srf: Surface) -> float:
 
 
 class _Program:
-    """The rows of the linear program over the free legs' forces (3 per leg), then t (torque use)."""
+    """The rows of the linear program. Variables: the contacting legs' forces (3 each), for each bar toe
+    that carries a contact torque the free part s of its end forces along the bar, then t (peak
+    torque use). A bar's torque stays as given (``torques``): its end forces f/2 +- (D + s a), D =
+    (tau/L) x a, must each be in the cone (:mod:`silvia.bartoe`: that is the bar's every limit)."""
 
     def __init__(self, plan: Plan, kin: RobotKinematics, pose: Pose, contacts: Mapping[str, Surface],
-                 reference: np.ndarray, fixed: Sequence[str], torques: np.ndarray, *, friction_scale: float = 1.0,
+                 reference: np.ndarray, torques: np.ndarray, *, friction_scale: float = 1.0,
                  friction_tol_n: float = 0.0):
         robot, prm = plan.robot, plan.parameters
         self.names = list(robot.leg_names)
-        self.legs = [leg for leg in self.names if leg in contacts and leg not in fixed]
+        self.legs = [leg for leg in self.names if leg in contacts]
         self.tau_lim = prm.tau_max / prm.s_tau
-        n_f = 3 * len(self.legs)
-        self.nv = n_f + 1
+        self.s_mu = prm.s_mu
+        rot = rpy_to_matrix(np.asarray(pose.rpy, dtype=float))
+        bars: dict[str, tuple[BarFrame, float, np.ndarray, np.ndarray]] = {}
+        for leg in self.legs:
+            bar = bar_toe_of(robot, leg)
+            tau = torques[self.names.index(leg)]
+            if bar is not None and np.any(tau):
+                frame = bar_frame(bar_axis_world(kin, bar, leg, pose.rpy, np.asarray(pose.q[leg], dtype=float)),
+                                  contacts[leg].normal)
+                tau_nr = tau - float(tau @ frame.axis) * frame.axis      # the roll part is checked apart
+                bars[leg] = (frame, bar.length, np.cross(tau_nr / bar.length, frame.axis), tau_nr)
+        self.bar_col = {leg: 3 * len(self.legs) + b for b, leg in enumerate(bars)}
+        self.nv = 3 * len(self.legs) + len(bars) + 1
         com = np.asarray(pose.com, dtype=float)
         a_eq, b_eq = np.zeros((6, self.nv)), np.zeros(6)
         b_eq[2] = robot.weight
-        for leg in fixed:                      # bar toes with a contact torque: their force and torque stay
-            i = self.names.index(leg)
-            b_eq[:3] -= reference[i]
-            b_eq[3:] -= np.cross(np.asarray(pose.points[leg]) - com, reference[i])
         b_eq[3:] -= torques.sum(axis=0)
         rows, rhs = [], []
-        rot = rpy_to_matrix(np.asarray(pose.rpy, dtype=float))
         self.normals = np.zeros((len(self.legs), self.nv))
-        self.torque_rows: list[tuple[str, int, np.ndarray]] = []
+        self.torque_rows: list[tuple[str, int, np.ndarray, float]] = []
         for k, leg in enumerate(self.legs):
             cols = slice(3 * k, 3 * k + 3)
             rx = np.asarray(pose.points[leg]) - com
@@ -97,34 +108,57 @@ class _Program:
             srf = contacts[leg]
             n = np.asarray(srf.normal, dtype=float)
             self.normals[k, cols] = n
-            t1, t2 = srf.tangents
             f_ref = reference[self.names.index(leg)]
-            ft = f_ref - (f_ref @ n) * n
-            # a vertex along the reference's tangential force (none: facets along t1, t2, as the spread's always were)
-            phase = (math.atan2(float(ft @ t2), float(ft @ t1)) if np.linalg.norm(ft) > 1e-9
-                     else -math.pi / _FACETS)
-            apothem = friction_scale * srf.mu / prm.s_mu * math.cos(math.pi / _FACETS)
-            for m in range(_FACETS):           # facet normals half a facet from the vertices: one vertex along ft
-                a = phase + (m + 0.5) * 2.0 * math.pi / _FACETS
-                row = np.zeros(self.nv)
-                row[cols] = math.cos(a) * t1 + math.sin(a) * t2 - apothem * n
-                rows.append(row)
-                rhs.append(friction_tol_n)
-            row = np.zeros(self.nv)
-            row[cols] = -n
-            rows.append(row)
-            rhs.append(0.0)
-            jw = rot @ kin[leg].jacobian(np.asarray(pose.q[leg], dtype=float))
+            if leg in bars:                    # the bar's two end forces, each in its cone
+                frame, length, d, tau_nr = bars[leg]
+                e1, e2, _ = end_forces(f_ref, tau_nr, frame, length, srf.rotation, srf.mu / prm.s_mu)
+                for sign, e_ref in ((1.0, e1), (-1.0, e2)):
+                    for row_f, row_s, c in self._cone(srf, e_ref, friction_scale):
+                        row = np.zeros(self.nv)
+                        row[cols] = 0.5 * row_f
+                        row[self.bar_col[leg]] = sign * float(row_s @ frame.axis)
+                        rows.append(row)
+                        rhs.append((friction_tol_n if c else 0.0) - sign * float(row_f @ d))
+            else:
+                for row_f, _, c in self._cone(srf, f_ref, friction_scale):
+                    row = np.zeros(self.nv)
+                    row[cols] = row_f
+                    rows.append(row)
+                    rhs.append(friction_tol_n if c else 0.0)
+            q = np.asarray(pose.q[leg], dtype=float)
+            jw = rot @ kin[leg].jacobian(q)
+            held = np.zeros(jw.shape[1])
+            tau = torques[self.names.index(leg)]
+            if leg in bars:                    # J_w^T tau: the joints hold the bar's torque too
+                held = (rot @ kin[leg].tip_frame(q)[1]).T @ tau
             for jj, name in enumerate(robot.leg(leg).joint_names):
                 for sign in (1.0, -1.0):
                     row = np.zeros(self.nv)
                     row[cols] = sign * jw[:, jj]
                     row[-1] = -self.tau_lim
                     rows.append(row)
-                    rhs.append(0.0)
-                self.torque_rows.append((name, k, jw[:, jj]))
+                    rhs.append(-sign * float(held[jj]))
+                self.torque_rows.append((name, k, jw[:, jj], float(held[jj])))
         self.a_eq, self.b_eq = a_eq, b_eq
         self.a_ub, self.b_ub = np.array(rows), np.array(rhs)
+
+    def _cone(self, srf: Surface, f_ref: np.ndarray, scale: float):
+        """(row on the force, the same row (for a bar's s), is-a-facet) of the octagonal pyramid inscribed in
+        scale * mu/S_mu, a vertex along ``f_ref``'s tangential part (none: facets along t1, t2, as the spread's
+        always were), and the unilateral row."""
+        n = np.asarray(srf.normal, dtype=float)
+        t1, t2 = srf.tangents
+        ft = f_ref - (f_ref @ n) * n
+        phase = (math.atan2(float(ft @ t2), float(ft @ t1)) if np.linalg.norm(ft) > 1e-9
+                 else -math.pi / _FACETS)
+        apothem = scale * srf.mu / self.s_mu * math.cos(math.pi / _FACETS)
+        out = []
+        for m in range(_FACETS):               # facet normals half a facet from the vertices: one vertex along ft
+            a = phase + (m + 0.5) * 2.0 * math.pi / _FACETS
+            r = math.cos(a) * t1 + math.sin(a) * t2 - apothem * n
+            out.append((r, r, True))
+        out.append((-n, -n, False))
+        return out
 
     def forces(self, x: np.ndarray, reference: np.ndarray) -> np.ndarray:
         out = np.array(reference, dtype=float, copy=True)
@@ -141,7 +175,7 @@ def spread_forces(plan: Plan, kin: RobotKinematics, pose: Pose, contacts: Mappin
     """Forces (L, 3) over every contacting leg that balance gravity with the least peak torque use:
     minimise t, then, at t <= 1.02 t*, the least total normal force (no needless squeeze)."""
     zero = np.zeros((len(plan.robot.leg_names), 3))
-    prog = _Program(plan, kin, pose, contacts, zero, (), zero)
+    prog = _Program(plan, kin, pose, contacts, zero, zero)
     bounds = [(None, None)] * (prog.nv - 1) + [(0.0, None)]
     cost = np.zeros(prog.nv)
     cost[-1] = 1.0
@@ -165,32 +199,30 @@ def press_forces(plan: Plan, kin: RobotKinematics, pose: Pose, contacts: Mapping
     solver precision) stay feasible and its result passes the checks (a pyramid vertex lies 1.08 x
     its facets' tolerance out).
 
-    ``torques``: the contact torques (L, 3) the bar toes keep (those legs keep their force too).
+    ``torques``: the contact torques (L, 3) the bar toes keep (their end forces stay in their cones).
     Raises :class:`NoDistribution` naming the limit that binds: the friction use the stance toes
     would need (with the torques unlimited) or the torque use (within the friction limit).
     """
     names = list(plan.robot.leg_names)
-    fixed = [leg for leg in names if leg in contacts and leg not in pressed and np.any(torques[names.index(leg)])]
     friction_tol_n, torque_tol_nm = 0.5 * friction_tol_n, 0.5 * torque_tol_nm
-    prog = _Program(plan, kin, pose, contacts, reference, fixed, torques, friction_tol_n=friction_tol_n)
+    prog = _Program(plan, kin, pose, contacts, reference, torques, friction_tol_n=friction_tol_n)
     a_eq, b_eq = _with_press(prog, contacts, pressed, force_n)
-    nf = prog.nv - 1
-    # L1 change: variables [f, t, e], e >= |f - f_ref|
+    nf, nx = 3 * len(prog.legs), prog.nv - 3 * len(prog.legs)       # forces; bars' s and t
+    # least L1 change: variables [f, s, t, e], e >= |f - f_ref|
     ref = np.concatenate([reference[names.index(leg)] for leg in prog.legs]) if prog.legs else np.zeros(0)
     eye = np.eye(nf)
-    pad = np.zeros((prog.a_ub.shape[0], nf))
-    a_ub = np.vstack([np.hstack([prog.a_ub, pad]),
-                      np.hstack([eye, np.zeros((nf, 1)), -eye]),
-                      np.hstack([-eye, np.zeros((nf, 1)), -eye])])
+    a_ub = np.vstack([np.hstack([prog.a_ub, np.zeros((prog.a_ub.shape[0], nf))]),
+                      np.hstack([eye, np.zeros((nf, nx)), -eye]),
+                      np.hstack([-eye, np.zeros((nf, nx)), -eye])])
     b_ub = np.concatenate([prog.b_ub, ref, -ref])
     a_eq = np.hstack([a_eq, np.zeros((a_eq.shape[0], nf))])
     cost = np.concatenate([np.zeros(prog.nv), np.ones(nf)])
     t_max = 1.0 + torque_tol_nm / prog.tau_lim
-    bounds = [(None, None)] * nf + [(0.0, t_max)] + [(0.0, None)] * nf
+    bounds = [(None, None)] * (prog.nv - 1) + [(0.0, t_max)] + [(0.0, None)] * nf
     res = _solve(cost, a_ub, b_ub, a_eq, b_eq, bounds)
     if res.status == 0:
         return prog.forces(res.x[:prog.nv], reference)
-    raise NoDistribution(_why(plan, kin, pose, contacts, reference, torques, fixed, pressed, force_n, friction_tol_n))
+    raise NoDistribution(_why(plan, kin, pose, contacts, reference, torques, pressed, force_n, friction_tol_n))
 
 
 def _with_press(prog: _Program, contacts: Mapping[str, Surface], pressed: Sequence[str],
@@ -206,12 +238,12 @@ def _with_press(prog: _Program, contacts: Mapping[str, Surface], pressed: Sequen
 
 
 def _why(plan: Plan, kin: RobotKinematics, pose: Pose, contacts: Mapping[str, Surface], reference: np.ndarray,
-         torques: np.ndarray, fixed: Sequence[str], pressed: Sequence[str], force_n: float, friction_tol_n: float) -> str:
+         torques: np.ndarray, pressed: Sequence[str], force_n: float, friction_tol_n: float) -> str:
     """What the press would need: the least friction use with the torques unlimited (bisection on a
     common scale of the cones), and the least torque use within the friction limit; the largest
     press force that fits."""
     def feasible(scale: float, f_press: float, torque_free: bool) -> tuple[bool, np.ndarray | None, float]:
-        prog = _Program(plan, kin, pose, contacts, reference, fixed, torques, friction_scale=scale,
+        prog = _Program(plan, kin, pose, contacts, reference, torques, friction_scale=scale,
                         friction_tol_n=friction_tol_n)
         a_eq, b_eq = _with_press(prog, contacts, pressed, f_press)
         cost = np.zeros(prog.nv)
@@ -226,8 +258,8 @@ def _why(plan: Plan, kin: RobotKinematics, pose: Pose, contacts: Mapping[str, Su
     parts = []
     ok, f_t, t_use = feasible(1.0, force_n, True)
     if ok and f_t is not None:            # the friction limit holds: the torques bind
-        prog = _Program(plan, kin, pose, contacts, reference, fixed, torques)
-        name, k, col = max(prog.torque_rows, key=lambda r: abs(float(r[2] @ f_t[prog.names.index(prog.legs[r[1]])])))
+        prog = _Program(plan, kin, pose, contacts, reference, torques)
+        name = max(prog.torque_rows, key=lambda r: abs(float(r[2] @ f_t[prog.names.index(prog.legs[r[1]])]) + r[3]))[0]
         parts.append(f"{name} would need {t_use:.2f} of tau_max/S_tau (the least peak torque use within the friction "
                      f"limit)")
     else:
