@@ -284,4 +284,7 @@ def _why(plan: Plan, kin: RobotKinematics, pose: Pose, contacts: Mapping[str, Su
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if feasible(1.0, mid, False)[0] else (lo, mid)
         parts.append(f"at most {lo:.2f} N would fit")
+    else:                                  # the reference itself is outside the program: a defect, say so
+        parts.append("no press fits, not even 0 N: the forces carried now are outside the program's limits "
+                     "(silvia.execution.distribution), which should not happen for a plan that silvia verify passes")
     return "; ".join(parts)
