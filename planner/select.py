@@ -45,7 +45,7 @@ from silvia.robot import Robot
 from silvia.scenario import Scenario
 from silvia.verify import verify_plan
 
-__all__ = ["Ranked", "Selection", "mirror_maps", "select_candidates"]
+__all__ = ["Ranked", "Selection", "mirror_keys", "mirror_maps", "select_candidates", "sequence_key"]
 
 log = logging.getLogger(__name__)
 
@@ -107,8 +107,15 @@ def mirror_maps(robot: Robot, tol: float = 1e-6) -> list[dict[str, str]]:
     return maps
 
 
-def _key(lifted: tuple[tuple[str, ...], ...], perm: dict[str, str] | None = None) -> tuple[frozenset[str], ...]:
+def sequence_key(lifted: tuple[tuple[str, ...], ...], perm: dict[str, str] | None = None) -> tuple[frozenset[str], ...]:
+    """A contact sequence as the set of legs lifted per round (leg order within a round does not
+    matter), its legs renamed by ``perm`` (a mirror map) when given."""
     return tuple(frozenset(perm[x] if perm else x for x in legs) for legs in lifted)
+
+
+def mirror_keys(lifted: tuple[tuple[str, ...], ...], maps: list[dict[str, str]]) -> set[tuple[frozenset[str], ...]]:
+    """The keys of a sequence and of its mirror images (:func:`mirror_maps`)."""
+    return {sequence_key(lifted)} | {sequence_key(lifted, m) for m in maps}
 
 
 def _mirror_groups(cands: list[Candidate], maps: list[dict[str, str]]) -> list[list[Candidate]]:
@@ -118,7 +125,7 @@ def _mirror_groups(cands: list[Candidate], maps: list[dict[str, str]]) -> list[l
         for g in groups:
             o = g[0]
             if (abs(c.cost - o.cost) <= _SAME_COST * max(1.0, abs(o.cost))
-                    and any(_key(c.sequence.lifted) == _key(o.sequence.lifted, m) for m in maps)):
+                    and any(sequence_key(c.sequence.lifted) == sequence_key(o.sequence.lifted, m) for m in maps)):
                 g.append(c)
                 break
         else:
@@ -239,7 +246,7 @@ def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
     if _needs_two_steps(scenario):
         return [], ["(not tried: a leg's goal is beyond its foot step limit, and the fallback's sequences move "
                     "each leg once)"]
-    seen = {_key(c.sequence.lifted) for c in result.candidates}
+    seen = {sequence_key(c.sequence.lifted) for c in result.candidates}
     maps = mirror_maps(scenario.robot)
     if problem is None or not fits(problem, scenario):  # the search's solver when given (a sweep's cell)
         problem = build_problem(scenario, ProblemStructure.from_settings(s))
@@ -247,9 +254,9 @@ def _fallback(scenario: Scenario, result: PlanResult, limit: float, tries: int,
     for score, lifted in supported_sequences(scenario, s.rounds):
         if len(notes) >= tries:
             break
-        if score <= limit or _key(lifted) in seen:  # hopeless, or the search found it already
+        if score <= limit or sequence_key(lifted) in seen:  # hopeless, or the search found it already
             continue
-        seen.update({_key(lifted)} | {_key(lifted, m) for m in maps})  # a mirror image is no new hope
+        seen.update(mirror_keys(lifted, maps))  # a mirror image is no new hope
         name = " / ".join(" ".join(x) for x in lifted)
         res = solve_fixed_sequence(problem, s, lifted)
         if not res.success:

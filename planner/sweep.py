@@ -36,7 +36,7 @@ import numpy as np
 from planner.homotopy import solve_from
 from planner.problem import ProblemStructure, TransitionProblem, build_problem, fits
 from planner.results import Candidate, PlanResult, StartResult, to_candidate
-from planner.select import Ranked, mirror_maps, select_candidates
+from planner.select import Ranked, mirror_keys, mirror_maps, select_candidates, sequence_key
 from planner.solve import plan_transition
 from silvia.scenario import Scenario
 
@@ -203,14 +203,6 @@ def _runner_up_gap(verified: list[Ranked]) -> float:
     return float(other.cost - first.cost) if other is not None else math.nan
 
 
-def _key(lifted: tuple[tuple[str, ...], ...], perm: dict[str, str] | None = None) -> tuple[frozenset[str], ...]:
-    return tuple(frozenset(perm[x] if perm else x for x in legs) for legs in lifted)
-
-
-def _with_mirrors(lifted: tuple[tuple[str, ...], ...], maps: list[dict[str, str]]) -> set[tuple[frozenset[str], ...]]:
-    return {_key(lifted)} | {_key(lifted, m) for m in maps}
-
-
 def _label(cell: Cell) -> str:
     return f"{cell.s_mu:g}/{cell.s_tau:g}"
 
@@ -252,12 +244,12 @@ def _assess(sc: Scenario, problem: TransitionProblem, cell: Cell, starts: list[S
     offers: list[Offer] = []
     for r in (shown, cheap):
         s = by_id.get(id(r.candidate)) if r is not None else None
-        if s is not None and s.x is not None and all(o.key != _key(r.candidate.sequence.lifted) for o in offers):
-            offers.append(Offer(_key(r.candidate.sequence.lifted), r.candidate.sequence.name, s.x))
+        if s is not None and s.x is not None and all(o.key != sequence_key(r.candidate.sequence.lifted) for o in offers):
+            offers.append(Offer(sequence_key(r.candidate.sequence.lifted), r.candidate.sequence.name, s.x))
     maps = mirror_maps(sc.robot)
     keys: set[tuple[frozenset[str], ...]] = set()
     for c in [*distinct.values(), *(r.candidate for r in verified)]:
-        keys |= _with_mirrors(c.sequence.lifted, maps)
+        keys |= mirror_keys(c.sequence.lifted, maps)
     came = sorted({origin[by_id[id(r.candidate)].start] for r in (shown, cheap)
                    if r is not None and id(r.candidate) in by_id and by_id[id(r.candidate)].start in origin})
     mine = starts[:own]
@@ -305,7 +297,7 @@ def _untried(own: CellResult, neighbours: Iterable[CellResult]) -> list[tuple[Ce
 def _adds(own: CellResult, cand: Candidate) -> bool:
     """Would this plan change the cell's selection? A sequence it lacks, or one cheaper than its own
     plan of the same sequence (a warm start may slide into a basin the cell has)."""
-    if _key(cand.sequence.lifted) not in own.keys:
+    if sequence_key(cand.sequence.lifted) not in own.keys:
         return True
     same = [r.candidate.cost for r in own.starts if r.candidate is not None
             and r.candidate.sequence.lifted == cand.sequence.lifted]
